@@ -1,0 +1,152 @@
+//! One step of an embedded explicit Runge–Kutta pair, with the error norm of Hairer, Nørsett &
+//! Wanner: `‖e‖ = sqrt(mean((e_i / (atol + rtol · max(|y_i|, |y_new_i|)))²))`.
+
+use super::{ButcherTableau, Tolerances};
+use crate::force::StageFailure;
+
+/// A first-order system y' = f(t, y).
+pub trait OdeSystem {
+    /// Length of y.
+    fn dim(&self) -> usize;
+    /// Components of y that enter the error norm: the first `error_dim()`.
+    fn error_dim(&self) -> usize;
+    /// Writes f(t, y) into `dy`, or says why y is not admissible.
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), StageFailure>;
+}
+
+/// Result of one attempted step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StepOutcome {
+    /// The step passed the error test; the new solution and its derivative are in
+    /// [`EmbeddedRk::y_new`] and [`EmbeddedRk::f_new`].
+    Accepted {
+        /// Scaled error norm (≤ 1).
+        error_norm: f64,
+    },
+    /// The error test failed.
+    Rejected {
+        /// Scaled error norm (> 1).
+        error_norm: f64,
+    },
+    /// A stage was not admissible (an inverted tet, a non-finite value).
+    StageFailed(StageFailure),
+}
+
+/// Stage storage of an embedded RK method; allocated once, reused by every step.
+pub struct EmbeddedRk {
+    /// The method.
+    pub tableau: &'static ButcherTableau,
+    k: Vec<Vec<f64>>,
+    y_stage: Vec<f64>,
+    /// Solution at the end of the last attempted step.
+    pub y_new: Vec<f64>,
+    /// Derivative at `y_new` (valid after an accepted step).
+    pub f_new: Vec<f64>,
+}
+
+impl EmbeddedRk {
+    /// Allocates storage for a system of dimension `dim`.
+    pub fn new(tableau: &'static ButcherTableau, dim: usize) -> Self {
+        EmbeddedRk {
+            tableau,
+            k: vec![vec![0.0; dim]; tableau.stages()],
+            y_stage: vec![0.0; dim],
+            y_new: vec![0.0; dim],
+            f_new: vec![0.0; dim],
+        }
+    }
+
+    /// Attempts a step of size `h` from `(t, y)` with `f0 = f(t, y)`. With `check_error` false
+    /// (fixed steps) the error test is skipped.
+    pub fn attempt<S: OdeSystem>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        y: &[f64],
+        f0: &[f64],
+        h: f64,
+        tol: &Tolerances,
+        check_error: bool,
+    ) -> StepOutcome {
+        let tab = self.tableau;
+        let s = tab.stages();
+        self.k[0].copy_from_slice(f0);
+        for i in 1..s {
+            let row = tab.a[i];
+            let (done, rest) = self.k.split_at_mut(i);
+            for (m, ys) in self.y_stage.iter_mut().enumerate() {
+                let mut acc = 0.0;
+                for (j, &a) in row.iter().enumerate() {
+                    acc += a * done[j][m];
+                }
+                *ys = y[m] + h * acc;
+            }
+            if let Err(failure) = sys.rhs(t + tab.c[i] * h, &self.y_stage, &mut rest[0]) {
+                return StepOutcome::StageFailed(failure);
+            }
+        }
+        if tab.fsal {
+            // The last stage was evaluated at y + h Σ b_j k_j: it is the new solution.
+            self.y_new.copy_from_slice(&self.y_stage);
+        } else {
+            for (m, yn) in self.y_new.iter_mut().enumerate() {
+                let mut acc = 0.0;
+                for (j, &b) in tab.b.iter().enumerate() {
+                    acc += b * self.k[j][m];
+                }
+                *yn = y[m] + h * acc;
+            }
+        }
+        let error_norm = if check_error { self.error_norm(sys.error_dim(), y, h, tol) } else { 0.0 };
+        if error_norm > 1.0 {
+            return StepOutcome::Rejected { error_norm };
+        }
+        if tab.fsal {
+            self.f_new.copy_from_slice(&self.k[s - 1]);
+        } else if let Err(failure) = sys.rhs(t + h, &self.y_new, &mut self.f_new) {
+            return StepOutcome::StageFailed(failure);
+        }
+        StepOutcome::Accepted { error_norm }
+    }
+
+    fn error_norm(&self, dim: usize, y: &[f64], h: f64, tol: &Tolerances) -> f64 {
+        let mut sum = 0.0;
+        for m in 0..dim {
+            let mut e = 0.0;
+            for (j, &w) in self.tableau.e.iter().enumerate() {
+                e += w * self.k[j][m];
+            }
+            let scale = tol.atol + tol.rtol * y[m].abs().max(self.y_new[m].abs());
+            sum += (h * e / scale).powi(2);
+        }
+        (sum / dim.max(1) as f64).sqrt()
+    }
+
+    /// Scratch vectors (for the starting-step estimate).
+    pub(crate) fn scratch(&mut self) -> (&mut [f64], &mut [f64]) {
+        let (first, rest) = self.k.split_at_mut(1);
+        (&mut first[0], &mut rest[0])
+    }
+}
+
+/// Starting step size (Hairer, Nørsett & Wanner, "Solving ODEs I", II.4): balances the first
+/// derivative against a finite-difference estimate of the second.
+pub fn initial_step<S: OdeSystem>(sys: &mut S, rk: &mut EmbeddedRk, t: f64, y: &[f64], f0: &[f64], tol: &Tolerances) -> f64 {
+    let dim = sys.error_dim();
+    let scale = |m: usize| tol.atol + tol.rtol * y[m].abs();
+    let rms = |v: &dyn Fn(usize) -> f64| ((0..dim).map(|m| (v(m) / scale(m)).powi(2)).sum::<f64>() / dim.max(1) as f64).sqrt();
+    let d0 = rms(&|m| y[m]);
+    let d1 = rms(&|m| f0[m]);
+    let h0 = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
+    let order = rk.tableau.error_order as f64;
+    let (y1, f1) = rk.scratch();
+    for m in 0..y.len() {
+        y1[m] = y[m] + h0 * f0[m];
+    }
+    if sys.rhs(t + h0, y1, f1).is_err() {
+        return 0.1 * h0;
+    }
+    let d2 = ((0..dim).map(|m| ((f1[m] - f0[m]) / scale(m)).powi(2)).sum::<f64>() / dim.max(1) as f64).sqrt() / h0;
+    let h1 = if d1.max(d2) <= 1e-15 { (h0 * 1e-3).max(1e-6) } else { (0.01 / d1.max(d2)).powf(1.0 / (order + 1.0)) };
+    (100.0 * h0).min(h1)
+}

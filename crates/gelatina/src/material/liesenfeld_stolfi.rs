@@ -1,0 +1,119 @@
+//! The paper's energy density (Liesenfeld & Stolfi, eq. 3).
+//!
+//! ψ = α(Δ + 1/Δ − 2) + β(Γ² − 3Σ), with Γ = tr G, Σ = ½(Γ² − tr G²), Δ = det G, G = CᵀC.
+//! Since Γ² − 3Σ = (3 tr G² − Γ²)/2, the shape term is computed without Σ.
+//! P = 2α(Δ − 1/Δ) C⁻ᵀ + β(6 C G − 2 Γ C). Small strain: K = 8α, μ = 6β.
+
+use super::{cofactor, Hyperelastic};
+use crate::error::{GelatinaError, Result};
+use crate::Mat3;
+
+/// The paper's model: volume term with a barrier at zero volume, plus a shape term.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LiesenfeldStolfi {
+    /// Volume coefficient α [Pa] (bulk modulus K = 8α).
+    pub alpha: f64,
+    /// Shape coefficient β [Pa] (shear modulus μ = 6β).
+    pub beta: f64,
+}
+
+impl LiesenfeldStolfi {
+    /// Checks that α > 0 and β > 0.
+    pub fn new(alpha: f64, beta: f64) -> Result<Self> {
+        for (name, value) in [("alpha", alpha), ("beta", beta)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(GelatinaError::Material { name, value, allowed: "a finite coefficient greater than zero, in pascals" });
+            }
+        }
+        Ok(LiesenfeldStolfi { alpha, beta })
+    }
+}
+
+impl Hyperelastic for LiesenfeldStolfi {
+    #[inline]
+    fn energy_density(&self, c: &Mat3) -> f64 {
+        let g = c.transpose() * c;
+        let gamma = g.trace();
+        let tr_g2 = g.component_mul(&g).sum();
+        let delta = c.determinant().powi(2);
+        self.alpha * (delta + 1.0 / delta - 2.0) + self.beta * 0.5 * (3.0 * tr_g2 - gamma * gamma)
+    }
+
+    #[inline]
+    fn stress(&self, c: &Mat3) -> Mat3 {
+        let g = c.transpose() * c;
+        let gamma = g.trace();
+        let cof = cofactor(c);
+        let det = c.column(0).dot(&cof.column(0));
+        let delta = det * det;
+        // 2α(Δ − 1/Δ) C⁻ᵀ with C⁻ᵀ = cof / det.
+        cof * (2.0 * self.alpha * (delta - 1.0 / delta) / det) + (c * g * 6.0 - c * (2.0 * gamma)) * self.beta
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::test_support::*;
+
+    fn model() -> LiesenfeldStolfi {
+        LiesenfeldStolfi::new(3.0e4, 1.1e4).unwrap()
+    }
+
+    #[test]
+    fn stress_matches_central_differences() {
+        let m = model();
+        let mut r = rng(1);
+        // Moderate deformations, then near-inverted ones (a singular value down to 0.05).
+        for (smin, smax) in [(0.6, 1.5), (0.05, 0.2)] {
+            for _ in 0..50 {
+                let c = random_deformation(&mut r, smin, smax);
+                let p = m.stress(&c);
+                // Central differences err by O(h²ψ'''); h relative to the smallest singular value.
+                let h = 1e-6 * smin;
+                let fd = fd_gradient(|c| m.energy_density(c), &c, h);
+                let scale = p.norm().max(1.0);
+                assert!((p - fd).norm() / scale < 1e-6, "P {p} fd {fd}");
+            }
+        }
+    }
+
+    #[test]
+    fn zero_at_rest_and_rotations() {
+        let m = model();
+        let mut r = rng(2);
+        for _ in 0..20 {
+            let q = random_rotation(&mut r);
+            assert!(m.energy_density(&q).abs() < 1e-9 * m.alpha);
+            assert!(m.stress(&q).norm() < 1e-9 * m.alpha);
+        }
+        // The shape term also vanishes under uniform scaling.
+        let s = Mat3::identity() * 1.2;
+        let shape = m.energy_density(&s) - m.alpha * (1.2f64.powi(6) + 1.2f64.powi(-6) - 2.0);
+        assert!(shape.abs() < 1e-9 * m.beta);
+    }
+
+    #[test]
+    fn small_strain_limit() {
+        let m = model();
+        let (k, mu) = (8.0 * m.alpha, 6.0 * m.beta);
+        let mut r = rng(3);
+        for _ in 0..20 {
+            let mut e = random_deformation(&mut r, 0.5, 1.5);
+            e = (e + e.transpose()) * 0.5e-5;
+            let tr = e.trace();
+            let dev = e - Mat3::identity() * (tr / 3.0);
+            let linear = 0.5 * k * tr * tr + mu * dev.norm_squared();
+            let psi = m.energy_density(&(Mat3::identity() + e));
+            // The next term is cubic in the strain: relative error O(|ε|).
+            assert!((psi - linear).abs() <= 1e-4 * linear, "{psi} vs {linear}");
+        }
+    }
+
+    #[test]
+    fn barrier_grows_without_bound() {
+        let m = model();
+        let flat = Mat3::from_diagonal(&crate::Vec3::new(1.0, 1.0, 1e-4));
+        assert!(m.energy_density(&flat) > 1e7 * m.alpha);
+    }
+}

@@ -1,0 +1,347 @@
+//! The Simulator: drives an integrator through a run, gives frames at exact times by dense
+//! output, and keeps the energy audit (DESIGN §8).
+//!
+//! The integrated vector is `y = (x, v, D)`: positions and velocities of every vertex (pinned
+//! ones included, with zero velocity and acceleration, so they stay exactly in place) and the
+//! energy D dissipated by viscosity so far, integrated with the same accuracy as the motion.
+
+use std::sync::Arc;
+
+use crate::error::{GelatinaError, Result};
+use crate::force::{acceleration, elastic_energy, pin_reactions, DynamicsWorkspace, StageFailure};
+use crate::integrator::{
+    hermite_cubic, hermite_quintic, initial_step, EmbeddedRk, IntegratorKind, OdeSystem, StepOutcome, Tolerances, MIN_STEP_RELATIVE,
+    STAGE_FAILURE_SHRINK, STEP_MAX_FACTOR, STEP_MIN_FACTOR, STEP_SAFETY,
+};
+use crate::model::Model;
+use crate::state::State;
+use crate::Vec3;
+
+/// The equations of motion of a model as a first-order system.
+struct ElasticSystem {
+    model: Arc<Model>,
+    ws: DynamicsWorkspace,
+    n: usize,
+}
+
+impl OdeSystem for ElasticSystem {
+    fn dim(&self) -> usize {
+        6 * self.n + 1
+    }
+    fn error_dim(&self) -> usize {
+        6 * self.n
+    }
+    fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) -> std::result::Result<(), StageFailure> {
+        let n3 = 3 * self.n;
+        let x: &[Vec3] = bytemuck::cast_slice(&y[..n3]);
+        let v: &[Vec3] = bytemuck::cast_slice(&y[n3..2 * n3]);
+        let (dx, rest) = dy.split_at_mut(n3);
+        let (dv, dd) = rest.split_at_mut(n3);
+        dx.copy_from_slice(&y[n3..2 * n3]);
+        let a: &mut [Vec3] = bytemuck::cast_slice_mut(dv);
+        dd[0] = acceleration(&self.model, x, v, &mut self.ws, a)?;
+        Ok(())
+    }
+}
+
+/// Counters of a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepStats {
+    /// Accepted steps.
+    pub steps: u64,
+    /// Steps rejected by the error test.
+    pub rejected_error: u64,
+    /// Steps rejected because a stage inverted a tet or produced a non-finite value.
+    pub rejected_stage: u64,
+    /// Evaluations of the force loop and mass solve.
+    pub rhs_evaluations: u64,
+    /// Size of the last accepted step [s].
+    pub last_step: f64,
+    /// Smallest accepted step [s].
+    pub min_step: f64,
+    /// Largest accepted step [s].
+    pub max_step: f64,
+}
+
+impl StepStats {
+    /// All rejected steps.
+    pub fn rejected(&self) -> u64 {
+        self.rejected_error + self.rejected_stage
+    }
+}
+
+/// The energy audit at one instant [J]: `total = kinetic + elastic + gravitational + dissipated`
+/// is constant up to the integration error when no other force does work.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnergyAudit {
+    /// Time [s].
+    pub time: f64,
+    /// ½vᵀMv.
+    pub kinetic: f64,
+    /// Σ V0 ψ(C).
+    pub elastic: f64,
+    /// −Σ m_i g·x_i.
+    pub gravitational: f64,
+    /// Energy dissipated by internal viscosity since the start.
+    pub dissipated: f64,
+    /// Sum of the four.
+    pub total: f64,
+}
+
+/// Drives one run of a model.
+pub struct Simulator {
+    model: Arc<Model>,
+    system: ElasticSystem,
+    rk: EmbeddedRk,
+    kind: IntegratorKind,
+    tol: Tolerances,
+    t: f64,
+    y: Vec<f64>,
+    f: Vec<f64>,
+    t_prev: f64,
+    y_prev: Vec<f64>,
+    f_prev: Vec<f64>,
+    h: f64,
+    stop_time: f64,
+    stats: StepStats,
+    frame_time: f64,
+    frame_y: Vec<f64>,
+}
+
+impl Simulator {
+    /// A simulator starting from the model's initial state.
+    pub fn new(model: Arc<Model>, kind: IntegratorKind, tol: Tolerances) -> Result<Self> {
+        let state = model.initial_state();
+        Self::with_state(model, kind, tol, &state)
+    }
+
+    /// A simulator starting from `state` (positions and velocities of every vertex).
+    pub fn with_state(model: Arc<Model>, kind: IntegratorKind, tol: Tolerances, state: &State) -> Result<Self> {
+        tol.validate()?;
+        let n = model.vertex_count();
+        if state.x.len() != n || state.v.len() != n {
+            return Err(GelatinaError::InvalidArgument(format!(
+                "the state has {} positions and {} velocities; the model has {n} vertices",
+                state.x.len(),
+                state.v.len()
+            )));
+        }
+        let mut system = ElasticSystem { ws: DynamicsWorkspace::new(&model), model: model.clone(), n };
+        let mut y = vec![0.0; system.dim()];
+        y[..3 * n].copy_from_slice(bytemuck::cast_slice(&state.x));
+        y[3 * n..6 * n].copy_from_slice(bytemuck::cast_slice(&state.v));
+        for &p in &model.pinned_vertices {
+            if state.v[p] != Vec3::zeros() {
+                return Err(GelatinaError::InvalidArgument(format!("pinned vertex {p} has a non-zero initial velocity")));
+            }
+        }
+        let mut f = vec![0.0; system.dim()];
+        system
+            .rhs(state.t, &y, &mut f)
+            .map_err(|e| GelatinaError::IntegrationFailed { time: state.t, reason: describe(e, "the initial state") })?;
+        let mut rk = EmbeddedRk::new(kind.tableau(), system.dim());
+        let h = match tol.fixed_step {
+            Some(h) => h,
+            None => initial_step(&mut system, &mut rk, state.t, &y, &f, &tol).min(tol.max_step),
+        };
+        let stats = StepStats { rhs_evaluations: 2, min_step: f64::INFINITY, ..Default::default() };
+        Ok(Simulator {
+            system,
+            rk,
+            kind,
+            tol,
+            t: state.t,
+            y_prev: y.clone(),
+            f_prev: f.clone(),
+            frame_y: y.clone(),
+            y,
+            f,
+            t_prev: state.t,
+            h,
+            stop_time: f64::INFINITY,
+            stats,
+            frame_time: state.t,
+            model,
+        })
+    }
+
+    /// Steps never go past `stop_time` [s] (the end of the run).
+    pub fn set_stop_time(&mut self, stop_time: f64) {
+        self.stop_time = stop_time;
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Arc<Model> {
+        &self.model
+    }
+
+    /// The integrator in use.
+    pub fn kind(&self) -> IntegratorKind {
+        self.kind
+    }
+
+    /// Counters so far.
+    pub fn stats(&self) -> StepStats {
+        self.stats
+    }
+
+    /// Time reached by the integrator [s] (at or past the last frame).
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Step size the next step will try [s].
+    pub fn next_step(&self) -> f64 {
+        self.h
+    }
+
+    /// Integrates until `target` [s] and sets the frame to the state at exactly `target`,
+    /// interpolated inside the last step.
+    pub fn advance_to(&mut self, target: f64) -> Result<()> {
+        if !target.is_finite() || target < self.t_prev {
+            return Err(GelatinaError::InvalidArgument(format!(
+                "cannot advance to t = {target}: the simulation is at t = {} (frames must move forward)",
+                self.t_prev
+            )));
+        }
+        while self.t < target {
+            self.step()?;
+        }
+        self.interpolate_frame(target);
+        Ok(())
+    }
+
+    fn step(&mut self) -> Result<()> {
+        let fixed = self.tol.fixed_step.is_some();
+        let exponent = 1.0 / (self.kind.tableau().error_order as f64 + 1.0);
+        let mut after_rejection = false;
+        loop {
+            let remaining = self.stop_time - self.t;
+            let h = self.h.min(self.tol.max_step).min(if remaining > 0.0 { remaining } else { f64::INFINITY });
+            if h < MIN_STEP_RELATIVE * self.t.abs().max(1.0) {
+                return Err(GelatinaError::IntegrationFailed {
+                    time: self.t,
+                    reason: format!(
+                        "the step size fell to {h:e} s; the scene may be too stiff for an explicit method or tets keep inverting"
+                    ),
+                });
+            }
+            let outcome = self.rk.attempt(&mut self.system, self.t, &self.y, &self.f, h, &self.tol, !fixed);
+            self.stats.rhs_evaluations += self.kind.tableau().stages() as u64 - 1 + u64::from(!self.kind.tableau().fsal);
+            match outcome {
+                StepOutcome::Accepted { error_norm } => {
+                    std::mem::swap(&mut self.y_prev, &mut self.y);
+                    std::mem::swap(&mut self.y, &mut self.rk.y_new);
+                    std::mem::swap(&mut self.f_prev, &mut self.f);
+                    std::mem::swap(&mut self.f, &mut self.rk.f_new);
+                    self.t_prev = self.t;
+                    self.t += h;
+                    self.stats.steps += 1;
+                    self.stats.last_step = h;
+                    self.stats.min_step = self.stats.min_step.min(h);
+                    self.stats.max_step = self.stats.max_step.max(h);
+                    if !fixed {
+                        let grow = if error_norm == 0.0 { STEP_MAX_FACTOR } else { STEP_SAFETY * error_norm.powf(-exponent) };
+                        let limit = if after_rejection { 1.0 } else { STEP_MAX_FACTOR };
+                        self.h = h * grow.clamp(STEP_MIN_FACTOR, limit);
+                    }
+                    return Ok(());
+                }
+                StepOutcome::Rejected { error_norm } => {
+                    self.stats.rejected_error += 1;
+                    after_rejection = true;
+                    self.h = h * (STEP_SAFETY * error_norm.powf(-exponent)).clamp(STEP_MIN_FACTOR, 1.0);
+                }
+                StepOutcome::StageFailed(failure) => {
+                    if fixed {
+                        return Err(GelatinaError::IntegrationFailed {
+                            time: self.t,
+                            reason: describe(failure, "a step of the fixed size"),
+                        });
+                    }
+                    self.stats.rejected_stage += 1;
+                    after_rejection = true;
+                    self.h = h * STAGE_FAILURE_SHRINK;
+                }
+            }
+        }
+    }
+
+    fn interpolate_frame(&mut self, target: f64) {
+        self.frame_time = target;
+        let h = self.t - self.t_prev;
+        if h <= 0.0 || target >= self.t {
+            self.frame_y.copy_from_slice(&self.y);
+            return;
+        }
+        let s = (target - self.t_prev) / h;
+        let n3 = 3 * self.system.n;
+        let (y0, y1, f0, f1) = (&self.y_prev, &self.y, &self.f_prev, &self.f);
+        for m in 0..n3 {
+            // x' = v (the v block of y), x'' = a (the v block of f).
+            let (x, v) = hermite_quintic(s, h, [y0[m], y1[m]], [y0[n3 + m], y1[n3 + m]], [f0[n3 + m], f1[n3 + m]]);
+            self.frame_y[m] = x;
+            self.frame_y[n3 + m] = v;
+        }
+        let d = 2 * n3;
+        self.frame_y[d] = hermite_cubic(s, h, [y0[d], y1[d]], [f0[d], f1[d]]);
+    }
+
+    /// Time of the current frame [s].
+    pub fn frame_time(&self) -> f64 {
+        self.frame_time
+    }
+
+    /// Vertex positions at the frame [m], shape (vertex_count, 3).
+    pub fn frame_positions(&self) -> &[Vec3] {
+        bytemuck::cast_slice(&self.frame_y[..3 * self.system.n])
+    }
+
+    /// Vertex velocities at the frame [m/s], shape (vertex_count, 3).
+    pub fn frame_velocities(&self) -> &[Vec3] {
+        bytemuck::cast_slice(&self.frame_y[3 * self.system.n..6 * self.system.n])
+    }
+
+    /// Energy dissipated by viscosity up to the frame [J].
+    pub fn frame_dissipated(&self) -> f64 {
+        self.frame_y[6 * self.system.n]
+    }
+
+    /// The energy audit at the frame.
+    pub fn audit(&self) -> EnergyAudit {
+        let (x, v) = (self.frame_positions(), self.frame_velocities());
+        let kinetic = self.model.mass.kinetic_energy(v);
+        let elastic = elastic_energy(&self.model, x);
+        let gravitational = self.model.gravitational_energy(x);
+        let dissipated = self.frame_dissipated();
+        EnergyAudit {
+            time: self.frame_time,
+            kinetic,
+            elastic,
+            gravitational,
+            dissipated,
+            total: kinetic + elastic + gravitational + dissipated,
+        }
+    }
+
+    /// Reaction forces [N] of the pins at the frame, in the order of `Model::pinned_vertices`.
+    pub fn frame_reactions(&mut self) -> Result<Vec<Vec3>> {
+        let n3 = 3 * self.system.n;
+        let x: Vec<Vec3> = bytemuck::cast_slice(&self.frame_y[..n3]).to_vec();
+        let v: Vec<Vec3> = bytemuck::cast_slice(&self.frame_y[n3..2 * n3]).to_vec();
+        pin_reactions(&self.model, &x, &v, &mut self.system.ws)
+            .map_err(|e| GelatinaError::IntegrationFailed { time: self.frame_time, reason: describe(e, "the frame") })
+    }
+
+    /// The state at the frame.
+    pub fn frame_state(&self) -> State {
+        State { t: self.frame_time, x: self.frame_positions().to_vec(), v: self.frame_velocities().to_vec() }
+    }
+}
+
+fn describe(failure: StageFailure, what: &str) -> String {
+    match failure {
+        StageFailure::Inverted { tet } => format!("{what} inverts tet {tet} (its volume reached zero)"),
+        StageFailure::NonFinite => format!("{what} produces a non-finite force or acceleration"),
+    }
+}
