@@ -17,6 +17,9 @@ use crate::model::Model;
 use crate::state::State;
 use crate::Vec3;
 
+/// A step within this fraction of the remaining time to the stop time is stretched to reach it.
+const STOP_SNAP_RELATIVE: f64 = 1e-9;
+
 /// The equations of motion of a model as a first-order system.
 struct ElasticSystem {
     model: Arc<Model>,
@@ -217,7 +220,12 @@ impl Simulator {
         let mut after_rejection = false;
         loop {
             let remaining = self.stop_time - self.t;
-            let h = self.h.min(self.tol.max_step).min(if remaining > 0.0 { remaining } else { f64::INFINITY });
+            let mut h = self.h.min(self.tol.max_step);
+            // Land exactly on the stop time rather than leave a sliver of a step after it.
+            let lands_on_stop = remaining > 0.0 && h >= remaining * (1.0 - STOP_SNAP_RELATIVE);
+            if lands_on_stop {
+                h = remaining;
+            }
             if h < MIN_STEP_RELATIVE * self.t.abs().max(1.0) {
                 return Err(GelatinaError::IntegrationFailed {
                     time: self.t,
@@ -235,7 +243,7 @@ impl Simulator {
                     std::mem::swap(&mut self.f_prev, &mut self.f);
                     std::mem::swap(&mut self.f, &mut self.rk.f_new);
                     self.t_prev = self.t;
-                    self.t += h;
+                    self.t = if lands_on_stop { self.stop_time } else { self.t + h };
                     self.stats.steps += 1;
                     self.stats.last_step = h;
                     self.stats.min_step = self.stats.min_step.min(h);

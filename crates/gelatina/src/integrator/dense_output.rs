@@ -10,20 +10,21 @@
 pub fn hermite_quintic(s: f64, h: f64, p: [f64; 2], d: [f64; 2], dd: [f64; 2]) -> (f64, f64) {
     let (s2, s3) = (s * s, s * s * s);
     let (s4, s5) = (s3 * s, s3 * s2);
-    let h0 = 1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5;
     let h1 = s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5;
     let h2 = 0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5;
     let h3 = 0.5 * s3 - s4 + 0.5 * s5;
     let h4 = -4.0 * s3 + 7.0 * s4 - 3.0 * s5;
     let h5 = 10.0 * s3 - 15.0 * s4 + 6.0 * s5;
-    let g0 = -30.0 * s2 + 60.0 * s3 - 30.0 * s4;
     let g1 = 1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4;
     let g2 = s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4;
     let g3 = 1.5 * s2 - 4.0 * s3 + 2.5 * s4;
     let g4 = -12.0 * s2 + 28.0 * s3 - 15.0 * s4;
     let g5 = 30.0 * s2 - 60.0 * s3 + 30.0 * s4;
-    let value = h0 * p[0] + h1 * h * d[0] + h2 * h * h * dd[0] + h3 * h * h * dd[1] + h4 * h * d[1] + h5 * p[1];
-    let rate = (g0 * p[0] + g1 * h * d[0] + g2 * h * h * dd[0] + g3 * h * h * dd[1] + g4 * h * d[1] + g5 * p[1]) / h;
+    // Written in the increment p1 − p0 (the p0 basis function is 1 − h5), so that a vertex that
+    // does not move is reproduced bit for bit.
+    let dp = p[1] - p[0];
+    let value = p[0] + h5 * dp + h1 * h * d[0] + h2 * h * h * dd[0] + h3 * h * h * dd[1] + h4 * h * d[1];
+    let rate = (g5 * dp + g1 * h * d[0] + g2 * h * h * dd[0] + g3 * h * h * dd[1] + g4 * h * d[1]) / h;
     (value, rate)
 }
 
@@ -31,7 +32,7 @@ pub fn hermite_quintic(s: f64, h: f64, p: [f64; 2], d: [f64; 2], dd: [f64; 2]) -
 #[inline]
 pub fn hermite_cubic(s: f64, h: f64, p: [f64; 2], d: [f64; 2]) -> f64 {
     let (s2, s3) = (s * s, s * s * s);
-    (2.0 * s3 - 3.0 * s2 + 1.0) * p[0] + (s3 - 2.0 * s2 + s) * h * d[0] + (-2.0 * s3 + 3.0 * s2) * p[1] + (s3 - s2) * h * d[1]
+    p[0] + (3.0 * s2 - 2.0 * s3) * (p[1] - p[0]) + (s3 - 2.0 * s2 + s) * h * d[0] + (s3 - s2) * h * d[1]
 }
 
 #[cfg(test)]

@@ -1,0 +1,25 @@
+//! Shared scene builders for the integration tests.
+#![allow(dead_code)]
+
+use std::sync::Arc;
+
+use gelatina::mesh::{box_grid, torus, BoxParams, TetsPerCube, TorusParams};
+use gelatina::{Material, Model, ModelBuilder};
+
+/// A soft box of 2×1×1 cells (6 tets each) of side 0.5 m.
+pub fn small_box() -> gelatina::TetMesh {
+    box_grid(&BoxParams { size: [1.0, 0.5, 0.5], cells: [2, 1, 1], tets_per_cube: TetsPerCube::Six }).unwrap()
+}
+
+/// The benchmark torus material: E = 1e5 Pa, ν = 0.3, ρ = 1000 kg/m³.
+pub fn torus_material() -> Material {
+    Material::liesenfeld_stolfi_from_young(1e5, 0.3, 1000.0).unwrap()
+}
+
+/// The paper's torus hanging from vertex 0, under gravity.
+pub fn hanging_torus(material: Material) -> Arc<Model> {
+    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+    let body = b.add_body("torus", torus(&TorusParams::default()).unwrap(), material).unwrap();
+    b.pin(body, &[0]).unwrap();
+    Arc::new(b.finalize().unwrap())
+}

@@ -1,0 +1,79 @@
+//! The assembled elastic and viscous forces of a whole model against finite differences.
+
+mod common;
+
+use gelatina::force::{elastic_energy, tet_corner_forces, DynamicsWorkspace};
+use gelatina::mesh::{torus, TorusParams};
+use gelatina::{Material, ModelBuilder, Vec3};
+
+fn vertex_forces(model: &gelatina::Model, x: &[Vec3], v: &[Vec3]) -> (Vec<Vec3>, f64) {
+    let mut ws = DynamicsWorkspace::new(model);
+    let summary = tet_corner_forces(model, x, v, &mut ws.corner_force);
+    let mut f = vec![Vec3::zeros(); model.vertex_count()];
+    for (t, corners) in model.tet_vertices.iter().zip(&ws.corner_force) {
+        for (k, &i) in t.iter().enumerate() {
+            f[i as usize] += corners[k];
+        }
+    }
+    (f, summary.dissipated_power)
+}
+
+#[test]
+fn elastic_forces_are_minus_the_energy_gradient() {
+    for material in [
+        Material::liesenfeld_stolfi_from_young(1e5, 0.3, 1000.0).unwrap(),
+        Material::stable_neo_hookean_from_young(1e5, 0.45, 1000.0).unwrap(),
+    ] {
+        let mut b = ModelBuilder::new([0.0; 3]);
+        b.add_body("torus", torus(&TorusParams::default()).unwrap(), material).unwrap();
+        let model = b.finalize().unwrap();
+        // A smooth, large deformation: twist and stretch.
+        let x: Vec<Vec3> = model
+            .vertex_rest_x
+            .iter()
+            .map(|p| {
+                let a = 0.3 * p.z;
+                Vec3::new(p.x * a.cos() - p.y * a.sin(), 1.2 * (p.x * a.sin() + p.y * a.cos()), 0.9 * p.z + 0.1 * p.x * p.x)
+            })
+            .collect();
+        let v = vec![Vec3::zeros(); model.vertex_count()];
+        let (f, _) = vertex_forces(&model, &x, &v);
+        let h = 1e-6;
+        let scale = f.iter().map(|fi| fi.norm()).fold(0.0, f64::max);
+        for i in (0..model.vertex_count()).step_by(7) {
+            for d in 0..3 {
+                let mut xp = x.clone();
+                let mut xm = x.clone();
+                xp[i][d] += h;
+                xm[i][d] -= h;
+                let fd = -(elastic_energy(&model, &xp) - elastic_energy(&model, &xm)) / (2.0 * h);
+                assert!((f[i][d] - fd).abs() < 1e-6 * scale, "vertex {i} axis {d}: {} vs {fd}", f[i][d]);
+            }
+        }
+    }
+}
+
+#[test]
+fn viscous_power_equals_minus_force_dot_velocity_and_rigid_motion_is_free() {
+    let material = common::torus_material().with_viscosity(3.0, 2.0).unwrap();
+    let mut b = ModelBuilder::new([0.0; 3]);
+    b.add_body("box", common::small_box(), material).unwrap();
+    let model = b.finalize().unwrap();
+    let x: Vec<Vec3> = model.vertex_rest_x.iter().map(|p| Vec3::new(1.1 * p.x, p.y + 0.05 * p.x, 0.95 * p.z)).collect();
+    // Rigid motion: translation plus rotation. Viscosity must give no force and no power.
+    let w = Vec3::new(0.2, -0.7, 1.3);
+    let rigid: Vec<Vec3> = x.iter().map(|p| Vec3::new(0.5, 0.0, -1.0) + w.cross(p)).collect();
+    let (f_rigid, p_rigid) = vertex_forces(&model, &x, &rigid);
+    let (f_static, _) = vertex_forces(&model, &x, &vec![Vec3::zeros(); model.vertex_count()]);
+    let fscale = f_static.iter().map(|f| f.norm()).fold(0.0, f64::max);
+    assert!(p_rigid.abs() < 1e-12, "rigid motion dissipates {p_rigid} W");
+    for (a, b) in f_rigid.iter().zip(&f_static) {
+        assert!((a - b).norm() < 1e-10 * fscale);
+    }
+    // Deforming motion: P = −Σ f_visc · v > 0.
+    let v: Vec<Vec3> = x.iter().map(|p| Vec3::new(0.3 * p.x, -0.2 * p.y * p.x, 0.1 * p.z)).collect();
+    let (f, power) = vertex_forces(&model, &x, &v);
+    let work: f64 = f.iter().zip(&f_static).zip(&v).map(|((fa, fs), vi)| (fa - fs).dot(vi)).sum();
+    assert!(power > 0.0);
+    assert!((power + work).abs() < 1e-10 * power, "{power} vs {}", -work);
+}

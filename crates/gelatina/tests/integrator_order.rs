@@ -1,0 +1,57 @@
+//! The integrators converge at their order: fixed steps for the order itself, adaptive steps for
+//! tolerance proportionality.
+
+mod common;
+
+use std::sync::Arc;
+
+use gelatina::{IntegratorKind, ModelBuilder, Simulator, Tolerances, Vec3};
+
+fn wobbling_box() -> Arc<gelatina::Model> {
+    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+    let body = b.add_body("box", common::small_box(), common::torus_material()).unwrap();
+    b.pin(body, &[0, 3]).unwrap();
+    Arc::new(b.finalize().unwrap())
+}
+
+fn positions_at(model: &Arc<gelatina::Model>, kind: IntegratorKind, tol: Tolerances, t: f64) -> Vec<Vec3> {
+    let mut sim = Simulator::new(model.clone(), kind, tol).unwrap();
+    sim.set_stop_time(t);
+    sim.advance_to(t).unwrap_or_else(|e| panic!("{kind:?} {tol:?}: {e}"));
+    sim.frame_positions().to_vec()
+}
+
+fn distance(a: &[Vec3], b: &[Vec3]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| (p - q).norm_squared()).sum::<f64>().sqrt()
+}
+
+#[test]
+fn fixed_step_error_falls_at_the_method_order() {
+    let model = wobbling_box();
+    let t = 0.2;
+    for (kind, order) in [(IntegratorKind::Rkf45, 4.0), (IntegratorKind::Dopri5, 5.0)] {
+        let reference = positions_at(&model, IntegratorKind::Dopri5, Tolerances { fixed_step: Some(t / 4096.0), ..Default::default() }, t);
+        let err = |steps: f64| {
+            distance(&positions_at(&model, kind, Tolerances { fixed_step: Some(t / steps), ..Default::default() }, t), &reference)
+        };
+        let (e1, e2) = (err(128.0), err(256.0));
+        let observed = (e1 / e2).log2();
+        // Asymptotic order within ±0.5.
+        assert!((observed - order).abs() < 0.5, "{kind:?}: observed order {observed} ({e1:e} -> {e2:e})");
+    }
+}
+
+#[test]
+fn adaptive_error_is_proportional_to_the_tolerance() {
+    let model = wobbling_box();
+    let t = 0.5;
+    for kind in [IntegratorKind::Rkf45, IntegratorKind::Dopri5] {
+        let reference = positions_at(&model, IntegratorKind::Dopri5, Tolerances { rtol: 1e-12, atol: 1e-14, ..Default::default() }, t);
+        let err =
+            |rtol: f64| distance(&positions_at(&model, kind, Tolerances { rtol, atol: rtol * 1e-3, ..Default::default() }, t), &reference);
+        let (e1, e2) = (err(1e-5), err(1e-7));
+        // Global error ∝ tol^p with p near 1 for error-per-step control (≈ order/(order+1) at worst).
+        let slope = (e1 / e2).log10() / 2.0;
+        assert!(slope > 0.6 && slope < 1.4, "{kind:?}: error {e1:e} -> {e2:e}, slope {slope}");
+    }
+}

@@ -1,0 +1,59 @@
+//! The consistent mass matrix: sums, kinetic energy, and the factorized solve.
+
+mod common;
+
+use gelatina::force::DynamicsWorkspace;
+use gelatina::mass::MassKind;
+use gelatina::mesh::{torus, TorusParams};
+use gelatina::{ModelBuilder, Vec3};
+
+#[test]
+fn entries_sum_to_total_mass_and_kinetic_energy_matches_per_tet_formula() {
+    let material = common::torus_material();
+    let mesh = torus(&TorusParams::default()).unwrap();
+    let volume = mesh.volume();
+    let mut b = ModelBuilder::new([0.0; 3]);
+    b.add_body("torus", mesh, material).unwrap();
+    let model = b.finalize().unwrap();
+    let total: f64 = model.mass.val.iter().sum();
+    assert!((total - 1000.0 * volume).abs() < 1e-12 * total);
+    assert!((model.mass.total() - total).abs() < 1e-12 * total);
+    let v: Vec<Vec3> = (0..model.vertex_count()).map(|i| Vec3::new((i as f64).sin(), (2.0 * i as f64).cos(), 0.1 * i as f64)).collect();
+    let mut per_tet = 0.0;
+    for (t, rest) in model.tet_vertices.iter().zip(&model.tet_rest) {
+        let m = 1000.0 * rest.volume;
+        let vt = t.map(|i| v[i as usize]);
+        let mut s: f64 = vt.iter().map(|x| x.norm_squared()).sum();
+        for i in 0..4 {
+            for j in 0..i {
+                s += vt[i].dot(&vt[j]);
+            }
+        }
+        per_tet += m / 20.0 * s;
+    }
+    assert!((model.mass.kinetic_energy(&v) - per_tet).abs() < 1e-12 * per_tet);
+}
+
+#[test]
+fn solve_inverts_the_free_block() {
+    for kind in [MassKind::Consistent, MassKind::Lumped] {
+        let mut b = ModelBuilder::new([0.0; 3]);
+        b.mass_kind(kind);
+        let body = b.add_body("torus", torus(&TorusParams::default()).unwrap(), common::torus_material()).unwrap();
+        b.pin(body, &[0, 5]).unwrap();
+        let model = b.finalize().unwrap();
+        let f: Vec<Vec3> = (0..model.vertex_count()).map(|i| Vec3::new(1.0, (i as f64).cos(), -(i as f64) * 0.01)).collect();
+        let mut a = vec![Vec3::zeros(); model.vertex_count()];
+        let mut ws = DynamicsWorkspace::new(&model);
+        model.mass_solver.solve(&f, &mut a, &mut ws.mass);
+        let mut ma = vec![Vec3::zeros(); model.vertex_count()];
+        model.mass.mul(&a, &mut ma);
+        for i in 0..model.vertex_count() {
+            if model.vertex_pinned[i] {
+                assert_eq!(a[i], Vec3::zeros());
+            } else {
+                assert!((ma[i] - f[i]).norm() < 1e-10, "vertex {i}: {} vs {}", ma[i], f[i]);
+            }
+        }
+    }
+}
