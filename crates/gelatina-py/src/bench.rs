@@ -1,0 +1,111 @@
+//! Timing kernels for `gelatina bench`: the force loop, the mass solve, and a memory-bandwidth
+//! baseline, each on a chosen number of threads. The Python side repeats and takes medians.
+
+use std::time::Instant;
+
+use gelatina::force::{tet_corner_forces, DynamicsWorkspace};
+use gelatina::Vec3;
+use pyo3::prelude::*;
+
+use crate::errors::GelatinaError;
+use crate::model::Model;
+
+fn pool(threads: usize) -> PyResult<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| GelatinaError::new_err(e.to_string()))
+}
+
+/// Seconds per evaluation of the per-tet force loop (elastic + viscous corner forces) over
+/// `evaluations` evaluations on `threads` threads, at a slightly deformed state.
+#[pyfunction]
+fn bench_force_loop(py: Python<'_>, model: &Model, evaluations: usize, threads: usize) -> PyResult<f64> {
+    let m = model.inner.clone();
+    let pool = pool(threads)?;
+    Ok(py.detach(|| {
+        let x: Vec<Vec3> = m.vertex_rest_x.iter().map(|p| Vec3::new(1.01 * p.x, p.y, 0.99 * p.z)).collect();
+        let v = vec![Vec3::zeros(); m.vertex_count()];
+        let mut ws = DynamicsWorkspace::new(&m);
+        pool.install(|| {
+            // Per-tet work is uniform, so the loop is forced parallel here even on small meshes
+            // only through the engine's own threshold; warm up once first.
+            tet_corner_forces(&m, &x, &v, &mut ws.corner_force);
+            let start = Instant::now();
+            for _ in 0..evaluations {
+                std::hint::black_box(tet_corner_forces(&m, &x, &v, &mut ws.corner_force));
+            }
+            start.elapsed().as_secs_f64() / evaluations.max(1) as f64
+        })
+    }))
+}
+
+/// Seconds per full right-hand side evaluation (force loop, gather, gravity, mass solve).
+#[pyfunction]
+fn bench_acceleration(py: Python<'_>, model: &Model, evaluations: usize, threads: usize) -> PyResult<f64> {
+    let m = model.inner.clone();
+    let pool = pool(threads)?;
+    Ok(py.detach(|| {
+        let x = m.vertex_rest_x.clone();
+        let v = vec![Vec3::zeros(); m.vertex_count()];
+        let mut a = vec![Vec3::zeros(); m.vertex_count()];
+        let mut ws = DynamicsWorkspace::new(&m);
+        pool.install(|| {
+            let _ = gelatina::force::acceleration(&m, &x, &v, &mut ws, &mut a);
+            let start = Instant::now();
+            for _ in 0..evaluations {
+                let _ = std::hint::black_box(gelatina::force::acceleration(&m, &x, &v, &mut ws, &mut a));
+            }
+            start.elapsed().as_secs_f64() / evaluations.max(1) as f64
+        })
+    }))
+}
+
+/// Seconds per mass solve (3 right-hand sides) of the free block.
+#[pyfunction]
+fn bench_mass_solve(py: Python<'_>, model: &Model, evaluations: usize) -> PyResult<f64> {
+    let m = model.inner.clone();
+    Ok(py.detach(|| {
+        let f: Vec<Vec3> = (0..m.vertex_count()).map(|i| Vec3::new(1.0, (i as f64).sin(), -1.0)).collect();
+        let mut a = vec![Vec3::zeros(); m.vertex_count()];
+        let mut ws = DynamicsWorkspace::new(&m);
+        m.mass_solver.solve(&f, &mut a, &mut ws.mass);
+        let start = Instant::now();
+        for _ in 0..evaluations {
+            m.mass_solver.solve(std::hint::black_box(&f), &mut a, &mut ws.mass);
+        }
+        start.elapsed().as_secs_f64() / evaluations.max(1) as f64
+    }))
+}
+
+/// Memory bandwidth baseline [bytes/s]: a STREAM-like triad `a = b + s c` over `megabytes` MB
+/// per array, on `threads` threads.
+#[pyfunction]
+fn bench_stream(py: Python<'_>, megabytes: usize, repeats: usize, threads: usize) -> PyResult<f64> {
+    use rayon::prelude::*;
+    let pool = pool(threads)?;
+    Ok(py.detach(|| {
+        let n = megabytes * (1 << 20) / 8;
+        let b = vec![1.0f64; n];
+        let c = vec![2.0f64; n];
+        let mut a = vec![0.0f64; n];
+        pool.install(|| {
+            let triad = |a: &mut [f64]| a.par_chunks_mut(1 << 16).zip(b.par_chunks(1 << 16)).zip(c.par_chunks(1 << 16)).for_each(|((a, b), c)| {
+                for ((ai, bi), ci) in a.iter_mut().zip(b).zip(c) {
+                    *ai = bi + 3.0 * ci;
+                }
+            });
+            triad(&mut a);
+            let start = Instant::now();
+            for _ in 0..repeats {
+                triad(std::hint::black_box(&mut a));
+            }
+            (3 * 8 * n * repeats) as f64 / start.elapsed().as_secs_f64()
+        })
+    }))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(bench_force_loop, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_acceleration, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_mass_solve, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_stream, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,217 @@
+//! The built model: mass matrix, energies and forces as numpy arrays.
+
+use std::sync::Arc;
+
+use gelatina::force::{elastic_energy, pin_reactions, tet_corner_forces, DynamicsWorkspace};
+use gelatina::mass::MassKind;
+use gelatina::{ModelBuilder, Vec3};
+use numpy::ndarray::Array1;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+use crate::errors::{to_py, GelatinaError};
+use crate::material::Material;
+use crate::mesh::{index_array, mesh_from_arrays, vec3_array};
+
+/// One body as given to the model: name, vertices (n,3), tets (k,4), material, velocity,
+/// angular velocity.
+type BodySpec<'py> = (String, PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>, Material, [f64; 3], [f64; 3]);
+
+/// A built, read-only model.
+#[pyclass(module = "gelatina._core", frozen)]
+pub struct Model {
+    pub inner: Arc<gelatina::Model>,
+}
+
+/// Reads positions of shape (vertex_count, 3).
+pub fn read_positions(a: &PyReadonlyArray2<'_, f64>, n: usize, what: &str) -> PyResult<Vec<Vec3>> {
+    let v = a.as_array();
+    if v.shape() != [n, 3] {
+        return Err(GelatinaError::new_err(format!("{what} must have shape ({n}, 3); got {:?}", v.shape())));
+    }
+    Ok(v.rows().into_iter().map(|r| Vec3::new(r[0], r[1], r[2])).collect())
+}
+
+#[pymethods]
+impl Model {
+    #[new]
+    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent"))]
+    fn new(py: Python<'_>, bodies: Vec<BodySpec<'_>>, pins: Vec<(usize, Vec<usize>)>, gravity: [f64; 3], mass: &str) -> PyResult<Self> {
+        let mut builder = ModelBuilder::new(gravity);
+        builder.mass_kind(match mass {
+            "consistent" => MassKind::Consistent,
+            "lumped" => MassKind::Lumped,
+            other => return Err(GelatinaError::new_err(format!("mass = '{other}' is invalid: use 'consistent' or 'lumped'"))),
+        });
+        for (name, vertices, tets, material, velocity, angular_velocity) in &bodies {
+            let raw = mesh_from_arrays(vertices, tets)?;
+            let mesh = gelatina::TetMesh::new(raw.vertex_x, raw.tet_vertices)
+                .map_err(|source| to_py(gelatina::GelatinaError::Mesh { body: Some(name.clone()), source }))?;
+            let index = builder.add_body(name, mesh, material.inner).map_err(to_py)?;
+            builder.set_initial_motion(index, *velocity, *angular_velocity).map_err(to_py)?;
+        }
+        for (body, vertices) in &pins {
+            builder.pin(*body, vertices).map_err(to_py)?;
+        }
+        let model = py.detach(|| builder.finalize()).map_err(to_py)?;
+        Ok(Model { inner: Arc::new(model) })
+    }
+
+    /// Number of vertices.
+    #[getter]
+    fn vertex_count(&self) -> usize {
+        self.inner.vertex_count()
+    }
+
+    /// Number of tets.
+    #[getter]
+    fn tet_count(&self) -> usize {
+        self.inner.tet_count()
+    }
+
+    /// Rest positions [m], shape (n,3).
+    #[getter]
+    fn rest_positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec3_array(py, &self.inner.vertex_rest_x)
+    }
+
+    /// Global vertex indices of each tet, shape (k,4).
+    #[getter]
+    fn tets<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        index_array(py, self.inner.tet_vertices.iter().map(|t| t.iter().map(|&i| i as usize).collect()), 4)
+    }
+
+    /// Rest volume of each tet [m³], shape (k,).
+    #[getter]
+    fn tet_rest_volume<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        Array1::from_iter(self.inner.tet_rest.iter().map(|r| r.volume)).into_pyarray(py)
+    }
+
+    /// Pinned vertices (global indices), sorted.
+    #[getter]
+    fn pinned_vertices(&self) -> Vec<usize> {
+        self.inner.pinned_vertices.clone()
+    }
+
+    /// Bodies as (name, vertex_start, vertex_count, tet_start, tet_count).
+    #[getter]
+    fn bodies(&self) -> Vec<(String, usize, usize, usize, usize)> {
+        self.inner.bodies.iter().map(|b| (b.name.clone(), b.vertex_start, b.vertex_count, b.tet_start, b.tet_count)).collect()
+    }
+
+    /// Gravity [m/s²].
+    #[getter]
+    fn gravity(&self) -> [f64; 3] {
+        self.inner.gravity.into()
+    }
+
+    /// Which mass matrix drives the dynamics: "consistent" or "lumped".
+    #[getter]
+    fn mass_kind(&self) -> &'static str {
+        match self.inner.mass.kind {
+            MassKind::Consistent => "consistent",
+            MassKind::Lumped => "lumped",
+        }
+    }
+
+    /// Lumped (row-sum) mass of each vertex [kg], shape (n,).
+    fn lumped_mass<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.mass.lumped.clone().into_pyarray(py)
+    }
+
+    /// Scalar consistent mass matrix as COO triplets (rows, cols, values [kg]).
+    #[allow(clippy::type_complexity)]
+    fn mass_matrix_coo<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>) {
+        let m = &self.inner.mass;
+        let mut rows = Vec::with_capacity(m.col.len());
+        for i in 0..m.vertex_count() {
+            rows.extend(std::iter::repeat_n(i as i64, m.row_start[i + 1] - m.row_start[i]));
+        }
+        let cols: Vec<i64> = m.col.iter().map(|&c| c as i64).collect();
+        (rows.into_pyarray(py), cols.into_pyarray(py), m.val.clone().into_pyarray(py))
+    }
+
+    /// Number of stored entries in the Cholesky factor of the free mass block.
+    #[getter]
+    fn mass_factor_nnz(&self) -> usize {
+        self.inner.mass_solver.factor_nnz()
+    }
+
+    /// Elastic energy [J] at positions x (n,3).
+    fn elastic_energy(&self, py: Python<'_>, x: PyReadonlyArray2<'_, f64>) -> PyResult<f64> {
+        let x = read_positions(&x, self.inner.vertex_count(), "x")?;
+        Ok(py.detach(|| elastic_energy(&self.inner, &x)))
+    }
+
+    /// Elastic (and, with v, viscous) forces [N] on each vertex, shape (n,3).
+    #[pyo3(signature = (x, v=None))]
+    fn elastic_forces<'py>(&self, py: Python<'py>, x: PyReadonlyArray2<'py, f64>, v: Option<PyReadonlyArray2<'py, f64>>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.inner.vertex_count();
+        let x = read_positions(&x, n, "x")?;
+        let v = match v {
+            Some(v) => read_positions(&v, n, "v")?,
+            None => vec![Vec3::zeros(); n],
+        };
+        let f = py.detach(|| {
+            let mut ws = DynamicsWorkspace::new(&self.inner);
+            tet_corner_forces(&self.inner, &x, &v, &mut ws.corner_force);
+            let mut f = vec![Vec3::zeros(); n];
+            for (t, corners) in self.inner.tet_vertices.iter().zip(&ws.corner_force) {
+                for (k, &i) in t.iter().enumerate() {
+                    f[i as usize] += corners[k];
+                }
+            }
+            f
+        });
+        Ok(vec3_array(py, &f))
+    }
+
+    /// Gravitational potential energy [J] at positions x.
+    fn gravitational_energy(&self, x: PyReadonlyArray2<'_, f64>) -> PyResult<f64> {
+        Ok(self.inner.gravitational_energy(&read_positions(&x, self.inner.vertex_count(), "x")?))
+    }
+
+    /// Kinetic energy ½vᵀMv [J] for velocities v (n,3).
+    fn kinetic_energy(&self, v: PyReadonlyArray2<'_, f64>) -> PyResult<f64> {
+        Ok(self.inner.mass.kinetic_energy(&read_positions(&v, self.inner.vertex_count(), "v")?))
+    }
+
+    /// Linear momentum [kg·m/s] for velocities v.
+    fn linear_momentum(&self, v: PyReadonlyArray2<'_, f64>) -> PyResult<[f64; 3]> {
+        Ok(self.inner.linear_momentum(&read_positions(&v, self.inner.vertex_count(), "v")?).into())
+    }
+
+    /// Angular momentum about the origin [kg·m²/s].
+    fn angular_momentum(&self, x: PyReadonlyArray2<'_, f64>, v: PyReadonlyArray2<'_, f64>) -> PyResult<[f64; 3]> {
+        let n = self.inner.vertex_count();
+        Ok(self.inner.angular_momentum(&read_positions(&x, n, "x")?, &read_positions(&v, n, "v")?).into())
+    }
+
+    /// The initial state (x, v), each (n,3).
+    fn initial_state<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>) {
+        let s = self.inner.initial_state();
+        (vec3_array(py, &s.x), vec3_array(py, &s.v))
+    }
+
+    /// Reaction forces [N] of the pins, shape (pins, 3), at state (x, v).
+    fn pin_reactions<'py>(&self, py: Python<'py>, x: PyReadonlyArray2<'py, f64>, v: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.inner.vertex_count();
+        let (x, v) = (read_positions(&x, n, "x")?, read_positions(&v, n, "v")?);
+        let mut ws = DynamicsWorkspace::new(&self.inner);
+        let r = pin_reactions(&self.inner, &x, &v, &mut ws).map_err(|e| GelatinaError::new_err(format!("{e:?}")))?;
+        Ok(vec3_array(py, &r))
+    }
+
+    /// Per-tet energy density ψ(C) [J/m³] at positions x, shape (k,).
+    fn energy_density<'py>(&self, py: Python<'py>, x: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        use gelatina::material::Hyperelastic;
+        let x = read_positions(&x, self.inner.vertex_count(), "x")?;
+        let m = &self.inner;
+        let psi = m.tet_vertices.iter().zip(&m.tet_rest).zip(&m.tet_material).map(|((t, rest), &mat)| {
+            let [a, b, c, d] = t.map(|i| x[i as usize]);
+            let ds = gelatina::Mat3::from_columns(&[b - a, c - a, d - a]);
+            m.materials[mat as usize].elastic.energy_density(&(ds * rest.inverse_edges))
+        });
+        Ok(Array1::from_iter(psi).into_pyarray(py))
+    }
+}

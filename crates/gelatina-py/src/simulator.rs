@@ -1,0 +1,126 @@
+//! A running simulation: advance to frame times (without the GIL), read frames and the audit.
+
+use gelatina::{IntegratorKind, State, Tolerances};
+use numpy::{PyArray2, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{to_py, GelatinaError};
+use crate::mesh::vec3_array;
+use crate::model::{read_positions, Model};
+
+/// Drives one run of a model.
+#[pyclass(module = "gelatina._core")]
+pub struct Simulator {
+    inner: gelatina::Simulator,
+}
+
+#[pymethods]
+impl Simulator {
+    #[new]
+    #[pyo3(signature = (model, integrator="rkf45", rtol=1e-6, atol=1e-9, max_step=None, fixed_step=None, x=None, v=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        model: &Model,
+        integrator: &str,
+        rtol: f64,
+        atol: f64,
+        max_step: Option<f64>,
+        fixed_step: Option<f64>,
+        x: Option<PyReadonlyArray2<'_, f64>>,
+        v: Option<PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<Self> {
+        let kind = IntegratorKind::from_name(integrator).map_err(to_py)?;
+        let tol = Tolerances { rtol, atol, max_step: max_step.unwrap_or(f64::INFINITY), fixed_step };
+        let m = model.inner.clone();
+        let mut state = m.initial_state();
+        let n = m.vertex_count();
+        if let Some(x) = x {
+            state.x = read_positions(&x, n, "x")?;
+        }
+        if let Some(v) = v {
+            state.v = read_positions(&v, n, "v")?;
+        }
+        let state = State { t: 0.0, ..state };
+        let inner = py.detach(|| gelatina::Simulator::with_state(m, kind, tol, &state)).map_err(to_py)?;
+        Ok(Simulator { inner })
+    }
+
+    /// Steps never go past this time [s].
+    fn set_stop_time(&mut self, t: f64) -> PyResult<()> {
+        if !t.is_finite() {
+            return Err(GelatinaError::new_err(format!("stop time {t} must be finite")));
+        }
+        self.inner.set_stop_time(t);
+        Ok(())
+    }
+
+    /// Integrates to `t` [s]; the frame is then the state at exactly `t`.
+    fn advance_to(&mut self, py: Python<'_>, t: f64) -> PyResult<()> {
+        let inner = &mut self.inner;
+        py.detach(|| inner.advance_to(t)).map_err(to_py)
+    }
+
+    /// Time of the current frame [s].
+    #[getter]
+    fn frame_time(&self) -> f64 {
+        self.inner.frame_time()
+    }
+
+    /// Time reached by the integrator [s].
+    #[getter]
+    fn time(&self) -> f64 {
+        self.inner.time()
+    }
+
+    /// Step size the next step will try [s].
+    #[getter]
+    fn next_step(&self) -> f64 {
+        self.inner.next_step()
+    }
+
+    /// Positions at the frame [m], shape (n,3).
+    fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec3_array(py, self.inner.frame_positions())
+    }
+
+    /// Velocities at the frame [m/s], shape (n,3).
+    fn velocities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec3_array(py, self.inner.frame_velocities())
+    }
+
+    /// Pin reaction forces at the frame [N], shape (pins,3).
+    fn reactions<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let r = self.inner.frame_reactions().map_err(to_py)?;
+        Ok(vec3_array(py, &r))
+    }
+
+    /// Energy audit at the frame [J]: kinetic, elastic, gravitational, dissipated, total.
+    fn audit<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let a = py.detach(|| self.inner.audit());
+        let d = PyDict::new(py);
+        d.set_item("time", a.time)?;
+        d.set_item("kinetic", a.kinetic)?;
+        d.set_item("elastic", a.elastic)?;
+        d.set_item("gravitational", a.gravitational)?;
+        d.set_item("dissipated", a.dissipated)?;
+        d.set_item("total", a.total)?;
+        Ok(d)
+    }
+
+    /// Step counters: steps, rejected_error, rejected_stage, rhs_evaluations, last/min/max step.
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.inner.stats();
+        let d = PyDict::new(py);
+        d.set_item("steps", s.steps)?;
+        d.set_item("rejected_error", s.rejected_error)?;
+        d.set_item("rejected_stage", s.rejected_stage)?;
+        d.set_item("rejected", s.rejected())?;
+        d.set_item("rhs_evaluations", s.rhs_evaluations)?;
+        d.set_item("last_step", s.last_step)?;
+        d.set_item("min_step", if s.steps > 0 { s.min_step } else { f64::NAN })?;
+        d.set_item("max_step", s.max_step)?;
+        Ok(d)
+    }
+}

@@ -1,0 +1,124 @@
+"""``gelatina bench``: performance figures, as medians of several runs, with the machine's speed
+measured in the same process (a memory-bandwidth triad before and after) so that figures taken
+on a noisy shared machine can be compared as ratios.
+
+The benchmark torus is fixed so other simulators can run the same scene: the paper's mesh (20
+octagonal sections, 480 tets), major radius 1 m, tube radius 0.3 m, ring horizontal, gravity −z,
+density 1000 kg/m³, E = 1e5 Pa, ν = 0.3, no viscosity, the outermost vertex of section 0 pinned,
+1.8 s at 60 fps, consistent mass, frames kept in memory (no file).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from gelatina import _core
+from gelatina.material import Material
+from gelatina.mesh import box, torus
+from gelatina.model import Model
+from gelatina.scene import Scene
+
+__all__ = ["benchmark_torus_scene", "run_benchmarks"]
+
+#: Cells per axis of the box meshes (6 tets per cell) for the size sweep: ≈ 1k, 100k and 1M tets.
+SIZE_CELLS = {"1k": (6, 6, 5), "100k": (26, 26, 25), "1M": (55, 55, 55)}
+#: Megabytes per array of the bandwidth baseline (well beyond the caches).
+STREAM_MEGABYTES = 64
+
+
+def _median(f: Callable[[], float], repeats: int) -> float:
+    return statistics.median(f() for _ in range(max(1, repeats)))
+
+
+def benchmark_torus_scene() -> Scene:
+    """The fixed benchmark torus (see the module docstring)."""
+    scene = Scene(gravity=(0.0, 0.0, -9.81))
+    body = scene.add_body(torus(), Material("liesenfeld-stolfi", young=1e5, poisson=0.3, density=1000.0), name="torus")
+    scene.pin(body, [0])
+    return scene
+
+
+def _box_model(cells: tuple[int, int, int]) -> Model:
+    scene = Scene(gravity=(0.0, 0.0, -9.81))
+    mesh = box(size=tuple(float(c) * 0.1 for c in cells), cells=cells)  # type: ignore[arg-type]
+    body = scene.add_body(mesh, Material("liesenfeld-stolfi", young=1e5, poisson=0.3), name="box")
+    # Clamp the x = min face, as a cantilever.
+    xmin = mesh.vertices[:, 0].min()
+    scene.pin(body, [int(i) for i in (mesh.vertices[:, 0] == xmin).nonzero()[0]])
+    return scene.build()
+
+
+def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | None = None) -> dict[str, Any]:
+    """Runs every benchmark, prints tables, and returns the figures."""
+    console = console or Console(width=150)
+    repeats = 2 if quick else repeats
+    results: dict[str, Any] = {}
+    stream_before = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
+
+    # The torus run, end to end (model already built: that is timed separately below).
+    scene = benchmark_torus_scene()
+    model = scene.build()
+    torus_rows = []
+    for integrator in ("rkf45", "dopri5"):
+        for rtol in (1e-4, 1e-6):
+            stats: dict[str, Any] = {}
+
+            def once(integrator: str = integrator, rtol: float = rtol, stats: dict[str, Any] = stats) -> float:
+                start = time.perf_counter()
+                rec = scene.simulate(1.8, 60, integrator=integrator, rtol=rtol, atol=rtol * 1e-3, model=model,
+                                     store_velocities=False)
+                elapsed = time.perf_counter() - start
+                stats.update(rec.stats, drift=rec.energy.relative_drift)
+                return elapsed
+
+            wall = _median(once, repeats)
+            torus_rows.append((integrator, rtol, wall, stats["steps"], stats["rejected"], stats["drift"]))
+    results["torus"] = torus_rows
+
+    # Model build (mass assembly + sparse Cholesky) and per-evaluation costs by size.
+    size_rows = []
+    sizes = {k: v for k, v in SIZE_CELLS.items() if not (quick and k == "1M")}
+    for label, cells in sizes.items():
+        build_times = []
+        for _ in range(1 if label == "1M" else repeats):
+            start = time.perf_counter()
+            m = _box_model(cells)
+            build_times.append(time.perf_counter() - start)
+        k = m.tet_count
+        evaluations = max(3, int(2e7 // k)) if not quick else max(2, int(2e6 // k))
+        per_thread = []
+        for threads in (1, 2):
+            per_thread.append(_median(lambda m=m, t=threads: _core.bench_force_loop(m._core, evaluations, t), repeats))
+        solve = _median(lambda m=m: _core.bench_mass_solve(m._core, max(2, evaluations // 4)), repeats)
+        size_rows.append((label, k, m.vertex_count, statistics.median(build_times), per_thread[0] / k * 1e9,
+                          per_thread[1] / k * 1e9, solve, solve / per_thread[1], m._core.mass_factor_nnz))
+    results["sizes"] = size_rows
+    stream_after = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
+    results["stream"] = (stream_before, stream_after)
+
+    t = Table(title=f"benchmark torus, 1.8 s at 60 fps (median of {repeats})")
+    for col in ("integrator", "rtol", "wall [s]", "steps", "rejected", "audit drift"):
+        t.add_column(col, justify="right")
+    for integrator, rtol, wall, steps, rejected, drift in torus_rows:
+        t.add_row(integrator, f"{rtol:g}", f"{wall:.4f}", str(steps), str(rejected), f"{drift:.1e}")
+    console.print(t)
+    t = Table(title="size sweep: box meshes, one face clamped, 6 tets per cell")
+    for col in ("size", "tets", "vertices", "build+factorize [s]", "force loop 1 thread [ns/tet]",
+                "2 threads [ns/tet]", "mass solve [s]", "solve / force loop", "nnz(L)"):
+        t.add_column(col, justify="right")
+    for label, k, n, build, ns1, ns2, solve, ratio, nnz in size_rows:
+        t.add_row(label, str(k), str(n), f"{build:.3f}", f"{ns1:.1f}", f"{ns2:.1f}", f"{solve:.2e}", f"{ratio:.2f}", str(nnz))
+    console.print(t)
+    (b1, b2), (a1, a2) = stream_before, stream_after
+    console.print(
+        f"machine baseline (triad over {STREAM_MEGABYTES} MB arrays): {b1 / 1e9:.1f} / {b2 / 1e9:.1f} GB/s on 1 / 2 threads "
+        f"before, {a1 / 1e9:.1f} / {a2 / 1e9:.1f} GB/s after; a force-loop tet reads and writes about 200 bytes, so the "
+        f"bandwidth bound is near {200 / b2 * 1e9:.1f} ns/tet on 2 threads"
+    )
+    return results

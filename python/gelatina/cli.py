@@ -1,0 +1,152 @@
+"""The ``gelatina`` command: run scenes, inspect recordings, benchmark.
+
+Errors are printed as one sentence on standard error with exit code 2; never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from gelatina.errors import GelatinaError
+
+__all__ = ["main"]
+
+#: Exit code for errors a user can fix (bad input, missing file).
+EXIT_USER_ERROR = 2
+#: Exit code after Ctrl-C.
+EXIT_INTERRUPTED = 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="gelatina",
+        description="Dynamic animation of elastic solid bodies made of linear tetrahedra.",
+    )
+    from gelatina import __version__
+
+    p.add_argument("--version", action="version", version=f"gelatina {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = sub.add_parser("run", help="simulate a scene file and write a recording", description="Simulate a scene file.")
+    run.add_argument("scene", type=Path, help="scene file (.toml)")
+    run.add_argument("-o", "--output", type=Path, help="recording to write (.h5); default: the scene's output")
+    run.add_argument("--duration", type=float, help="simulated seconds (overrides the scene)")
+    run.add_argument("--fps", type=float, help="frames per second (overrides the scene)")
+    run.add_argument("--integrator", choices=("rkf45", "dopri5"), help="time integrator (overrides the scene)")
+    run.add_argument("--rtol", type=float, help="relative tolerance (overrides the scene)")
+    run.add_argument("--atol", type=float, help="absolute tolerance (overrides the scene)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    info = sub.add_parser("info", help="summarize a recording", description="Summarize a recording file.")
+    info.add_argument("recording", type=Path, help="recording file (.h5)")
+
+    bench = sub.add_parser("bench", help="measure performance", description="Measure performance (medians of runs).")
+    bench.add_argument("--quick", action="store_true", help="fewer repeats and no 1M-tet size (for a smoke test)")
+    bench.add_argument("--repeats", type=int, default=5, help="runs per figure (median reported)")
+    return p
+
+
+def _run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from gelatina.progress import RunProgress
+    from gelatina.scene import Scene
+
+    console = Console(stderr=True)
+    scene = Scene.from_toml(args.scene)
+    s = scene.settings
+    options: dict[str, Any] = {
+        "duration": args.duration if args.duration is not None else s.get("duration", 1.0),
+        "fps": args.fps if args.fps is not None else s.get("fps", 60.0),
+        "integrator": args.integrator or s.get("integrator", "rkf45"),
+        "rtol": args.rtol if args.rtol is not None else s.get("rtol", 1e-6),
+        "atol": args.atol if args.atol is not None else s.get("atol", 1e-9),
+        "max_step": s.get("max_step"),
+        "fixed_step": s.get("fixed_step"),
+        "store_velocities": s.get("store_velocities", True),
+    }
+    output = args.output or (Path(s["output"]) if "output" in s else args.scene.with_suffix(".h5"))
+    model = scene.build()
+    console.print(
+        f"[bold]{args.scene}[/]: {len(scene.bodies)} bodies, {model.vertex_count} vertices, {model.tet_count} tets, "
+        f"{len(model.pinned_vertices)} pinned; {options['integrator']} rtol={options['rtol']:g} "
+        f"for {options['duration']:g} s at {options['fps']:g} fps"
+    )
+    with RunProgress(console, float(options["duration"]), enabled=not args.quiet) as progress:
+        rec = scene.simulate(output=output, progress=progress, model=model, **options)
+    st = rec.stats
+    console.print(
+        f"[green]done[/]: {rec.frame_count} frames, {st['steps']} steps ({st['rejected']} rejected), "
+        f"{st['rhs_evaluations']} force evaluations, wall time {st['wall_time']:.3f} s, "
+        f"energy audit drift {st['audit_drift']:.3g} J ({st['audit_relative_drift']:.2e} of the energy exchanged)"
+    )
+    console.print(f"recording: {output}")
+    console.print(f"inspect it with: gelatina info {output}")
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from gelatina.recording import load
+
+    rec = load(args.recording)
+    console = Console()
+    t = Table(title=str(args.recording), show_header=False)
+    a = rec.attrs
+    t.add_row("gelatina", f"{a.get('gelatina_version')} (format {a.get('format_version')})")
+    t.add_row("state", "complete" if rec.complete else "incomplete (the run was interrupted)")
+    t.add_row("mesh", f"{rec.rest_positions.shape[0]} vertices, {rec.tets.shape[0]} tets, {rec.surface_faces.shape[0]} surface faces")
+    t.add_row("bodies", ", ".join(f"{b.name} ({b.vertex_count} vertices, {b.tet_count} tets)" for b in rec.bodies))
+    t.add_row("pinned", f"{rec.pinned.shape[0]} vertices")
+    if rec.frame_count:
+        t.add_row("frames", f"{rec.frame_count} at {rec.fps:g} fps, t = {rec.times[0]:g} … {rec.times[-1]:g} s")
+    else:
+        t.add_row("frames", "none")
+    t.add_row("integrator", f"{a.get('integrator')} rtol={a.get('rtol')} atol={a.get('atol')}, {a.get('mass')} mass")
+    if rec.stats:
+        s = rec.stats
+        t.add_row("steps", f"{s['steps']} accepted, {s['rejected']} rejected, {s['rhs_evaluations']} force evaluations")
+        t.add_row("wall time", f"{s['wall_time']:.3f} s")
+    if rec.frame_count:
+        e = rec.energy
+        t.add_row(
+            "energy (last frame)",
+            f"kinetic {e.kinetic[-1]:.4g} J, elastic {e.elastic[-1]:.4g} J, gravitational {e.gravitational[-1]:.4g} J, "
+            f"dissipated {e.dissipated[-1]:.4g} J",
+        )
+        t.add_row("audit drift", f"{abs(e.drift).max():.3g} J ({e.relative_drift:.2e} of {e.scale:.4g} J exchanged)")
+    console.print(t)
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from gelatina.bench import run_benchmarks
+
+    run_benchmarks(quick=args.quick, repeats=args.repeats)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``gelatina`` command; returns the exit code."""
+    args = _parser().parse_args(argv)
+    handlers = {"run": _run, "info": _info, "bench": _bench}
+    try:
+        return handlers[args.command](args)
+    except GelatinaError as e:
+        print(f"gelatina: error: {e}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except OSError as e:
+        print(f"gelatina: error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("gelatina: interrupted; the frames written so far are kept", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

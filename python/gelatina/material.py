@@ -1,0 +1,121 @@
+"""Materials: the paper's model and stable neo-Hookean, with density and internal viscosity."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gelatina import _core
+from gelatina.errors import GelatinaError
+
+__all__ = ["MODELS", "Material"]
+
+#: Elastic models and the parameter sets each accepts.
+MODELS: dict[str, tuple[tuple[str, ...], ...]] = {
+    "liesenfeld-stolfi": (("alpha", "beta"), ("young", "poisson")),
+    "stable-neo-hookean": (("young", "poisson"),),
+}
+
+
+class Material:
+    """An elastic material.
+
+    ``Material("liesenfeld-stolfi", alpha=..., beta=...)`` uses the paper's coefficients [Pa];
+    ``Material("liesenfeld-stolfi", young=E, poisson=nu)`` converts through K = 8α, μ = 6β.
+    ``density`` is in kg/m³; ``shear_viscosity`` and ``bulk_viscosity`` in Pa·s damp the rate of
+    deformation (never rigid motion).
+    """
+
+    def __init__(
+        self,
+        model: str = "liesenfeld-stolfi",
+        *,
+        alpha: float | None = None,
+        beta: float | None = None,
+        young: float | None = None,
+        poisson: float | None = None,
+        density: float = 1000.0,
+        shear_viscosity: float = 0.0,
+        bulk_viscosity: float = 0.0,
+    ) -> None:
+        if model not in MODELS:
+            raise GelatinaError(f"unknown material model '{model}'; valid models are {', '.join(map(repr, MODELS))}")
+        given = {k for k, v in {"alpha": alpha, "beta": beta, "young": young, "poisson": poisson}.items() if v is not None}
+        if given not in [set(s) for s in MODELS[model]]:
+            options = " or ".join(" and ".join(s) for s in MODELS[model])
+            raise GelatinaError(f"material '{model}' takes {options}; got {', '.join(sorted(given)) or 'none'}")
+        self._core = _core.Material(
+            model,
+            float(density),
+            alpha=alpha,
+            beta=beta,
+            young=young,
+            poisson=poisson,
+            shear_viscosity=float(shear_viscosity),
+            bulk_viscosity=float(bulk_viscosity),
+        )
+
+    @property
+    def model(self) -> str:
+        return self._core.model
+
+    @property
+    def density(self) -> float:
+        """Mass density [kg/m³]."""
+        return self._core.density
+
+    @property
+    def shear_viscosity(self) -> float:
+        return self._core.shear_viscosity
+
+    @property
+    def bulk_viscosity(self) -> float:
+        return self._core.bulk_viscosity
+
+    @property
+    def parameters(self) -> dict[str, float]:
+        """The model's own coefficients [Pa]: alpha, beta (paper) or mu, lambda (neo-Hookean)."""
+        return dict(self._core.parameters())
+
+    @property
+    def young(self) -> float:
+        """Small-strain Young's modulus [Pa]."""
+        return self._core.moduli()[0]
+
+    @property
+    def poisson(self) -> float:
+        """Small-strain Poisson's ratio."""
+        return self._core.moduli()[1]
+
+    @property
+    def bulk_modulus(self) -> float:
+        return self._core.moduli()[2]
+
+    @property
+    def shear_modulus(self) -> float:
+        return self._core.moduli()[3]
+
+    def __repr__(self) -> str:
+        params = ", ".join(f"{k}={v:.6g}" for k, v in self.parameters.items())
+        return f"Material('{self.model}', {params}, density={self.density:g})"
+
+    def energy_density(self, C: ArrayLike) -> NDArray[np.float64]:
+        """ψ(C) [J/m³] for deformation gradients C of shape (k, 3, 3) (or one (3, 3)); shape (k,)."""
+        c, single = _as_stack(C)
+        psi = self._core.energy_density(c)
+        return psi[0] if single else psi  # type: ignore[no-any-return]
+
+    def stress(self, C: ArrayLike) -> NDArray[np.float64]:
+        """First Piola–Kirchhoff stress P = ∂ψ/∂C [Pa], shape (k, 3, 3)."""
+        c, single = _as_stack(C)
+        p = self._core.stress(c)
+        return p[0] if single else p
+
+
+def _as_stack(C: ArrayLike) -> tuple[NDArray[np.float64], bool]:
+    c = np.ascontiguousarray(C, dtype=np.float64)
+    if c.shape == (3, 3):
+        return c[None], True
+    if c.ndim != 3 or c.shape[1:] != (3, 3):
+        raise GelatinaError(f"C must have shape (k, 3, 3) or (3, 3); got {c.shape}")
+    return c, False

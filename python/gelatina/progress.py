@@ -1,0 +1,40 @@
+"""Progress bar of a run: simulated time, steps, current step size and ETA."""
+
+from __future__ import annotations
+
+from types import TracebackType
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+__all__ = ["RunProgress"]
+
+
+class RunProgress:
+    """A rich progress bar fed one call per frame; a no-op when disabled."""
+
+    def __init__(self, console: Console, duration: float, *, enabled: bool = True) -> None:
+        self.duration = duration
+        self.enabled = enabled
+        self._progress = Progress(
+            TextColumn("t = {task.completed:.3f} / {task.total:.3f} s"),
+            BarColumn(),
+            TextColumn("{task.fields[steps]} steps, h = {task.fields[h]}"),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            console=console,
+            transient=False,
+            disable=not enabled,
+        )
+        self._task = self._progress.add_task("run", total=duration, steps=0, h="—")
+
+    def __enter__(self) -> RunProgress:
+        self._progress.start()
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None, tb: TracebackType | None) -> None:
+        self._progress.stop()
+
+    def __call__(self, frame: int, frame_count: int, t: float, stats: dict[str, float]) -> None:
+        self._progress.update(self._task, completed=t, steps=int(stats["steps"]), h=f"{stats['last_step']:.2e} s")

@@ -1,0 +1,322 @@
+"""The recording file: an HDF5 file written frame by frame, readable after a crash.
+
+Layout (format ``gelatina-recording`` version 1; all lengths in m, times in s, energies in J):
+
+- attributes of ``/``: ``format``, ``format_version``, ``gelatina_version``, ``scene`` (TOML text or ""),
+  ``fps``, ``duration``, ``integrator``, ``rtol``, ``atol``, ``mass``, ``gravity``
+- ``/mesh/rest_positions`` (n,3), ``/mesh/tets`` (k,4), ``/mesh/surface_faces`` (f,3), ``/mesh/pinned`` (p,)
+- ``/bodies/name`` (b,), ``/bodies/vertex_start``, ``vertex_count``, ``tet_start``, ``tet_count`` (b,)
+- ``/frames/time`` (F,), ``/frames/positions`` (F,n,3), ``/frames/velocities`` (F,n,3, optional),
+  ``/frames/reactions`` (F,p,3), ``/frames/steps``, ``/frames/rejected`` (F,) cumulative counts,
+  ``/frames/step_size`` (F,) last accepted step
+- ``/energy/{kinetic,elastic,gravitational,dissipated,total}`` (F,)
+- ``/status`` (1,): 0 while running, 1 when the run finished; ``/summary`` attributes once it finished.
+
+The file is written in HDF5's single-writer/multiple-reader mode and flushed after every frame, so
+``/frames/time`` always holds only frames whose data is complete. A frame counts once its time is
+written, and the time is written last.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+from numpy.typing import NDArray
+
+from gelatina import _core
+from gelatina.errors import RecordingError
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "EnergyAudit", "Recording", "RecordingWriter", "load"]
+
+FORMAT = "gelatina-recording"
+FORMAT_VERSION = 1
+#: Energy components stored per frame.
+ENERGY_KEYS = ("kinetic", "elastic", "gravitational", "dissipated", "total")
+#: Denominator floor for the relative audit drift [J], so a body at rest does not divide by zero.
+ENERGY_SCALE_FLOOR = 1e-300
+
+
+@dataclass(frozen=True)
+class EnergyAudit:
+    """Per-frame energies [J], each (F,). ``total = kinetic + elastic + gravitational + dissipated``."""
+
+    kinetic: NDArray[np.float64]
+    elastic: NDArray[np.float64]
+    gravitational: NDArray[np.float64]
+    dissipated: NDArray[np.float64]
+    total: NDArray[np.float64]
+
+    @property
+    def drift(self) -> NDArray[np.float64]:
+        """total − total at the first frame [J]."""
+        return self.total - self.total[0] if self.total.size else self.total
+
+    @property
+    def scale(self) -> float:
+        """Energy that moves around in the run: max over frames of kinetic + elastic + dissipated
+        + |gravitational change| [J]; the reference for relative drift."""
+        if not self.total.size:
+            return 0.0
+        g = np.abs(self.gravitational - self.gravitational[0])
+        return float(np.max(self.kinetic + self.elastic + self.dissipated + g))
+
+    @property
+    def relative_drift(self) -> float:
+        """max |drift| / scale."""
+        if not self.total.size:
+            return 0.0
+        return float(np.max(np.abs(self.drift)) / max(self.scale, ENERGY_SCALE_FLOOR))
+
+
+@dataclass
+class BodyRecord:
+    name: str
+    vertex_start: int
+    vertex_count: int
+    tet_start: int
+    tet_count: int
+
+
+class Recording:
+    """A finished or partial run: rest mesh, per-frame times and positions, energy audit, stats."""
+
+    def __init__(
+        self,
+        *,
+        path: Path | None,
+        attrs: dict[str, Any],
+        rest_positions: NDArray[np.float64],
+        tets: NDArray[np.int64],
+        surface_faces: NDArray[np.int64],
+        pinned: NDArray[np.int64],
+        bodies: list[BodyRecord],
+        times: NDArray[np.float64],
+        positions: NDArray[np.float64],
+        velocities: NDArray[np.float64] | None,
+        reactions: NDArray[np.float64],
+        energy: EnergyAudit,
+        frame_steps: NDArray[np.int64],
+        frame_rejected: NDArray[np.int64],
+        frame_step_size: NDArray[np.float64],
+        stats: dict[str, Any],
+        complete: bool,
+    ) -> None:
+        self.path = path
+        self.attrs = attrs
+        self.rest_positions = rest_positions
+        self.tets = tets
+        self.surface_faces = surface_faces
+        self.pinned = pinned
+        self.bodies = bodies
+        self.times = times
+        self.positions = positions
+        self.velocities = velocities
+        self.reactions = reactions
+        self.energy = energy
+        self.frame_steps = frame_steps
+        self.frame_rejected = frame_rejected
+        self.frame_step_size = frame_step_size
+        self.stats = stats
+        self.complete = complete
+
+    @property
+    def frame_count(self) -> int:
+        return int(self.times.shape[0])
+
+    @property
+    def fps(self) -> float:
+        return float(self.attrs.get("fps", 0.0))
+
+    @property
+    def scene_text(self) -> str:
+        return str(self.attrs.get("scene", ""))
+
+    def body_positions(self, name: str) -> NDArray[np.float64]:
+        """Positions of one body's vertices, (F, n_body, 3)."""
+        for b in self.bodies:
+            if b.name == name:
+                return self.positions[:, b.vertex_start : b.vertex_start + b.vertex_count]
+        raise RecordingError(f"the recording has no body named '{name}'")
+
+    def __repr__(self) -> str:
+        where = f" from {self.path}" if self.path else ""
+        state = "complete" if self.complete else "incomplete"
+        return f"Recording({self.frame_count} frames, {self.rest_positions.shape[0]} vertices, {state}{where})"
+
+
+def _open_for_reading(path: Path) -> h5py.File:
+    if not path.exists():
+        raise RecordingError(f"{path}: no such recording file")
+    if not h5py.is_hdf5(path):
+        raise RecordingError(f"{path}: not a gelatina recording (not an HDF5 file)")
+    try:
+        return h5py.File(path, "r")
+    except OSError:
+        # A writer that was killed leaves the file marked as open for writing; its data is intact
+        # up to the last flush, and a single-writer/multiple-reader open can read it.
+        try:
+            return h5py.File(path, "r", swmr=True, locking=False)
+        except OSError as e:
+            raise RecordingError(f"{path}: the recording is truncated or damaged and cannot be read ({e})") from e
+
+
+def load(path: str | Path) -> Recording:
+    """Reads a recording, complete or left by a killed run (then ``complete`` is False)."""
+    p = Path(path)
+    with _open_for_reading(p) as f:
+        try:
+            if f.attrs.get("format") != FORMAT:
+                raise RecordingError(f"{p}: not a gelatina recording (an HDF5 file without the '{FORMAT}' marker)")
+            version = int(f.attrs["format_version"])
+            if version > FORMAT_VERSION:
+                raise RecordingError(
+                    f"{p}: recording format version {version} is newer than this gelatina reads ({FORMAT_VERSION})"
+                )
+            attrs = {k: _plain(v) for k, v in f.attrs.items()}
+            frames = f["frames"]
+            count = int(frames["time"].shape[0])
+            for name in ("positions", "reactions", "steps"):
+                count = min(count, int(frames[name].shape[0]))
+            energy = f["energy"]
+            count = min(count, *(int(energy[k].shape[0]) for k in ENERGY_KEYS))
+            bodies_group = f["bodies"]
+            bodies = [
+                BodyRecord(
+                    name=n.decode() if isinstance(n, bytes) else str(n),
+                    vertex_start=int(bodies_group["vertex_start"][i]),
+                    vertex_count=int(bodies_group["vertex_count"][i]),
+                    tet_start=int(bodies_group["tet_start"][i]),
+                    tet_count=int(bodies_group["tet_count"][i]),
+                )
+                for i, n in enumerate(bodies_group["name"][()])
+            ]
+            status = int(f["status"][0])
+            summary = {k: _plain(v) for k, v in f["summary"].attrs.items()} if "summary" in f else {}
+            velocities = frames["velocities"][:count] if "velocities" in frames else None
+            return Recording(
+                path=p,
+                attrs=attrs,
+                rest_positions=f["mesh/rest_positions"][()],
+                tets=f["mesh/tets"][()],
+                surface_faces=f["mesh/surface_faces"][()],
+                pinned=f["mesh/pinned"][()],
+                bodies=bodies,
+                times=frames["time"][:count],
+                positions=frames["positions"][:count],
+                velocities=velocities,
+                reactions=frames["reactions"][:count],
+                energy=EnergyAudit(*(energy[k][:count] for k in ENERGY_KEYS)),
+                frame_steps=frames["steps"][:count],
+                frame_rejected=frames["rejected"][:count],
+                frame_step_size=frames["step_size"][:count],
+                stats=summary,
+                complete=status == 1 and bool(summary),
+            )
+        except KeyError as e:
+            raise RecordingError(f"{p}: the recording is truncated or damaged: missing {e}") from e
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return v
+
+
+class RecordingWriter:
+    """Writes a recording frame by frame (see the module docstring for the layout)."""
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        rest_positions: NDArray[np.float64],
+        tets: NDArray[np.int64],
+        surface_faces: NDArray[np.int64],
+        pinned: list[int],
+        bodies: list[tuple[str, int, int, int, int]],
+        attrs: dict[str, Any],
+        store_velocities: bool,
+    ) -> None:
+        self.path = path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.file = h5py.File(path, "w", libver="latest")
+        except OSError as e:
+            raise RecordingError(f"{path}: cannot create the recording file ({e})") from e
+        f = self.file
+        f.attrs["format"] = FORMAT
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["gelatina_version"] = _core.__version__
+        for k, v in attrs.items():
+            f.attrs[k] = v
+        n = rest_positions.shape[0]
+        p = len(pinned)
+        mesh = f.create_group("mesh")
+        mesh["rest_positions"] = rest_positions
+        mesh["tets"] = tets
+        mesh["surface_faces"] = surface_faces
+        mesh["pinned"] = np.asarray(pinned, dtype=np.int64)
+        g = f.create_group("bodies")
+        g["name"] = np.array([b[0] for b in bodies], dtype=h5py.string_dtype())
+        for i, key in enumerate(("vertex_start", "vertex_count", "tet_start", "tet_count"), start=1):
+            g[key] = np.array([b[i] for b in bodies], dtype=np.int64)
+        frames = f.create_group("frames")
+        self._series: dict[str, h5py.Dataset] = {}
+
+        def series(group: h5py.Group, name: str, shape: tuple[int, ...], dtype: Any) -> None:
+            self._series[f"{group.name.strip('/')}/{name}"] = group.create_dataset(
+                name, shape=(0, *shape), maxshape=(None, *shape), chunks=(1, *shape) if shape else (256,), dtype=dtype
+            )
+
+        series(frames, "positions", (n, 3), np.float64)
+        if store_velocities:
+            series(frames, "velocities", (n, 3), np.float64)
+        series(frames, "reactions", (p, 3), np.float64)
+        series(frames, "steps", (), np.int64)
+        series(frames, "rejected", (), np.int64)
+        series(frames, "step_size", (), np.float64)
+        energy = f.create_group("energy")
+        for key in ENERGY_KEYS:
+            series(energy, key, (), np.float64)
+        # The time goes last in every frame: its length is the count of complete frames.
+        series(frames, "time", (), np.float64)
+        f.create_dataset("status", data=np.zeros(1, dtype=np.int8))
+        f.swmr_mode = True
+        self.frame_count = 0
+
+    def append(self, values: dict[str, Any]) -> None:
+        """Appends one frame: keys are the series names ('frames/positions', 'energy/kinetic', …)."""
+        k = self.frame_count
+        for name, ds in self._series.items():
+            if name == "frames/time":
+                continue
+            ds.resize(k + 1, axis=0)
+            ds[k] = values[name]
+        t = self._series["frames/time"]
+        t.resize(k + 1, axis=0)
+        t[k] = values["frames/time"]
+        self.file.flush()
+        self.frame_count += 1
+
+    def finish(self, summary: dict[str, Any]) -> None:
+        """Marks the run complete and stores its summary."""
+        self.file["status"][0] = 1
+        self.file.close()
+        with h5py.File(self.path, "r+") as f:
+            s = f.create_group("summary")
+            for k, v in summary.items():
+                s.attrs[k] = json.dumps(v) if isinstance(v, dict | list) else v
+
+    def abort(self) -> None:
+        """Closes the file after an error, keeping the frames written."""
+        if self.file.id.valid:
+            self.file.close()

@@ -1,0 +1,164 @@
+"""The run loop: advance the engine to each frame time, audit, and record."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from gelatina import _core
+from gelatina.errors import GelatinaError
+from gelatina.recording import ENERGY_KEYS, EnergyAudit, Recording, RecordingWriter, load
+
+if TYPE_CHECKING:
+    from gelatina.model import Model
+    from gelatina.scene import Scene
+
+__all__ = ["Progress", "frame_times", "run"]
+
+#: Frame times within this fraction of a frame of the duration count as reaching it.
+FRAME_TIME_SLACK = 1e-9
+
+
+class Progress(Protocol):
+    """Receives one call per frame (for progress bars)."""
+
+    def __call__(self, frame: int, frame_count: int, t: float, stats: dict[str, float]) -> None: ...
+
+
+def frame_times(duration: float, fps: float) -> np.ndarray:
+    """Frame times k / fps for k = 0 … floor(duration · fps): 1.8 s at 60 fps gives 109 frames."""
+    if not (math.isfinite(duration) and duration > 0):
+        raise GelatinaError(f"duration = {duration} is invalid: use a positive number of seconds")
+    if not (math.isfinite(fps) and fps > 0):
+        raise GelatinaError(f"fps = {fps} is invalid: use a positive number of frames per second")
+    count = math.floor(duration * fps + FRAME_TIME_SLACK) + 1
+    return np.arange(count, dtype=np.float64) / fps
+
+
+def run(
+    scene: Scene,
+    model: Model,
+    *,
+    duration: float,
+    fps: float,
+    integrator: str,
+    rtol: float,
+    atol: float,
+    max_step: float | None,
+    fixed_step: float | None,
+    output: str | Path | None,
+    store_velocities: bool,
+    progress: Progress | None,
+) -> Recording:
+    """Simulates `model` and returns its recording (written frame by frame to `output` if given)."""
+    times = frame_times(duration, fps)
+    sim = _core.Simulator(model._core, integrator, rtol, atol, max_step, fixed_step)
+    sim.set_stop_time(float(times[-1]))
+    attrs: dict[str, Any] = {
+        "scene": scene.source_text or "",
+        "fps": float(fps),
+        "duration": float(times[-1]),
+        "integrator": integrator,
+        "rtol": float(rtol),
+        "atol": float(atol),
+        "mass": scene.mass,
+        "gravity": np.asarray(scene.gravity, dtype=np.float64),
+    }
+    pinned = model.pinned_vertices
+    from gelatina.mesh import TetMesh
+
+    surface = TetMesh(model.rest_positions, model.tets).surface.faces
+    writer = None
+    if output is not None:
+        writer = RecordingWriter(
+            Path(output),
+            rest_positions=model.rest_positions,
+            tets=model.tets,
+            surface_faces=surface,
+            pinned=pinned,
+            bodies=model._core.bodies,
+            attrs=attrs,
+            store_velocities=store_velocities,
+        )
+    series: dict[str, list[Any]] = {}
+    start = time.perf_counter()
+    try:
+        for k, t in enumerate(times):
+            sim.advance_to(float(t))
+            audit = sim.audit()
+            stats = sim.stats()
+            frame: dict[str, Any] = {
+                "frames/time": float(t),
+                "frames/positions": sim.positions(),
+                "frames/reactions": sim.reactions() if pinned else np.zeros((0, 3)),
+                "frames/steps": int(stats["steps"]),
+                "frames/rejected": int(stats["rejected"]),
+                "frames/step_size": float(stats["last_step"]),
+            }
+            if store_velocities:
+                frame["frames/velocities"] = sim.velocities()
+            for key in ENERGY_KEYS:
+                frame[f"energy/{key}"] = audit[key]
+            if writer is not None:
+                writer.append(frame)
+            else:
+                for name, value in frame.items():
+                    series.setdefault(name, []).append(value)
+            if progress is not None:
+                progress(k, len(times), float(t), stats)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    wall = time.perf_counter() - start
+    stats = sim.stats()
+    summary: dict[str, Any] = {
+        "steps": int(stats["steps"]),
+        "rejected": int(stats["rejected"]),
+        "rejected_error": int(stats["rejected_error"]),
+        "rejected_stage": int(stats["rejected_stage"]),
+        "rhs_evaluations": int(stats["rhs_evaluations"]),
+        "min_step": float(stats["min_step"]),
+        "max_step": float(stats["max_step"]),
+        "wall_time": wall,
+        "frames": len(times),
+    }
+    if writer is not None:
+        recording = load(Path(output))  # type: ignore[arg-type]
+        energy = recording.energy
+        summary["audit_drift"] = float(np.max(np.abs(energy.drift)))
+        summary["audit_relative_drift"] = energy.relative_drift
+        writer.finish(summary)
+        return load(Path(output))  # type: ignore[arg-type]
+    energy = EnergyAudit(*(np.asarray(series[f"energy/{k}"], dtype=np.float64) for k in ENERGY_KEYS))
+    summary["audit_drift"] = float(np.max(np.abs(energy.drift)))
+    summary["audit_relative_drift"] = energy.relative_drift
+    return Recording(
+        path=None,
+        attrs=attrs,
+        rest_positions=model.rest_positions,
+        tets=model.tets,
+        surface_faces=surface,
+        pinned=np.asarray(pinned, dtype=np.int64),
+        bodies=[_body(b) for b in model._core.bodies],
+        times=np.asarray(series["frames/time"]),
+        positions=np.stack(series["frames/positions"]),
+        velocities=np.stack(series["frames/velocities"]) if store_velocities else None,
+        reactions=np.stack(series["frames/reactions"]),
+        energy=energy,
+        frame_steps=np.asarray(series["frames/steps"], dtype=np.int64),
+        frame_rejected=np.asarray(series["frames/rejected"], dtype=np.int64),
+        frame_step_size=np.asarray(series["frames/step_size"]),
+        stats=summary,
+        complete=True,
+    )
+
+
+def _body(b: tuple[str, int, int, int, int]) -> Any:
+    from gelatina.recording import BodyRecord
+
+    return BodyRecord(*b)

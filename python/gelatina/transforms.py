@@ -1,0 +1,44 @@
+"""Rotations given the ways users write them."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gelatina.errors import GelatinaError
+
+#: A rotation matrix is accepted when |RᵀR − I| and |det R − 1| are below this.
+ORTHONORMAL_TOLERANCE = 1e-9
+
+
+def euler_degrees(angles: Sequence[float]) -> NDArray[np.float64]:
+    """Rotation matrix for extrinsic rotations about x, then y, then z, by `angles` in degrees."""
+    ax, ay, az = np.radians(np.asarray(angles, dtype=np.float64))
+    cx, sx, cy, sy, cz, sz = np.cos(ax), np.sin(ax), np.cos(ay), np.sin(ay), np.cos(az), np.sin(az)
+    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return np.asarray(rz @ ry @ rx, dtype=np.float64)
+
+
+def rotation_matrix(rotation: ArrayLike | None) -> NDArray[np.float64]:
+    """A 3×3 rotation from None (identity), three Euler angles in degrees (x, y, z), or a matrix."""
+    if rotation is None:
+        return np.eye(3)
+    r = np.asarray(rotation, dtype=np.float64)
+    if r.shape == (3,):
+        return euler_degrees(r.tolist())
+    if r.shape == (3, 3):
+        if not np.all(np.isfinite(r)):
+            raise GelatinaError("rotation matrix has non-finite entries")
+        if (
+            np.abs(r.T @ r - np.eye(3)).max() > ORTHONORMAL_TOLERANCE
+            or abs(np.linalg.det(r) - 1) > ORTHONORMAL_TOLERANCE
+        ):
+            raise GelatinaError("rotation matrix must be orthonormal with determinant +1")
+        return r
+    raise GelatinaError(
+        f"rotation must be three Euler angles in degrees (about x, y, z) or a 3×3 matrix; got shape {r.shape}"
+    )
