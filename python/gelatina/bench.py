@@ -13,6 +13,7 @@ from __future__ import annotations
 import statistics
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 from rich.console import Console
@@ -71,8 +72,9 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
 
             def once(integrator: str = integrator, rtol: float = rtol, stats: dict[str, Any] = stats) -> float:
                 start = time.perf_counter()
-                rec = scene.simulate(1.8, 60, integrator=integrator, rtol=rtol, atol=rtol * 1e-3, model=model,
-                                     store_velocities=False)
+                rec = scene.simulate(
+                    1.8, 60, integrator=integrator, rtol=rtol, atol=rtol * 1e-3, model=model, store_velocities=False
+                )
                 elapsed = time.perf_counter() - start
                 stats.update(rec.stats, drift=rec.energy.relative_drift)
                 return elapsed
@@ -92,12 +94,21 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
             build_times.append(time.perf_counter() - start)
         k = m.tet_count
         evaluations = max(3, int(2e7 // k)) if not quick else max(2, int(2e6 // k))
-        per_thread = []
-        for threads in (1, 2):
-            per_thread.append(_median(lambda m=m, t=threads: _core.bench_force_loop(m._core, evaluations, t), repeats))
-        solve = _median(lambda m=m: _core.bench_mass_solve(m._core, max(2, evaluations // 4)), repeats)
-        size_rows.append((label, k, m.vertex_count, statistics.median(build_times), per_thread[0] / k * 1e9,
-                          per_thread[1] / k * 1e9, solve, solve / per_thread[1], m._core.mass_factor_nnz))
+        per_thread = [_median(partial(_core.bench_force_loop, m._core, evaluations, t), repeats) for t in (1, 2)]
+        solve = _median(partial(_core.bench_mass_solve, m._core, max(2, evaluations // 4)), repeats)
+        size_rows.append(
+            (
+                label,
+                k,
+                m.vertex_count,
+                statistics.median(build_times),
+                per_thread[0] / k * 1e9,
+                per_thread[1] / k * 1e9,
+                solve,
+                solve / per_thread[1],
+                m._core.mass_factor_nnz,
+            )
+        )
     results["sizes"] = size_rows
     stream_after = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
     results["stream"] = (stream_before, stream_after)
@@ -109,16 +120,27 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
         t.add_row(integrator, f"{rtol:g}", f"{wall:.4f}", str(steps), str(rejected), f"{drift:.1e}")
     console.print(t)
     t = Table(title="size sweep: box meshes, one face clamped, 6 tets per cell")
-    for col in ("size", "tets", "vertices", "build+factorize [s]", "force loop 1 thread [ns/tet]",
-                "2 threads [ns/tet]", "mass solve [s]", "solve / force loop", "nnz(L)"):
+    for col in (
+        "size",
+        "tets",
+        "vertices",
+        "build+factorize [s]",
+        "force loop 1 thread [ns/tet]",
+        "2 threads [ns/tet]",
+        "mass solve [s]",
+        "solve / force loop",
+        "nnz(L)",
+    ):
         t.add_column(col, justify="right")
     for label, k, n, build, ns1, ns2, solve, ratio, nnz in size_rows:
-        t.add_row(label, str(k), str(n), f"{build:.3f}", f"{ns1:.1f}", f"{ns2:.1f}", f"{solve:.2e}", f"{ratio:.2f}", str(nnz))
+        t.add_row(
+            label, str(k), str(n), f"{build:.3f}", f"{ns1:.1f}", f"{ns2:.1f}", f"{solve:.2e}", f"{ratio:.2f}", str(nnz)
+        )
     console.print(t)
     (b1, b2), (a1, a2) = stream_before, stream_after
     console.print(
-        f"machine baseline (triad over {STREAM_MEGABYTES} MB arrays): {b1 / 1e9:.1f} / {b2 / 1e9:.1f} GB/s on 1 / 2 threads "
-        f"before, {a1 / 1e9:.1f} / {a2 / 1e9:.1f} GB/s after; a force-loop tet reads and writes about 200 bytes, so the "
-        f"bandwidth bound is near {200 / b2 * 1e9:.1f} ns/tet on 2 threads"
+        f"machine baseline (triad over {STREAM_MEGABYTES} MB arrays): {b1 / 1e9:.1f} / {b2 / 1e9:.1f} GB/s "
+        f"on 1 / 2 threads before, {a1 / 1e9:.1f} / {a2 / 1e9:.1f} GB/s after; a force-loop tet reads and writes "
+        f"about 200 bytes, so the bandwidth bound is near {200 / b2 * 1e9:.1f} ns/tet on 2 threads"
     )
     return results

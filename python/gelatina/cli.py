@@ -30,7 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"gelatina {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    run = sub.add_parser("run", help="simulate a scene file and write a recording", description="Simulate a scene file.")
+    run = sub.add_parser(
+        "run", help="simulate a scene file and write a recording", description="Simulate a scene file."
+    )
     run.add_argument("scene", type=Path, help="scene file (.toml)")
     run.add_argument("-o", "--output", type=Path, help="recording to write (.h5); default: the scene's output")
     run.add_argument("--duration", type=float, help="simulated seconds (overrides the scene)")
@@ -55,7 +57,7 @@ def _run(args: argparse.Namespace) -> int:
     from gelatina.progress import RunProgress
     from gelatina.scene import Scene
 
-    console = Console(stderr=True)
+    console = Console(stderr=True, soft_wrap=True)
     scene = Scene.from_toml(args.scene)
     s = scene.settings
     options: dict[str, Any] = {
@@ -100,7 +102,10 @@ def _info(args: argparse.Namespace) -> int:
     a = rec.attrs
     t.add_row("gelatina", f"{a.get('gelatina_version')} (format {a.get('format_version')})")
     t.add_row("state", "complete" if rec.complete else "incomplete (the run was interrupted)")
-    t.add_row("mesh", f"{rec.rest_positions.shape[0]} vertices, {rec.tets.shape[0]} tets, {rec.surface_faces.shape[0]} surface faces")
+    t.add_row(
+        "mesh",
+        f"{rec.rest_positions.shape[0]} vertices, {rec.tets.shape[0]} tets, {rec.surface_faces.shape[0]} surface faces",
+    )
     t.add_row("bodies", ", ".join(f"{b.name} ({b.vertex_count} vertices, {b.tet_count} tets)" for b in rec.bodies))
     t.add_row("pinned", f"{rec.pinned.shape[0]} vertices")
     if rec.frame_count:

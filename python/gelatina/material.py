@@ -40,7 +40,9 @@ class Material:
     ) -> None:
         if model not in MODELS:
             raise GelatinaError(f"unknown material model '{model}'; valid models are {', '.join(map(repr, MODELS))}")
-        given = {k for k, v in {"alpha": alpha, "beta": beta, "young": young, "poisson": poisson}.items() if v is not None}
+        given = {
+            k for k, v in {"alpha": alpha, "beta": beta, "young": young, "poisson": poisson}.items() if v is not None
+        }
         if given not in [set(s) for s in MODELS[model]]:
             options = " or ".join(" and ".join(s) for s in MODELS[model])
             raise GelatinaError(f"material '{model}' takes {options}; got {', '.join(sorted(given)) or 'none'}")
@@ -103,7 +105,7 @@ class Material:
         """ψ(C) [J/m³] for deformation gradients C of shape (k, 3, 3) (or one (3, 3)); shape (k,)."""
         c, single = _as_stack(C)
         psi = self._core.energy_density(c)
-        return psi[0] if single else psi  # type: ignore[no-any-return]
+        return psi[0] if single else psi
 
     def stress(self, C: ArrayLike) -> NDArray[np.float64]:
         """First Piola–Kirchhoff stress P = ∂ψ/∂C [Pa], shape (k, 3, 3)."""

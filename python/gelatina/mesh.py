@@ -45,9 +45,12 @@ class TetMesh:
     def __init__(self, vertices: ArrayLike, tets: ArrayLike, *, drop_unreferenced: bool = False) -> None:
         v = np.ascontiguousarray(vertices, dtype=np.float64)
         t_in = np.asarray(tets)
-        if t_in.size and not np.issubdtype(t_in.dtype, np.integer):
-            if not np.all(np.isfinite(t_in)) or np.any(t_in != np.round(t_in)):
-                raise GelatinaError("tets must hold integer vertex indices")
+        if (
+            t_in.size
+            and not np.issubdtype(t_in.dtype, np.integer)
+            and (not np.all(np.isfinite(t_in)) or np.any(t_in != np.round(t_in)))
+        ):
+            raise GelatinaError("tets must hold integer vertex indices")
         t = np.ascontiguousarray(t_in, dtype=np.int64)
         if v.ndim != 2 or v.shape[1] != 3:
             raise GelatinaError(f"vertices must have shape (n, 3); got {v.shape}")

@@ -181,4 +181,3 @@ class Scene:
         from gelatina.scene_file import load_scene
 
         return load_scene(Path(path))
-

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+import tomllib
 
 from gelatina.errors import GelatinaError, SceneError
 from gelatina.material import MODELS, Material
@@ -264,7 +265,9 @@ def parse_scene(text: str, path: Path) -> Scene:
 
 def _mesh(ctx: _Context, raw: Any, where: str, scene_path: Path) -> TetMesh:
     if not isinstance(raw, dict):
-        raise ctx.error(where, f"expected a table such as {{ primitive = \"torus\" }} or {{ file = \"bar.msh\" }}; got {raw!r}")
+        raise ctx.error(
+            where, f'expected a table such as {{ primitive = "torus" }} or {{ file = "bar.msh" }}; got {raw!r}'
+        )
     try:
         if "file" in raw:
             opts = _table(ctx, raw, where, FILE_MESH_KEYS)
@@ -274,13 +277,17 @@ def _mesh(ctx: _Context, raw: Any, where: str, scene_path: Path) -> TetMesh:
         if kind not in MESH_KEYS:
             raise ctx.error(
                 f"{where}.primitive",
-                f"must be one of {', '.join(map(repr, MESH_KEYS))}, or give file = \"...\"; got {kind!r}",
+                f'must be one of {", ".join(map(repr, MESH_KEYS))}, or give file = "..."; got {kind!r}',
             )
         opts = _table(ctx, {k: v for k, v in raw.items() if k != "primitive"}, where, MESH_KEYS[kind])
         if kind == "torus":
             return torus(**opts)
         if kind == "box":
-            return box(**{k: tuple(v) if isinstance(v, list) else v for k, v in opts.items()})
+            return box(
+                size=tuple(opts.get("size", (1.0, 1.0, 1.0))),
+                cells=tuple(opts.get("cells", (1, 1, 1))),
+                tets_per_cube=opts.get("tets_per_cube", 6),
+            )
         return single_tet(**opts)
     except SceneError:
         raise

@@ -87,11 +87,13 @@ fn bench_stream(py: Python<'_>, megabytes: usize, repeats: usize, threads: usize
         let c = vec![2.0f64; n];
         let mut a = vec![0.0f64; n];
         pool.install(|| {
-            let triad = |a: &mut [f64]| a.par_chunks_mut(1 << 16).zip(b.par_chunks(1 << 16)).zip(c.par_chunks(1 << 16)).for_each(|((a, b), c)| {
-                for ((ai, bi), ci) in a.iter_mut().zip(b).zip(c) {
-                    *ai = bi + 3.0 * ci;
-                }
-            });
+            let triad = |a: &mut [f64]| {
+                a.par_chunks_mut(1 << 16).zip(b.par_chunks(1 << 16)).zip(c.par_chunks(1 << 16)).for_each(|((a, b), c)| {
+                    for ((ai, bi), ci) in a.iter_mut().zip(b).zip(c) {
+                        *ai = bi + 3.0 * ci;
+                    }
+                })
+            };
             triad(&mut a);
             let start = Instant::now();
             for _ in 0..repeats {

@@ -90,7 +90,8 @@ fn box_mesh(py: Python<'_>, size: (f64, f64, f64), cells: (usize, usize, usize),
         6 => TetsPerCube::Six,
         other => return Err(GelatinaError::new_err(format!("tets_per_cube = {other} is invalid: use 5 or 6"))),
     };
-    let m = mesh::box_grid(&BoxParams { size: [size.0, size.1, size.2], cells: [cells.0, cells.1, cells.2], tets_per_cube }).map_err(to_py)?;
+    let m =
+        mesh::box_grid(&BoxParams { size: [size.0, size.1, size.2], cells: [cells.0, cells.1, cells.2], tets_per_cube }).map_err(to_py)?;
     Ok(mesh_to_arrays(py, &m))
 }
 

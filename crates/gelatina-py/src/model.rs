@@ -145,7 +145,12 @@ impl Model {
 
     /// Elastic (and, with v, viscous) forces [N] on each vertex, shape (n,3).
     #[pyo3(signature = (x, v=None))]
-    fn elastic_forces<'py>(&self, py: Python<'py>, x: PyReadonlyArray2<'py, f64>, v: Option<PyReadonlyArray2<'py, f64>>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn elastic_forces<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray2<'py, f64>,
+        v: Option<PyReadonlyArray2<'py, f64>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.inner.vertex_count();
         let x = read_positions(&x, n, "x")?;
         let v = match v {
@@ -194,7 +199,12 @@ impl Model {
     }
 
     /// Reaction forces [N] of the pins, shape (pins, 3), at state (x, v).
-    fn pin_reactions<'py>(&self, py: Python<'py>, x: PyReadonlyArray2<'py, f64>, v: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn pin_reactions<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray2<'py, f64>,
+        v: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.inner.vertex_count();
         let (x, v) = (read_positions(&x, n, "x")?, read_positions(&v, n, "v")?);
         let mut ws = DynamicsWorkspace::new(&self.inner);

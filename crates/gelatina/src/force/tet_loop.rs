@@ -59,7 +59,7 @@ fn corner_forces_of_tet(model: &Model, tet: usize, x: &[Vec3], v: &[Vec3], out: 
     let h: Mat3 = dedc * rest.inverse_edges.transpose();
     let (h0, h1, h2) = (h.column(0).into_owned(), h.column(1).into_owned(), h.column(2).into_owned());
     *out = [h0 + h1 + h2, -h0, -h1, -h2];
-    (power, !(det > 0.0))
+    (power, det.is_nan() || det <= 0.0)
 }
 
 /// Computes elastic + viscous corner forces [N] of every tet into `corner_force`

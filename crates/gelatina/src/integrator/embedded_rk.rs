@@ -58,6 +58,7 @@ impl EmbeddedRk {
 
     /// Attempts a step of size `h` from `(t, y)` with `f0 = f(t, y)`. With `check_error` false
     /// (fixed steps) the error test is skipped.
+    #[allow(clippy::too_many_arguments)] // the step's inputs, passed as arguments as in the engine's style
     pub fn attempt<S: OdeSystem>(
         &mut self,
         sys: &mut S,
@@ -111,12 +112,12 @@ impl EmbeddedRk {
 
     fn error_norm(&self, dim: usize, y: &[f64], h: f64, tol: &Tolerances) -> f64 {
         let mut sum = 0.0;
-        for m in 0..dim {
+        for (m, (y0, y1)) in y[..dim].iter().zip(&self.y_new[..dim]).enumerate() {
             let mut e = 0.0;
             for (j, &w) in self.tableau.e.iter().enumerate() {
                 e += w * self.k[j][m];
             }
-            let scale = tol.atol + tol.rtol * y[m].abs().max(self.y_new[m].abs());
+            let scale = tol.atol + tol.rtol * y0.abs().max(y1.abs());
             sum += (h * e / scale).powi(2);
         }
         (sum / dim.max(1) as f64).sqrt()

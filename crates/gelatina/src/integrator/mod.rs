@@ -91,7 +91,7 @@ impl Tolerances {
         if !(self.atol.is_finite() && self.atol > 0.0) {
             return bad("atol", self.atol, "use a positive absolute tolerance, such as 1e-9");
         }
-        if !(self.max_step > 0.0) {
+        if self.max_step.is_nan() || self.max_step <= 0.0 {
             return bad("max_step", self.max_step, "use a positive step size in seconds");
         }
         if let Some(h) = self.fixed_step {

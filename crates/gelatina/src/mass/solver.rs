@@ -25,7 +25,7 @@ pub struct MassSolver {
 
 #[derive(Debug)]
 enum Method {
-    Cholesky { symbolic: SymbolicCholesky<usize>, l_values: Vec<f64> },
+    Cholesky { symbolic: Box<SymbolicCholesky<usize>>, l_values: Vec<f64> },
     Lumped { inverse_mass: Vec<f64> },
 }
 
@@ -88,7 +88,7 @@ impl MassSolver {
                 Default::default(),
             )
             .map_err(|e| GelatinaError::Factorization(format!("{e:?} (is every tet's mass positive?)")))?;
-        Ok(Method::Cholesky { symbolic, l_values })
+        Ok(Method::Cholesky { symbolic: Box::new(symbolic), l_values })
     }
 
     /// Number of stored entries of the Cholesky factor (0 for lumped mass).

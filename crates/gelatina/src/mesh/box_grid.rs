@@ -42,7 +42,7 @@ const SIX: [[usize; 4]; 6] = [[0, 1, 3, 7], [0, 1, 5, 7], [0, 2, 3, 7], [0, 2, 6
 /// Vertices are numbered x fastest, then y, then z.
 pub fn box_grid(params: &BoxParams) -> Result<TetMesh, MeshError> {
     let [nx, ny, nz] = params.cells;
-    if params.cells.iter().any(|&c| c == 0) {
+    if params.cells.contains(&0) {
         return Err(MeshError::InvalidParameter {
             name: "cells",
             value: format!("{:?}", params.cells),
