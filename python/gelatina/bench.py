@@ -106,6 +106,7 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
                 per_thread[1] / k * 1e9,
                 solve,
                 solve / per_thread[1],
+                m._core.mass_solve_method,
                 m._core.mass_factor_nnz,
             )
         )
@@ -129,12 +130,13 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
         "2 threads [ns/tet]",
         "mass solve [s]",
         "solve / force loop",
+        "mass solver",
         "nnz(L)",
     ):
         t.add_column(col, justify="right")
-    for label, k, n, build, ns1, ns2, solve, ratio, nnz in size_rows:
+    for label, k, n, build, ns1, ns2, solve, ratio, method, nnz in size_rows:
         t.add_row(
-            label, str(k), str(n), f"{build:.3f}", f"{ns1:.1f}", f"{ns2:.1f}", f"{solve:.2e}", f"{ratio:.2f}", str(nnz)
+            label, str(k), str(n), f"{build:.3f}", f"{ns1:.1f}", f"{ns2:.1f}", f"{solve:.2e}", f"{ratio:.2f}", method, str(nnz)
         )
     console.print(t)
     (b1, b2), (a1, a2) = stream_before, stream_after

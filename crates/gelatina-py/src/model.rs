@@ -131,6 +131,12 @@ impl Model {
         (rows.into_pyarray(py), cols.into_pyarray(py), m.val.clone().into_pyarray(py))
     }
 
+    /// How the free mass block is solved: "cholesky", "chebyshev" or "lumped".
+    #[getter]
+    fn mass_solve_method(&self) -> &'static str {
+        self.inner.mass_solver.method_name()
+    }
+
     /// Number of stored entries in the Cholesky factor of the free mass block.
     #[getter]
     fn mass_factor_nnz(&self) -> usize {

@@ -2,7 +2,7 @@
 
 use crate::error::{GelatinaError, Result};
 use crate::force::VertexIncidence;
-use crate::mass::{MassKind, MassMatrix, MassSolver};
+use crate::mass::{MassKind, MassMatrix, MassSolveMethod, MassSolver};
 use crate::material::Material;
 use crate::mesh::TetMesh;
 use crate::state::State;
@@ -134,6 +134,7 @@ impl Model {
 pub struct ModelBuilder {
     gravity: Vec3,
     mass_kind: MassKind,
+    mass_solve: MassSolveMethod,
     bodies: Vec<(Body, TetMesh, Material)>,
     pinned: Vec<usize>,
 }
@@ -141,12 +142,24 @@ pub struct ModelBuilder {
 impl ModelBuilder {
     /// A builder with gravitational acceleration `gravity` [m/s²].
     pub fn new(gravity: [f64; 3]) -> Self {
-        ModelBuilder { gravity: Vec3::from(gravity), mass_kind: MassKind::Consistent, bodies: Vec::new(), pinned: Vec::new() }
+        ModelBuilder {
+            gravity: Vec3::from(gravity),
+            mass_kind: MassKind::Consistent,
+            mass_solve: MassSolveMethod::Auto,
+            bodies: Vec::new(),
+            pinned: Vec::new(),
+        }
     }
 
     /// Chooses the consistent (default) or lumped mass matrix.
     pub fn mass_kind(&mut self, kind: MassKind) -> &mut Self {
         self.mass_kind = kind;
+        self
+    }
+
+    /// Chooses how the consistent mass is solved (default: by size).
+    pub fn mass_solve(&mut self, method: MassSolveMethod) -> &mut Self {
+        self.mass_solve = method;
         self
     }
 
@@ -260,7 +273,7 @@ impl ModelBuilder {
         if pinned_vertices.len() == n {
             return Err(GelatinaError::Model("every vertex is pinned; nothing would move".into()));
         }
-        let mass_solver = MassSolver::new(&mass, &vertex_pinned)?;
+        let mass_solver = MassSolver::new(&mass, &vertex_pinned, self.mass_solve)?;
         let vertex_gravity_force = mass.lumped.iter().map(|&m| self.gravity * m).collect();
         let incidence = VertexIncidence::new(n, &tet_vertices);
         Ok(Model {

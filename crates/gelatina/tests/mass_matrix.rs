@@ -3,7 +3,7 @@
 mod common;
 
 use gelatina::force::DynamicsWorkspace;
-use gelatina::mass::MassKind;
+use gelatina::mass::{MassKind, MassSolveMethod};
 use gelatina::mesh::{torus, TorusParams};
 use gelatina::{ModelBuilder, Vec3};
 
@@ -55,5 +55,30 @@ fn solve_inverts_the_free_block() {
                 assert!((ma[i] - f[i]).norm() < 1e-10, "vertex {i}: {} vs {}", ma[i], f[i]);
             }
         }
+    }
+}
+
+#[test]
+fn chebyshev_solve_matches_cholesky_to_its_tolerance() {
+    let mesh =
+        gelatina::mesh::box_grid(&gelatina::mesh::BoxParams { size: [2.0, 1.0, 1.0], cells: [8, 4, 4], ..Default::default() }).unwrap();
+    let mut solutions = Vec::new();
+    for method in [MassSolveMethod::Cholesky, MassSolveMethod::Chebyshev] {
+        let mut b = ModelBuilder::new([0.0; 3]);
+        b.mass_solve(method);
+        let body = b.add_body("box", mesh.clone(), common::torus_material()).unwrap();
+        b.pin(body, &[0, 1, 2]).unwrap();
+        let model = b.finalize().unwrap();
+        let f: Vec<Vec3> = (0..model.vertex_count()).map(|i| Vec3::new((i as f64).sin(), 1.0, (0.3 * i as f64).cos())).collect();
+        let mut a = vec![Vec3::zeros(); model.vertex_count()];
+        let mut ws = DynamicsWorkspace::new(&model);
+        model.mass_solver.solve(&f, &mut a, &mut ws.mass);
+        solutions.push(a);
+    }
+    let scale = solutions[0].iter().map(|a| a.norm()).fold(0.0, f64::max);
+    for (c, k) in solutions[0].iter().zip(&solutions[1]) {
+        // The iteration's bound is in the preconditioned energy norm; per component it may be larger by
+        // the spread of the lumped masses and κ = 5: allow two decades on top of the tolerance.
+        assert!((c - k).norm() <= 5.0 * gelatina::mass::CHEBYSHEV_TOLERANCE * scale * 100.0, "{c} vs {k}");
     }
 }

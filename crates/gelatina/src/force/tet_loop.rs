@@ -45,7 +45,7 @@ fn corner_forces_of_tet(model: &Model, tet: usize, x: &[Vec3], v: &[Vec3], out: 
     let cof = cofactor(&c);
     let det = c.column(0).dot(&cof.column(0));
     // V0 P: the elastic part of ∂E/∂C.
-    let mut dedc = material.elastic.stress(&c) * rest.volume;
+    let mut dedc = material.elastic.stress_with_cofactor(&c, &cof, det) * rest.volume;
     let mut power = 0.0;
     if material.is_viscous() {
         let c_dot = edge_matrix(v[i0], v[i1], v[i2], v[i3]) * rest.inverse_edges;

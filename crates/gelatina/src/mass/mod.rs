@@ -5,4 +5,4 @@ mod matrix;
 mod solver;
 
 pub use matrix::{MassKind, MassMatrix};
-pub use solver::{MassSolveWorkspace, MassSolver};
+pub use solver::{MassSolveMethod, MassSolveWorkspace, MassSolver, CHEBYSHEV_TOLERANCE, CHOLESKY_MAX_FREE_VERTICES};

@@ -1,15 +1,24 @@
 //! Solving `M_ff a_f = F_f` for the free (unpinned) vertices.
 //!
-//! The free block of the scalar matrix is factorized once with faer's sparse Cholesky (AMD
-//! ordering, simplicial or supernodal as faer decides); each solve handles the three coordinates as
-//! one 3-column right-hand side. Scratch lives in [`MassSolveWorkspace`], so a solve allocates
-//! nothing.
+//! Small and medium meshes: the free block of the scalar matrix is factorized once with faer's
+//! sparse Cholesky (AMD ordering, simplicial or supernodal as faer decides); each solve handles
+//! the three coordinates as one 3-column right-hand side.
+//!
+//! Large meshes: Chebyshev iteration preconditioned by the lumped mass D. Per tet,
+//! `D_T⁻¹ M_T = (I + 11ᵀ)/5` has eigenvalues 1/5 and 1, so `D/5 ≤ M ≤ D` for the assembled
+//! matrix and for any principal block of it: the eigenvalues of `D⁻¹M_ff` lie in [1/5, 1] on every
+//! mesh. Chebyshev on that known interval needs no dot products and a fixed iteration count for
+//! a given accuracy; it starts from the previous solution. Direct fill grows like n^(4/3) in 3D,
+//! the iteration's cost like n.
+//!
+//! Scratch lives in [`MassSolveWorkspace`], so a solve allocates nothing.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
+use rayon::prelude::*;
 
 use super::{MassKind, MassMatrix};
 use crate::error::{GelatinaError, Result};
@@ -23,28 +32,115 @@ pub struct MassSolver {
     method: Method,
 }
 
+/// Above this many free vertices the consistent mass is solved by Chebyshev iteration instead of
+/// a Cholesky factorization (measured crossover on the reference machine, see docs/benchmarks.md).
+pub const CHOLESKY_MAX_FREE_VERTICES: usize = 4000;
+/// Relative accuracy of the Chebyshev solve: the error bound 2ρᵏ of k iterations falls below it.
+pub const CHEBYSHEV_TOLERANCE: f64 = 1e-12;
+/// Spectrum of the lumped-preconditioned consistent mass of linear tets.
+const CHEBYSHEV_SPECTRUM: (f64, f64) = (0.2, 1.0);
+/// Rows per parallel task of the Chebyshev products.
+const ROWS_PER_TASK: usize = 1024;
+
+/// How the free mass block is solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MassSolveMethod {
+    /// Cholesky up to [`CHOLESKY_MAX_FREE_VERTICES`] free vertices, Chebyshev above.
+    #[default]
+    Auto,
+    /// Sparse Cholesky, factorized once.
+    Cholesky,
+    /// Lumped-preconditioned Chebyshev iteration.
+    Chebyshev,
+}
+
 #[derive(Debug)]
 enum Method {
     Cholesky { symbolic: Box<SymbolicCholesky<usize>>, l_values: Vec<f64> },
+    Chebyshev { block: FreeBlock, iterations: usize },
     Lumped { inverse_mass: Vec<f64> },
+}
+
+/// The free block of the scalar mass matrix in CSR, with the inverse of its lumped diagonal.
+#[derive(Debug)]
+struct FreeBlock {
+    row_start: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+    inverse_lumped: Vec<f64>,
+}
+
+impl FreeBlock {
+    /// `out = M_ff x`, rows in parallel.
+    fn mul(&self, x: &[Vec3], out: &mut [Vec3]) {
+        out.par_chunks_mut(ROWS_PER_TASK).enumerate().for_each(|(task, rows)| {
+            for (k, o) in rows.iter_mut().enumerate() {
+                let i = task * ROWS_PER_TASK + k;
+                let range = self.row_start[i]..self.row_start[i + 1];
+                *o = self.col[range.clone()].iter().zip(&self.val[range]).map(|(&j, &m)| x[j as usize] * m).sum();
+            }
+        });
+    }
 }
 
 /// Scratch for [`MassSolver::solve`]: one per integrator.
 pub struct MassSolveWorkspace {
     rhs: Vec<f64>,
     stack: MemBuffer,
+    /// Chebyshev: solution (kept between solves as the next starting guess), residual, update
+    /// and product, each (free_count, 3).
+    chebyshev: [Vec<Vec3>; 4],
 }
 
 impl MassSolver {
-    /// Factorizes the block of `mass` over the vertices with `pinned[i] == false`.
-    pub fn new(mass: &MassMatrix, pinned: &[bool]) -> Result<MassSolver> {
+    /// Prepares the solve of the block of `mass` over the vertices with `pinned[i] == false`.
+    pub fn new(mass: &MassMatrix, pinned: &[bool], method: MassSolveMethod) -> Result<MassSolver> {
         let n = mass.vertex_count();
         let free_vertices: Vec<usize> = (0..n).filter(|&i| !pinned[i]).collect();
-        let method = match mass.kind {
-            MassKind::Lumped => Method::Lumped { inverse_mass: free_vertices.iter().map(|&i| 1.0 / mass.lumped[i]).collect() },
-            MassKind::Consistent => Self::factorize(mass, &free_vertices)?,
+        let method = match (mass.kind, method) {
+            (MassKind::Lumped, _) => Method::Lumped { inverse_mass: free_vertices.iter().map(|&i| 1.0 / mass.lumped[i]).collect() },
+            (MassKind::Consistent, MassSolveMethod::Cholesky) => Self::factorize(mass, &free_vertices)?,
+            (MassKind::Consistent, MassSolveMethod::Auto) if free_vertices.len() <= CHOLESKY_MAX_FREE_VERTICES => {
+                Self::factorize(mass, &free_vertices)?
+            }
+            (MassKind::Consistent, _) => Self::chebyshev(mass, &free_vertices),
         };
         Ok(MassSolver { free_vertices, method })
+    }
+
+    fn chebyshev(mass: &MassMatrix, free_vertices: &[usize]) -> Method {
+        let mut local = vec![u32::MAX; mass.vertex_count()];
+        for (k, &i) in free_vertices.iter().enumerate() {
+            local[i] = k as u32;
+        }
+        let mut row_start = Vec::with_capacity(free_vertices.len() + 1);
+        let (mut col, mut val) = (Vec::new(), Vec::new());
+        row_start.push(0);
+        for &i in free_vertices {
+            let range = mass.row_start[i]..mass.row_start[i + 1];
+            for (&j, &v) in mass.col[range.clone()].iter().zip(&mass.val[range]) {
+                if local[j] != u32::MAX {
+                    col.push(local[j]);
+                    val.push(v);
+                }
+            }
+            row_start.push(col.len());
+        }
+        let inverse_lumped = free_vertices.iter().map(|&i| 1.0 / mass.lumped[i]).collect();
+        // Error after k steps ≤ 2ρᵏ with ρ = (√κ − 1)/(√κ + 1), κ = λmax/λmin.
+        let kappa = CHEBYSHEV_SPECTRUM.1 / CHEBYSHEV_SPECTRUM.0;
+        let rho = (kappa.sqrt() - 1.0) / (kappa.sqrt() + 1.0);
+        let iterations = ((2.0 / CHEBYSHEV_TOLERANCE).ln() / (1.0 / rho).ln()).ceil() as usize;
+        Method::Chebyshev { block: FreeBlock { row_start, col, val, inverse_lumped }, iterations }
+    }
+
+    /// Which method solves the mass: "cholesky", "chebyshev" or "lumped".
+    pub fn method_name(&self) -> &'static str {
+        match self.method {
+            Method::Cholesky { .. } => "cholesky",
+            Method::Chebyshev { .. } => "chebyshev",
+            Method::Lumped { .. } => "lumped",
+        }
     }
 
     fn factorize(mass: &MassMatrix, free_vertices: &[usize]) -> Result<Method> {
@@ -95,17 +191,19 @@ impl MassSolver {
     pub fn factor_nnz(&self) -> usize {
         match &self.method {
             Method::Cholesky { l_values, .. } => l_values.len(),
-            Method::Lumped { .. } => 0,
+            Method::Lumped { .. } | Method::Chebyshev { .. } => 0,
         }
     }
 
     /// Scratch sized for this solver.
     pub fn workspace(&self) -> MassSolveWorkspace {
+        let nf = self.free_vertices.len();
         let stack = match &self.method {
             Method::Cholesky { symbolic, .. } => MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(3, Par::Seq)),
-            Method::Lumped { .. } => MemBuffer::new(faer::dyn_stack::StackReq::EMPTY),
+            _ => MemBuffer::new(faer::dyn_stack::StackReq::EMPTY),
         };
-        MassSolveWorkspace { rhs: vec![0.0; 3 * self.free_vertices.len()], stack }
+        let vectors = if matches!(self.method, Method::Chebyshev { .. }) { nf } else { 0 };
+        MassSolveWorkspace { rhs: vec![0.0; 3 * nf], stack, chebyshev: std::array::from_fn(|_| vec![Vec3::zeros(); vectors]) }
     }
 
     /// Solves `M_ff a_f = F_f`; writes `a` for free vertices and zero for pinned ones.
@@ -116,6 +214,13 @@ impl MassSolver {
             Method::Lumped { inverse_mass } => {
                 for (&i, &w) in self.free_vertices.iter().zip(inverse_mass) {
                     accel[i] = force[i] * w;
+                }
+            }
+            Method::Chebyshev { block, iterations } => {
+                let [x, r, d, ad] = &mut ws.chebyshev;
+                chebyshev_solve(block, *iterations, &self.free_vertices, force, [x, r, d, ad]);
+                for (k, &i) in self.free_vertices.iter().enumerate() {
+                    accel[i] = x[k];
                 }
             }
             Method::Cholesky { symbolic, l_values } => {
@@ -130,5 +235,39 @@ impl MassSolver {
                 }
             }
         }
+    }
+}
+
+/// Chebyshev iteration for `M_ff x = F_f` preconditioned by the lumped diagonal (Saad,
+/// "Iterative Methods for Sparse Linear Systems", Alg. 12.1), starting from the `x` given.
+/// `scratch` is (x, r, d, M d).
+fn chebyshev_solve(m: &FreeBlock, iterations: usize, free: &[usize], force: &[Vec3], scratch: [&mut [Vec3]; 4]) {
+    let [x, r, d, ad] = scratch;
+    let (lo, hi) = CHEBYSHEV_SPECTRUM;
+    let (theta, delta) = ((hi + lo) / 2.0, (hi - lo) / 2.0);
+    let sigma = theta / delta;
+    // r = F − M x, d = D⁻¹ r / θ.
+    m.mul(x, ad);
+    for k in 0..free.len() {
+        r[k] = force[free[k]] - ad[k];
+        d[k] = r[k] * (m.inverse_lumped[k] / theta);
+    }
+    let mut rho = 1.0 / sigma;
+    for _ in 0..iterations {
+        m.mul(d, ad);
+        let rho_next = 1.0 / (2.0 * sigma - rho);
+        let (keep, step) = (rho_next * rho, 2.0 * rho_next / delta);
+        x.par_iter_mut()
+            .zip(r.par_iter_mut())
+            .zip(d.par_iter_mut())
+            .zip(ad.par_iter())
+            .zip(m.inverse_lumped.par_iter())
+            .with_min_len(ROWS_PER_TASK)
+            .for_each(|((((xk, rk), dk), adk), w)| {
+                *xk += *dk;
+                *rk -= adk;
+                *dk = *dk * keep + *rk * (w * step);
+            });
+        rho = rho_next;
     }
 }

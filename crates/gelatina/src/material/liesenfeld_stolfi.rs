@@ -4,7 +4,7 @@
 //! Since Γ² − 3Σ = (3 tr G² − Γ²)/2, the shape term is computed without Σ.
 //! P = 2α(Δ − 1/Δ) C⁻ᵀ + β(6 C G − 2 Γ C). Small strain: K = 8α, μ = 6β.
 
-use super::{cofactor, Hyperelastic};
+use super::Hyperelastic;
 use crate::error::{GelatinaError, Result};
 use crate::Mat3;
 
@@ -40,14 +40,13 @@ impl Hyperelastic for LiesenfeldStolfi {
     }
 
     #[inline]
-    fn stress(&self, c: &Mat3) -> Mat3 {
-        let g = c.transpose() * c;
+    fn stress_with_cofactor(&self, c: &Mat3, cof: &Mat3, det: f64) -> Mat3 {
+        let g = c.tr_mul(c);
         let gamma = g.trace();
-        let cof = cofactor(c);
-        let det = c.column(0).dot(&cof.column(0));
         let delta = det * det;
-        // 2α(Δ − 1/Δ) C⁻ᵀ with C⁻ᵀ = cof / det.
-        cof * (2.0 * self.alpha * (delta - 1.0 / delta) / det) + (c * g * 6.0 - c * (2.0 * gamma)) * self.beta
+        // 2α(Δ − 1/Δ) C⁻ᵀ with C⁻ᵀ = cof / det; β C (6G − 2Γ I).
+        let shape = (g * 6.0 - Mat3::from_diagonal_element(2.0 * gamma)) * self.beta;
+        cof * (2.0 * self.alpha * (delta - 1.0 / delta) / det) + c * shape
     }
 }
 

@@ -20,7 +20,12 @@ pub trait Hyperelastic {
     /// Energy per unit rest volume ψ(C) [J/m³].
     fn energy_density(&self, c: &Mat3) -> f64;
     /// First Piola–Kirchhoff stress P = ∂ψ/∂C [Pa].
-    fn stress(&self, c: &Mat3) -> Mat3;
+    fn stress(&self, c: &Mat3) -> Mat3 {
+        let cof = cofactor(c);
+        self.stress_with_cofactor(c, &cof, c.column(0).dot(&cof.column(0)))
+    }
+    /// P(C) given `cof = cofactor(C)` and `det = det C`, which the force loop has already computed.
+    fn stress_with_cofactor(&self, c: &Mat3, cof: &Mat3, det: f64) -> Mat3;
 }
 
 /// The elastic model of a material.
@@ -41,10 +46,10 @@ impl Hyperelastic for ElasticModel {
         }
     }
     #[inline]
-    fn stress(&self, c: &Mat3) -> Mat3 {
+    fn stress_with_cofactor(&self, c: &Mat3, cof: &Mat3, det: f64) -> Mat3 {
         match self {
-            ElasticModel::LiesenfeldStolfi(m) => m.stress(c),
-            ElasticModel::StableNeoHookean(m) => m.stress(c),
+            ElasticModel::LiesenfeldStolfi(m) => m.stress_with_cofactor(c, cof, det),
+            ElasticModel::StableNeoHookean(m) => m.stress_with_cofactor(c, cof, det),
         }
     }
 }

@@ -6,7 +6,7 @@
 //! elasticity with Lamé parameters (λ, μ). Defined (and smooth) for inverted tets.
 //! P = μ'(1 − 1/(I_C + 1)) C + λ'(J − a) cof(C).
 
-use super::{cofactor, Hyperelastic};
+use super::Hyperelastic;
 use crate::error::{GelatinaError, Result};
 use crate::Mat3;
 
@@ -51,10 +51,8 @@ impl Hyperelastic for StableNeoHookean {
     }
 
     #[inline]
-    fn stress(&self, c: &Mat3) -> Mat3 {
+    fn stress_with_cofactor(&self, c: &Mat3, cof: &Mat3, j: f64) -> Mat3 {
         let ic = c.norm_squared();
-        let cof = cofactor(c);
-        let j = c.column(0).dot(&cof.column(0));
         c * (self.mu_s * (1.0 - 1.0 / (ic + 1.0))) + cof * (self.lambda_s * (j - self.a))
     }
 }
