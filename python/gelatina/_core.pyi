@@ -55,6 +55,7 @@ class Model:
         pins: list[tuple[int, list[int]]],
         gravity: list[float] = ...,
         mass: str = "consistent",
+        mass_solver: str = "auto",
     ) -> None: ...
     @property
     def vertex_count(self) -> int: ...

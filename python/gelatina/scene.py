@@ -58,11 +58,17 @@ class Scene:
     180
     """
 
-    def __init__(self, gravity: ArrayLike = (0.0, 0.0, -9.81), *, mass: str = "consistent") -> None:
+    def __init__(
+        self, gravity: ArrayLike = (0.0, 0.0, -9.81), *, mass: str = "consistent", mass_solver: str = "auto"
+    ) -> None:
         self.gravity = _vec3(gravity, "gravity")
         if mass not in ("consistent", "lumped"):
             raise GelatinaError(f"mass = {mass!r} is invalid: use 'consistent' or 'lumped'")
         self.mass = mass
+        if mass_solver not in ("auto", "cholesky", "chebyshev"):
+            raise GelatinaError(f"mass_solver = {mass_solver!r} is invalid: use 'auto', 'cholesky' or 'chebyshev'")
+        #: How the consistent mass is solved: "auto" (by size), "cholesky" or "chebyshev".
+        self.mass_solver = mass_solver
         self.bodies: list[Body] = []
         #: The TOML text this scene came from, stored in recordings.
         self.source_text: str | None = None
@@ -138,6 +144,7 @@ class Scene:
             [(b.index, b.pinned) for b in self.bodies if b.pinned],
             list(self.gravity),
             self.mass,
+            self.mass_solver,
         )
         return Model(core)
 

@@ -120,6 +120,7 @@ _VEC3 = _vector(3, _number())
 SCENE_KEYS: dict[str, tuple[Check, str]] = {
     "gravity": (_VEC3, "gravitational acceleration [m/s²]"),
     "mass": (_choice(("consistent", "lumped")), "mass matrix"),
+    "mass_solver": (_choice(("auto", "cholesky", "chebyshev")), "how the consistent mass is solved"),
 }
 SIMULATION_KEYS: dict[str, tuple[Check, str]] = {
     "duration": (_number(0, lo_open=True), "simulated seconds"),
@@ -215,7 +216,11 @@ def parse_scene(text: str, path: Path) -> Scene:
     settings = _table(ctx, data.get("simulation", {}), "simulation", SIMULATION_KEYS)
     if "output" in settings:
         settings["output"] = str((path.parent / settings["output"]).resolve())
-    scene = Scene(gravity=scene_opts.get("gravity", (0.0, 0.0, -9.81)), mass=scene_opts.get("mass", "consistent"))
+    scene = Scene(
+        gravity=scene_opts.get("gravity", (0.0, 0.0, -9.81)),
+        mass=scene_opts.get("mass", "consistent"),
+        mass_solver=scene_opts.get("mass_solver", "auto"),
+    )
     scene.settings = settings
     scene.source_text = text
 

@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use gelatina::force::{elastic_energy, pin_reactions, tet_corner_forces, DynamicsWorkspace};
-use gelatina::mass::MassKind;
+use gelatina::mass::{MassKind, MassSolveMethod};
 use gelatina::{ModelBuilder, Vec3};
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
@@ -35,13 +35,28 @@ pub fn read_positions(a: &PyReadonlyArray2<'_, f64>, n: usize, what: &str) -> Py
 #[pymethods]
 impl Model {
     #[new]
-    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent"))]
-    fn new(py: Python<'_>, bodies: Vec<BodySpec<'_>>, pins: Vec<(usize, Vec<usize>)>, gravity: [f64; 3], mass: &str) -> PyResult<Self> {
+    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto"))]
+    fn new(
+        py: Python<'_>,
+        bodies: Vec<BodySpec<'_>>,
+        pins: Vec<(usize, Vec<usize>)>,
+        gravity: [f64; 3],
+        mass: &str,
+        mass_solver: &str,
+    ) -> PyResult<Self> {
         let mut builder = ModelBuilder::new(gravity);
         builder.mass_kind(match mass {
             "consistent" => MassKind::Consistent,
             "lumped" => MassKind::Lumped,
             other => return Err(GelatinaError::new_err(format!("mass = '{other}' is invalid: use 'consistent' or 'lumped'"))),
+        });
+        builder.mass_solve(match mass_solver {
+            "auto" => MassSolveMethod::Auto,
+            "cholesky" => MassSolveMethod::Cholesky,
+            "chebyshev" => MassSolveMethod::Chebyshev,
+            other => {
+                return Err(GelatinaError::new_err(format!("mass_solver = '{other}' is invalid: use 'auto', 'cholesky' or 'chebyshev'")))
+            }
         });
         for (name, vertices, tets, material, velocity, angular_velocity) in &bodies {
             let raw = mesh_from_arrays(vertices, tets)?;

@@ -34,7 +34,7 @@ pub struct MassSolver {
 
 /// Above this many free vertices the consistent mass is solved by Chebyshev iteration instead of
 /// a Cholesky factorization (measured crossover on the reference machine, see docs/benchmarks.md).
-pub const CHOLESKY_MAX_FREE_VERTICES: usize = 4000;
+pub const CHOLESKY_MAX_FREE_VERTICES: usize = 16_000;
 /// Relative accuracy of the Chebyshev solve: the error bound 2ρᵏ of k iterations falls below it.
 pub const CHEBYSHEV_TOLERANCE: f64 = 1e-12;
 /// Spectrum of the lumped-preconditioned consistent mass of linear tets.
