@@ -8,7 +8,7 @@
 use std::sync::Arc;
 
 use crate::error::{GelatinaError, Result};
-use crate::force::{acceleration, elastic_energy, pin_reactions, DynamicsWorkspace, StageFailure};
+use crate::force::{acceleration, elastic_energy, pin_reactions, DynamicsWorkspace, StageFailure, PARALLEL_MIN_TETS};
 use crate::integrator::{
     hermite_cubic, hermite_quintic, initial_step, EmbeddedRk, IntegratorKind, OdeSystem, StepOutcome, Tolerances, MIN_STEP_RELATIVE,
     STAGE_FAILURE_SHRINK, STEP_MAX_FACTOR, STEP_MIN_FACTOR, STEP_SAFETY,
@@ -207,10 +207,22 @@ impl Simulator {
                 self.t_prev
             )));
         }
+        // Parallel work started from a rayon worker goes to that worker's own deque; started from
+        // outside the pool, every parallel call is injected into a global queue that allocates as
+        // it grows. So a run that uses threads steps on a worker thread.
+        if self.model.tet_count() >= PARALLEL_MIN_TETS || self.model.mass_solver.is_parallel() {
+            rayon::scope(|_| self.step_until(target))?;
+        } else {
+            self.step_until(target)?;
+        }
+        self.interpolate_frame(target);
+        Ok(())
+    }
+
+    fn step_until(&mut self, target: f64) -> Result<()> {
         while self.t < target {
             self.step()?;
         }
-        self.interpolate_frame(target);
         Ok(())
     }
 

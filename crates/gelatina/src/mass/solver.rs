@@ -134,6 +134,11 @@ impl MassSolver {
         Method::Chebyshev { block: FreeBlock { row_start, col, val, inverse_lumped }, iterations }
     }
 
+    /// Whether the solve runs on rayon's thread pool.
+    pub fn is_parallel(&self) -> bool {
+        matches!(self.method, Method::Chebyshev { .. })
+    }
+
     /// Which method solves the mass: "cholesky", "chebyshev" or "lumped".
     pub fn method_name(&self) -> &'static str {
         match self.method {

@@ -1,0 +1,64 @@
+//! The step loop allocates nothing: every buffer lives in the Simulator's workspace.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+
+use gelatina::mass::MassSolveMethod;
+use gelatina::mesh::{box_grid, BoxParams};
+use gelatina::{IntegratorKind, ModelBuilder, Simulator, Tolerances};
+
+/// Counts every allocation of the test process.
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_while_stepping(model: Arc<gelatina::Model>, kind: IntegratorKind) -> usize {
+    let mut sim = Simulator::new(model, kind, Tolerances { rtol: 1e-5, atol: 1e-8, ..Default::default() }).unwrap();
+    // Warm up: the first parallel call starts rayon's thread pool.
+    sim.advance_to(0.01).unwrap();
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    sim.advance_to(0.05).unwrap();
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert!(sim.stats().steps > 5);
+    after - before
+}
+
+#[test]
+fn stepping_allocates_nothing() {
+    // One test function, so that no other test allocates while we count.
+    for kind in [IntegratorKind::Rkf45, IntegratorKind::Dopri5] {
+        // Small model: sequential loop, Cholesky mass solve.
+        let small = common::hanging_torus(common::torus_material().with_viscosity(1.0, 1.0).unwrap());
+        assert_eq!(allocations_while_stepping(small, kind), 0, "{kind:?}, torus");
+    }
+    // Large enough for the parallel loop, with the Chebyshev solve.
+    let mesh = box_grid(&BoxParams { size: [2.0, 1.0, 1.0], cells: [16, 8, 8], ..Default::default() }).unwrap();
+    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+    b.mass_solve(MassSolveMethod::Chebyshev);
+    let body = b.add_body("box", mesh, common::torus_material()).unwrap();
+    b.pin(body, &[0]).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    assert!(model.tet_count() >= gelatina::force::PARALLEL_MIN_TETS);
+    let n = allocations_while_stepping(model, IntegratorKind::Dopri5);
+    assert_eq!(n, 0, "parallel loop allocated {n} times");
+}
