@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use gelatina::force::{tet_corner_forces, DynamicsWorkspace};
+use gelatina::force::{tet_forces, DynamicsWorkspace};
 use gelatina::Vec3;
 use pyo3::prelude::*;
 
@@ -14,7 +14,7 @@ fn pool(threads: usize) -> PyResult<rayon::ThreadPool> {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| GelatinaError::new_err(e.to_string()))
 }
 
-/// Seconds per evaluation of the per-tet force loop (elastic + viscous corner forces) over
+/// Seconds per evaluation of the force loop (elastic + viscous forces on every vertex) over
 /// `evaluations` evaluations on `threads` threads, at a slightly deformed state.
 #[pyfunction]
 fn bench_force_loop(py: Python<'_>, model: &Model, evaluations: usize, threads: usize) -> PyResult<f64> {
@@ -25,12 +25,11 @@ fn bench_force_loop(py: Python<'_>, model: &Model, evaluations: usize, threads: 
         let v = vec![Vec3::zeros(); m.vertex_count()];
         let mut ws = DynamicsWorkspace::new(&m);
         pool.install(|| {
-            // Per-tet work is uniform, so the loop is forced parallel here even on small meshes
-            // only through the engine's own threshold; warm up once first.
-            tet_corner_forces(&m, &x, &v, &mut ws.corner_force);
+            // Warm up once (the pool's threads start, caches fill).
+            tet_forces(&m, &x, &v, &mut ws.force);
             let start = Instant::now();
             for _ in 0..evaluations {
-                std::hint::black_box(tet_corner_forces(&m, &x, &v, &mut ws.corner_force));
+                std::hint::black_box(tet_forces(&m, &x, &v, &mut ws.force));
             }
             start.elapsed().as_secs_f64() / evaluations.max(1) as f64
         })

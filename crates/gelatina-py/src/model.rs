@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use gelatina::force::{elastic_energy, pin_reactions, tet_corner_forces, DynamicsWorkspace};
+use gelatina::force::{elastic_energy, pin_reactions, tet_forces, DynamicsWorkspace};
 use gelatina::mass::{MassKind, MassSolveMethod};
 use gelatina::{ModelBuilder, Vec3};
 use numpy::ndarray::Array1;
@@ -179,14 +179,8 @@ impl Model {
             None => vec![Vec3::zeros(); n],
         };
         let f = py.detach(|| {
-            let mut ws = DynamicsWorkspace::new(&self.inner);
-            tet_corner_forces(&self.inner, &x, &v, &mut ws.corner_force);
             let mut f = vec![Vec3::zeros(); n];
-            for (t, corners) in self.inner.tet_vertices.iter().zip(&ws.corner_force) {
-                for (k, &i) in t.iter().enumerate() {
-                    f[i as usize] += corners[k];
-                }
-            }
+            tet_forces(&self.inner, &x, &v, &mut f);
             f
         });
         Ok(vec3_array(py, &f))

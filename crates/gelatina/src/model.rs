@@ -1,7 +1,7 @@
 //! The read-only Model and the builder that finalizes it (DESIGN §1).
 
 use crate::error::{GelatinaError, Result};
-use crate::force::VertexIncidence;
+use crate::force::{TetColoring, PARALLEL_MIN_TETS};
 use crate::mass::{MassKind, MassMatrix, MassSolveMethod, MassSolver};
 use crate::material::Material;
 use crate::mesh::TetMesh;
@@ -63,8 +63,8 @@ pub struct Model {
     pub vertex_pinned: Vec<bool>,
     /// Pinned vertices, sorted.
     pub pinned_vertices: Vec<usize>,
-    /// Vertex → tet-corner incidence for the force gather.
-    pub incidence: VertexIncidence,
+    /// The tets packed and coloured for the force loop.
+    pub coloring: TetColoring,
 }
 
 impl Model {
@@ -221,7 +221,7 @@ impl ModelBuilder {
     }
 
     /// Builds the read-only model: rest data per tet, mass matrix and its factorization,
-    /// gravity forces and the incidence used by the force loop.
+    /// gravity forces and the tet colouring used by the force loop.
     pub fn finalize(&self) -> Result<Model> {
         if self.bodies.is_empty() {
             return Err(GelatinaError::Model("the scene has no bodies; add at least one".into()));
@@ -275,7 +275,7 @@ impl ModelBuilder {
         }
         let mass_solver = MassSolver::new(&mass, &vertex_pinned, self.mass_solve)?;
         let vertex_gravity_force = mass.lumped.iter().map(|&m| self.gravity * m).collect();
-        let incidence = VertexIncidence::new(n, &tet_vertices);
+        let coloring = TetColoring::new(n, &tet_vertices, &tet_rest, &tet_material, tet_vertices.len() >= PARALLEL_MIN_TETS);
         Ok(Model {
             vertex_rest_x,
             tet_vertices,
@@ -289,7 +289,7 @@ impl ModelBuilder {
             vertex_gravity_force,
             vertex_pinned,
             pinned_vertices,
-            incidence,
+            coloring,
         })
     }
 }

@@ -2,20 +2,54 @@
 
 mod common;
 
-use gelatina::force::{elastic_energy, tet_corner_forces, DynamicsWorkspace};
+use gelatina::force::{coloring_is_valid, elastic_energy, tet_forces, PARALLEL_MIN_TETS};
 use gelatina::mesh::{torus, TorusParams};
 use gelatina::{Material, ModelBuilder, Vec3};
 
 fn vertex_forces(model: &gelatina::Model, x: &[Vec3], v: &[Vec3]) -> (Vec<Vec3>, f64) {
-    let mut ws = DynamicsWorkspace::new(model);
-    let summary = tet_corner_forces(model, x, v, &mut ws.corner_force);
     let mut f = vec![Vec3::zeros(); model.vertex_count()];
-    for (t, corners) in model.tet_vertices.iter().zip(&ws.corner_force) {
-        for (k, &i) in t.iter().enumerate() {
-            f[i as usize] += corners[k];
+    let summary = tet_forces(model, x, v, &mut f);
+    (f, summary.dissipated_power)
+}
+
+/// A smooth, large deformation: twist and stretch.
+fn twisted(rest: &[Vec3]) -> Vec<Vec3> {
+    rest.iter()
+        .map(|p| {
+            let a = 0.3 * p.z;
+            Vec3::new(p.x * a.cos() - p.y * a.sin(), 1.2 * (p.x * a.sin() + p.y * a.cos()), 0.9 * p.z + 0.1 * p.x * p.x)
+        })
+        .collect()
+}
+
+fn check_against_energy_gradient(model: &gelatina::Model, x: &[Vec3], stride: usize) {
+    let v = vec![Vec3::zeros(); model.vertex_count()];
+    let (f, _) = vertex_forces(model, x, &v);
+    let h = 1e-6;
+    let scale = f.iter().map(|fi| fi.norm()).fold(0.0, f64::max);
+    for i in (0..model.vertex_count()).step_by(stride) {
+        for d in 0..3 {
+            let mut xp = x.to_vec();
+            let mut xm = x.to_vec();
+            xp[i][d] += h;
+            xm[i][d] -= h;
+            let fd = -(elastic_energy(model, &xp) - elastic_energy(model, &xm)) / (2.0 * h);
+            assert!((f[i][d] - fd).abs() < 1e-6 * scale, "vertex {i} axis {d}: {} vs {fd}", f[i][d]);
         }
     }
-    (f, summary.dissipated_power)
+}
+
+#[test]
+fn coloured_parallel_forces_are_minus_the_energy_gradient() {
+    let mesh =
+        gelatina::mesh::box_grid(&gelatina::mesh::BoxParams { size: [2.0, 1.0, 1.0], cells: [16, 8, 8], ..Default::default() }).unwrap();
+    let mut b = ModelBuilder::new([0.0; 3]);
+    b.add_body("box", mesh, common::torus_material()).unwrap();
+    let model = b.finalize().unwrap();
+    assert!(model.tet_count() >= PARALLEL_MIN_TETS);
+    assert!(model.coloring.color_count() > 1 && coloring_is_valid(&model.coloring, model.vertex_count()));
+    assert_eq!(model.coloring.tets.len(), model.tet_count());
+    check_against_energy_gradient(&model, &twisted(&model.vertex_rest_x), 37);
 }
 
 #[test]
@@ -27,29 +61,7 @@ fn elastic_forces_are_minus_the_energy_gradient() {
         let mut b = ModelBuilder::new([0.0; 3]);
         b.add_body("torus", torus(&TorusParams::default()).unwrap(), material).unwrap();
         let model = b.finalize().unwrap();
-        // A smooth, large deformation: twist and stretch.
-        let x: Vec<Vec3> = model
-            .vertex_rest_x
-            .iter()
-            .map(|p| {
-                let a = 0.3 * p.z;
-                Vec3::new(p.x * a.cos() - p.y * a.sin(), 1.2 * (p.x * a.sin() + p.y * a.cos()), 0.9 * p.z + 0.1 * p.x * p.x)
-            })
-            .collect();
-        let v = vec![Vec3::zeros(); model.vertex_count()];
-        let (f, _) = vertex_forces(&model, &x, &v);
-        let h = 1e-6;
-        let scale = f.iter().map(|fi| fi.norm()).fold(0.0, f64::max);
-        for i in (0..model.vertex_count()).step_by(7) {
-            for d in 0..3 {
-                let mut xp = x.clone();
-                let mut xm = x.clone();
-                xp[i][d] += h;
-                xm[i][d] -= h;
-                let fd = -(elastic_energy(&model, &xp) - elastic_energy(&model, &xm)) / (2.0 * h);
-                assert!((f[i][d] - fd).abs() < 1e-6 * scale, "vertex {i} axis {d}: {} vs {fd}", f[i][d]);
-            }
-        }
+        check_against_energy_gradient(&model, &twisted(&model.vertex_rest_x), 7);
     }
 }
 

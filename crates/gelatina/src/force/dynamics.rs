@@ -1,7 +1,7 @@
 //! The right-hand side of the equations of motion: `M_ff a_f = F_f`, `a_p = 0` (pins by
 //! elimination, DESIGN §7), with F = elastic + viscous + gravity.
 
-use super::tet_loop::{gather_vertex_forces, tet_corner_forces};
+use super::tet_loop::tet_forces;
 use crate::mass::MassSolveWorkspace;
 use crate::model::Model;
 use crate::Vec3;
@@ -20,8 +20,6 @@ pub enum StageFailure {
 
 /// Scratch of the force and mass-solve evaluation; one per integrator.
 pub struct DynamicsWorkspace {
-    /// Per-tet corner forces [N], shape (tet_count, 4, 3).
-    pub corner_force: Vec<[Vec3; 4]>,
     /// Vertex forces [N], shape (vertex_count, 3).
     pub force: Vec<Vec3>,
     /// Mass-solve scratch.
@@ -31,21 +29,16 @@ pub struct DynamicsWorkspace {
 impl DynamicsWorkspace {
     /// Allocates scratch for `model`.
     pub fn new(model: &Model) -> Self {
-        DynamicsWorkspace {
-            corner_force: vec![[Vec3::zeros(); 4]; model.tet_count()],
-            force: vec![Vec3::zeros(); model.vertex_count()],
-            mass: model.mass_solver.workspace(),
-        }
+        DynamicsWorkspace { force: vec![Vec3::zeros(); model.vertex_count()], mass: model.mass_solver.workspace() }
     }
 }
 
 /// Total generalized force on each vertex (into `ws.force`); returns the dissipated power [W].
 pub fn total_forces(model: &Model, x: &[Vec3], v: &[Vec3], ws: &mut DynamicsWorkspace) -> Result<f64, StageFailure> {
-    let summary = tet_corner_forces(model, x, v, &mut ws.corner_force);
+    let summary = tet_forces(model, x, v, &mut ws.force);
     if let Some(tet) = summary.inverted_tet {
         return Err(StageFailure::Inverted { tet });
     }
-    gather_vertex_forces(model, &ws.corner_force, &mut ws.force);
     for (f, g) in ws.force.iter_mut().zip(&model.vertex_gravity_force) {
         *f += g;
     }

@@ -1,26 +1,29 @@
-//! The per-tet force loop: elastic and viscous forces on the four corners of every tet.
+//! The per-tet force loop: elastic and viscous forces on the four corners of every tet, added
+//! into the vertex forces.
 //!
-//! Each tet writes its own four corner forces, so the loop runs in parallel without locks; the
-//! corners are then summed per vertex through [`super::VertexIncidence`]. Nothing is allocated.
+//! Small models run in one sequential pass. Large ones run colour by colour (see
+//! [`super::TetColoring`]): the blocks of a colour share no vertex, so threads add into the
+//! vertex forces directly, with no per-tet buffer and no gather pass. Nothing is allocated.
 
 use rayon::prelude::*;
 
+use super::coloring::{material_of, ForceTet};
 use super::viscosity::{edge_matrix, viscous_stress};
-use crate::material::{cofactor, Hyperelastic};
+use crate::material::{cofactor, Hyperelastic, Material};
 use crate::model::Model;
 use crate::{Mat3, Vec3};
 
 /// Below this many tets the loop runs on the calling thread: forking costs more than it saves.
 pub const PARALLEL_MIN_TETS: usize = 4096;
-/// Tets per parallel task: large enough to amortize scheduling, small enough to balance.
-const TETS_PER_TASK: usize = 2048;
+/// Tets per parallel task of the energy sum.
+const TETS_PER_TASK: usize = 1024;
 
 /// What the loop found besides the forces.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LoopSummary {
     /// Power dissipated by internal viscosity [W].
     pub dissipated_power: f64,
-    /// The first tet (lowest index) whose volume is zero or negative, if any.
+    /// The lowest-index tet whose volume is zero or negative, if any.
     pub inverted_tet: Option<usize>,
 }
 
@@ -36,11 +39,11 @@ impl LoopSummary {
     }
 }
 
+/// Corner forces [N] of one tet, its dissipated power [W], and whether it is inverted.
 #[inline]
-fn corner_forces_of_tet(model: &Model, tet: usize, x: &[Vec3], v: &[Vec3], out: &mut [Vec3; 4]) -> (f64, bool) {
-    let [i0, i1, i2, i3] = model.tet_vertices[tet].map(|i| i as usize);
-    let rest = &model.tet_rest[tet];
-    let material = &model.materials[model.tet_material[tet] as usize];
+fn corner_forces(t: &ForceTet, material: &Material, x: &[Vec3], v: &[Vec3]) -> ([Vec3; 4], f64, bool) {
+    let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
+    let rest = &t.rest;
     let c = edge_matrix(x[i0], x[i1], x[i2], x[i3]) * rest.inverse_edges;
     let cof = cofactor(&c);
     let det = c.column(0).dot(&cof.column(0));
@@ -58,57 +61,70 @@ fn corner_forces_of_tet(model: &Model, tet: usize, x: &[Vec3], v: &[Vec3], out: 
     // H = ∂E/∂Ds = (∂E/∂C) Bᵀ; corner k ≥ 1 gets −H column k−1, corner 0 the sum of the columns.
     let h: Mat3 = dedc * rest.inverse_edges.transpose();
     let (h0, h1, h2) = (h.column(0).into_owned(), h.column(1).into_owned(), h.column(2).into_owned());
-    *out = [h0 + h1 + h2, -h0, -h1, -h2];
-    (power, det.is_nan() || det <= 0.0)
+    ([h0 + h1 + h2, -h0, -h1, -h2], power, det.is_nan() || det <= 0.0)
 }
 
-/// Computes elastic + viscous corner forces [N] of every tet into `corner_force`
-/// (shape (tet_count, 4)); `x` [m] and `v` [m/s] have shape (vertex_count, 3).
-pub fn tet_corner_forces(model: &Model, x: &[Vec3], v: &[Vec3], corner_force: &mut [[Vec3; 4]]) -> LoopSummary {
-    let chunk = |(task, forces): (usize, &mut [[Vec3; 4]])| {
-        let mut summary = LoopSummary::default();
-        let first = task * TETS_PER_TASK;
-        for (k, out) in forces.iter_mut().enumerate() {
-            let (power, inverted) = corner_forces_of_tet(model, first + k, x, v, out);
-            summary.dissipated_power += power;
-            if inverted && summary.inverted_tet.is_none() {
-                summary.inverted_tet = Some(first + k);
-            }
+/// Vertex forces shared between the threads of one colour.
+#[derive(Clone, Copy)]
+struct SharedForces(*mut Vec3);
+// SAFETY: used only within one colour, whose blocks share no vertex, so no two threads ever touch
+// the same element; the slice outlives the parallel loop that uses the pointer.
+unsafe impl Send for SharedForces {}
+unsafe impl Sync for SharedForces {}
+
+fn accumulate(tets: &[ForceTet], materials: &[Material], x: &[Vec3], v: &[Vec3], mut add: impl FnMut(usize, Vec3)) -> LoopSummary {
+    let mut summary = LoopSummary::default();
+    for t in tets {
+        let (f, power, inverted) = corner_forces(t, material_of(materials, t), x, v);
+        for (k, &i) in t.vertices.iter().enumerate() {
+            add(i as usize, f[k]);
         }
-        summary
-    };
-    if model.tet_count() < PARALLEL_MIN_TETS {
-        return corner_force.chunks_mut(TETS_PER_TASK).enumerate().map(chunk).fold(LoopSummary::default(), LoopSummary::merge);
+        summary.dissipated_power += power;
+        if inverted {
+            summary = summary.merge(LoopSummary { dissipated_power: 0.0, inverted_tet: Some(t.tet as usize) });
+        }
     }
-    corner_force.par_chunks_mut(TETS_PER_TASK).enumerate().map(chunk).reduce(LoopSummary::default, LoopSummary::merge)
+    summary
 }
 
-/// Sums corner forces into vertex forces [N], shape (vertex_count, 3), overwriting `force`.
-pub fn gather_vertex_forces(model: &Model, corner_force: &[[Vec3; 4]], force: &mut [Vec3]) {
-    let inc = &model.incidence;
-    let flat: &[Vec3] = corner_force.as_flattened();
-    let gather = |(i, f): (usize, &mut Vec3)| {
-        let range = inc.start[i] as usize..inc.start[i + 1] as usize;
-        *f = inc.corner[range].iter().map(|&s| flat[s as usize]).sum();
-    };
-    if model.tet_count() < PARALLEL_MIN_TETS {
-        force.iter_mut().enumerate().for_each(gather);
-    } else {
-        force.par_iter_mut().enumerate().for_each(gather);
+/// Elastic + viscous forces [N] on every vertex, shape (vertex_count, 3), overwriting `force`;
+/// `x` [m] and `v` [m/s] have shape (vertex_count, 3).
+pub fn tet_forces(model: &Model, x: &[Vec3], v: &[Vec3], force: &mut [Vec3]) -> LoopSummary {
+    force.iter_mut().for_each(|f| *f = Vec3::zeros());
+    let coloring = &model.coloring;
+    let materials = &model.materials;
+    if coloring.block_start.len() == 2 {
+        return accumulate(&coloring.tets, materials, x, v, |i, f| force[i] += f);
     }
+    let shared = SharedForces(force.as_mut_ptr());
+    let mut summary = LoopSummary::default();
+    for c in 0..coloring.color_count() {
+        let part = (coloring.color_start[c]..coloring.color_start[c + 1])
+            .into_par_iter()
+            .map(|b| {
+                let out = shared;
+                accumulate(coloring.block(b), materials, x, v, |i, f| {
+                    // SAFETY: see `SharedForces`; i < vertex_count because the mesh was validated.
+                    unsafe { *out.0.add(i) += f }
+                })
+            })
+            .reduce(LoopSummary::default, LoopSummary::merge);
+        summary = summary.merge(part);
+    }
+    summary
 }
 
 /// Total elastic energy Σ V0 ψ(C) [J] at positions `x` (shape (vertex_count, 3)).
 pub fn elastic_energy(model: &Model, x: &[Vec3]) -> f64 {
-    let energy = |tet: usize| {
-        let [i0, i1, i2, i3] = model.tet_vertices[tet].map(|i| i as usize);
-        let rest = &model.tet_rest[tet];
-        let c = edge_matrix(x[i0], x[i1], x[i2], x[i3]) * rest.inverse_edges;
-        rest.volume * model.materials[model.tet_material[tet] as usize].elastic.energy_density(&c)
+    let energy = |t: &ForceTet| {
+        let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
+        let c = edge_matrix(x[i0], x[i1], x[i2], x[i3]) * t.rest.inverse_edges;
+        t.rest.volume * material_of(&model.materials, t).elastic.energy_density(&c)
     };
-    if model.tet_count() < PARALLEL_MIN_TETS {
-        (0..model.tet_count()).map(energy).sum()
+    let tets = &model.coloring.tets;
+    if tets.len() < PARALLEL_MIN_TETS {
+        tets.iter().map(energy).sum()
     } else {
-        (0..model.tet_count()).into_par_iter().map(energy).sum()
+        tets.par_iter().with_min_len(TETS_PER_TASK).map(energy).sum()
     }
 }

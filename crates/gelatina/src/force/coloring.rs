@@ -1,0 +1,120 @@
+//! Tets packed in the order the force loop visits them, in blocks, and the blocks grouped into
+//! colours: no two blocks of a colour share a vertex, so the blocks of one colour add their corner
+//! forces straight into the vertex forces from many threads without conflicts.
+//!
+//! A block is a run of consecutive tets, spatially compact in well-numbered meshes, so it
+//! touches few vertices and conflicts with few blocks: a handful of colours, each streaming
+//! through its part of the vertex arrays once.
+
+use crate::material::Material;
+use crate::model::TetRest;
+
+/// Everything the force loop reads of one tet, contiguous (104 bytes), so each block is one
+/// stream through memory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceTet {
+    /// Global vertex indices.
+    pub vertices: [u32; 4],
+    /// Index into `Model::materials`.
+    pub material: u32,
+    /// The tet's index in the model (for error messages and per-tet outputs).
+    pub tet: u32,
+    /// Rest data.
+    pub rest: TetRest,
+}
+
+/// The packed tets, their blocks and the colour ranges.
+#[derive(Debug, Clone)]
+pub struct TetColoring {
+    /// Tets in visiting order.
+    pub tets: Vec<ForceTet>,
+    /// Block `b` is `tets[block_start[b]..block_start[b + 1]]`.
+    pub block_start: Vec<usize>,
+    /// Colour `c` is blocks `color_start[c]..color_start[c + 1]`.
+    pub color_start: Vec<usize>,
+}
+
+/// More colours than this and the loop runs as one sequential block instead.
+const MAX_COLORS: usize = 128;
+/// Tets per block: one thread's unit of work.
+pub const BLOCK_TETS: usize = 512;
+
+impl TetColoring {
+    /// Packs the tets: one sequential block in index order, or (when `parallel`) blocks of
+    /// consecutive tets coloured greedily.
+    pub fn new(vertex_count: usize, tet_vertices: &[[u32; 4]], tet_rest: &[TetRest], tet_material: &[u32], parallel: bool) -> Self {
+        let k = tet_vertices.len();
+        let pack = |t: usize| ForceTet { vertices: tet_vertices[t], material: tet_material[t], tet: t as u32, rest: tet_rest[t] };
+        let sequential = || TetColoring { tets: (0..k).map(pack).collect(), block_start: vec![0, k], color_start: vec![0, 1] };
+        if !parallel {
+            return sequential();
+        }
+        // Blocks of consecutive tets: meshes from grids and mesh generators number neighbouring
+        // tets closely, and visiting in index order streams the vertex arrays (measured faster
+        // than a Morton order of the centroids on the box benchmarks).
+        let order: Vec<usize> = (0..k).collect();
+        // Colour blocks greedily: bit c of vertex_used[v] says a block of colour c touches v.
+        let block_count = k.div_ceil(BLOCK_TETS);
+        let mut vertex_used = vec![0u128; vertex_count];
+        let mut block_color = Vec::with_capacity(block_count);
+        for block in order.chunks(BLOCK_TETS) {
+            let used = block.iter().flat_map(|&t| tet_vertices[t]).fold(0u128, |acc, v| acc | vertex_used[v as usize]);
+            let color = (!used).trailing_zeros() as usize;
+            if color >= MAX_COLORS {
+                return sequential();
+            }
+            for v in block.iter().flat_map(|&t| tet_vertices[t]) {
+                vertex_used[v as usize] |= 1 << color;
+            }
+            block_color.push(color);
+        }
+        let color_count = block_color.iter().max().map_or(1, |c| c + 1);
+        let mut tets = Vec::with_capacity(k);
+        let mut block_start = vec![0];
+        let mut color_start = vec![0];
+        for c in 0..color_count {
+            for (b, block) in order.chunks(BLOCK_TETS).enumerate() {
+                if block_color[b] == c {
+                    tets.extend(block.iter().map(|&t| pack(t)));
+                    block_start.push(tets.len());
+                }
+            }
+            color_start.push(block_start.len() - 1);
+        }
+        TetColoring { tets, block_start, color_start }
+    }
+
+    /// Number of colours (1 when sequential).
+    pub fn color_count(&self) -> usize {
+        self.color_start.len() - 1
+    }
+
+    /// The tets of block `b`.
+    pub fn block(&self, b: usize) -> &[ForceTet] {
+        &self.tets[self.block_start[b]..self.block_start[b + 1]]
+    }
+}
+
+/// Whether a colouring is valid: no two blocks of a colour share a vertex (used by the tests).
+pub fn coloring_is_valid(coloring: &TetColoring, vertex_count: usize) -> bool {
+    let mut owner = vec![(usize::MAX, usize::MAX); vertex_count];
+    for c in 0..coloring.color_count() {
+        for b in coloring.color_start[c]..coloring.color_start[c + 1] {
+            for t in coloring.block(b) {
+                for &v in &t.vertices {
+                    let (color, block) = owner[v as usize];
+                    if color == c && block != b {
+                        return false;
+                    }
+                    owner[v as usize] = (c, b);
+                }
+            }
+        }
+    }
+    true
+}
+
+/// Materials are looked up per tet through `ForceTet::material`.
+pub(crate) fn material_of<'a>(materials: &'a [Material], t: &ForceTet) -> &'a Material {
+    &materials[t.material as usize]
+}
