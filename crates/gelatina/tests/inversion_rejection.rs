@@ -1,0 +1,33 @@
+//! A step whose stages would invert a tet is rejected and retried smaller, never accepted.
+
+use std::sync::Arc;
+
+use gelatina::mesh::single_tet;
+use gelatina::{IntegratorKind, Material, ModelBuilder, Simulator, State, Tolerances, Vec3};
+
+#[test]
+fn steps_that_invert_a_tet_are_rejected_and_the_run_goes_on() {
+    for kind in [IntegratorKind::Rkf45, IntegratorKind::Dopri5] {
+        let mut b = ModelBuilder::new([0.0; 3]);
+        let body = b.add_body("tet", single_tet(1.0), Material::liesenfeld_stolfi_from_young(1e5, 0.3, 1000.0).unwrap()).unwrap();
+        b.pin(body, &[0, 1, 2]).unwrap();
+        let model = Arc::new(b.finalize().unwrap());
+        // The apex flies at the base face: only the volume barrier stops it short of inverting.
+        let mut v = vec![Vec3::zeros(); 4];
+        v[3] = Vec3::new(0.0, 0.0, -40.0);
+        let state = State { t: 0.0, x: model.vertex_rest_x.clone(), v };
+        // A loose tolerance lets the controller grow the step until a stage crosses zero volume.
+        let tol = Tolerances { rtol: 0.5, atol: 1.0, ..Default::default() };
+        let mut sim = Simulator::with_state(model.clone(), kind, tol, &state).unwrap();
+        let mut lowest = f64::INFINITY;
+        for k in 1..=200 {
+            sim.advance_to(k as f64 * 1e-3).unwrap();
+            let x = sim.frame_positions();
+            assert!(x[3].z > 0.0, "{kind:?}: frame {k}: the apex crossed the base (z = {})", x[3].z);
+            lowest = lowest.min(x[3].z);
+        }
+        let stats = sim.stats();
+        assert!(stats.rejected_stage > 0, "{kind:?}: no step was rejected for inverting ({stats:?})");
+        assert!(lowest < 0.5, "{kind:?}: the apex should be driven deep towards the base ({lowest})");
+    }
+}
