@@ -73,7 +73,14 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
             def once(integrator: str = integrator, rtol: float = rtol, stats: dict[str, Any] = stats) -> float:
                 start = time.perf_counter()
                 rec = scene.simulate(
-                    1.8, 60, integrator=integrator, rtol=rtol, atol=rtol * 1e-3, model=model, store_velocities=False
+                    1.8,
+                    60,
+                    integrator=integrator,
+                    rtol=rtol,
+                    atol=rtol * 1e-3,
+                    model=model,
+                    store_velocities=False,
+                    store_energy_density=False,
                 )
                 elapsed = time.perf_counter() - start
                 stats.update(rec.stats, drift=rec.energy.relative_drift)
@@ -136,7 +143,16 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
         t.add_column(col, justify="right")
     for label, k, n, build, ns1, ns2, solve, ratio, method, nnz in size_rows:
         t.add_row(
-            label, str(k), str(n), f"{build:.3f}", f"{ns1:.1f}", f"{ns2:.1f}", f"{solve:.2e}", f"{ratio:.2f}", method, str(nnz)
+            label,
+            str(k),
+            str(n),
+            f"{build:.3f}",
+            f"{ns1:.1f}",
+            f"{ns2:.1f}",
+            f"{solve:.2e}",
+            f"{ratio:.2f}",
+            method,
+            str(nnz),
         )
     console.print(t)
     (b1, b2), (a1, a2) = stream_before, stream_after

@@ -45,6 +45,13 @@ def _parser() -> argparse.ArgumentParser:
     info = sub.add_parser("info", help="summarize a recording", description="Summarize a recording file.")
     info.add_argument("recording", type=Path, help="recording file (.h5)")
 
+    export = sub.add_parser(
+        "export", help="export a recording (usd, glb, vtk, obj)", description="Export a recording for other tools."
+    )
+    export.add_argument("recording", type=Path, help="recording file (.h5)")
+    export.add_argument("--to", dest="fmt", required=True, choices=("usd", "glb", "vtk", "obj"), help="format")
+    export.add_argument("-o", "--output", type=Path, required=True, help="file to write (.usd[a|c], .glb, .pvd, .obj)")
+
     bench = sub.add_parser("bench", help="measure performance", description="Measure performance (medians of runs).")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and no 1M-tet size (for a smoke test)")
     bench.add_argument("--repeats", type=int, default=5, help="runs per figure (median reported)")
@@ -69,6 +76,7 @@ def _run(args: argparse.Namespace) -> int:
         "max_step": s.get("max_step"),
         "fixed_step": s.get("fixed_step"),
         "store_velocities": s.get("store_velocities", True),
+        "store_energy_density": s.get("store_energy_density", True),
     }
     output = args.output or (Path(s["output"]) if "output" in s else args.scene.with_suffix(".h5"))
     model = scene.build()
@@ -129,6 +137,17 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from gelatina.export import export
+    from gelatina.recording import load
+
+    rec = load(args.recording)
+    files = export(rec, args.fmt, args.output)
+    more = f" and {len(files) - 1} more files beside it" if len(files) > 1 else ""
+    print(f"wrote {files[0]}{more} ({rec.frame_count} frames at {rec.fps:g} fps)")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from gelatina.bench import run_benchmarks
 
@@ -139,7 +158,7 @@ def _bench(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``gelatina`` command; returns the exit code."""
     args = _parser().parse_args(argv)
-    handlers = {"run": _run, "info": _info, "bench": _bench}
+    handlers = {"run": _run, "info": _info, "export": _export, "bench": _bench}
     try:
         return handlers[args.command](args)
     except GelatinaError as e:

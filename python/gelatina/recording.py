@@ -7,7 +7,8 @@ Layout (format ``gelatina-recording`` version 1; all lengths in m, times in s, e
 - ``/mesh/rest_positions`` (n,3), ``/mesh/tets`` (k,4), ``/mesh/surface_faces`` (f,3), ``/mesh/pinned`` (p,)
 - ``/bodies/name`` (b,), ``/bodies/vertex_start``, ``vertex_count``, ``tet_start``, ``tet_count`` (b,)
 - ``/frames/time`` (F,), ``/frames/positions`` (F,n,3), ``/frames/velocities`` (F,n,3, optional),
-  ``/frames/reactions`` (F,p,3), ``/frames/steps``, ``/frames/rejected`` (F,) cumulative counts,
+  ``/frames/reactions`` (F,p,3), ``/frames/energy_density`` (F,k) float32 strain energy density of
+  each tet [J/m³] (optional), ``/frames/steps``, ``/frames/rejected`` (F,) cumulative counts,
   ``/frames/step_size`` (F,) last accepted step
 - ``/energy/{kinetic,elastic,gravitational,dissipated,total}`` (F,)
 - ``/status`` (1,): 0 while running, 1 when the run finished; ``/summary`` attributes once it finished.
@@ -98,6 +99,7 @@ class Recording:
         times: NDArray[np.float64],
         positions: NDArray[np.float64],
         velocities: NDArray[np.float64] | None,
+        energy_density: NDArray[np.float32] | None,
         reactions: NDArray[np.float64],
         energy: EnergyAudit,
         frame_steps: NDArray[np.int64],
@@ -116,6 +118,8 @@ class Recording:
         self.times = times
         self.positions = positions
         self.velocities = velocities
+        #: Strain energy density of each tet at each frame [J/m³], (F, k) float32, if stored.
+        self.energy_density = energy_density
         self.reactions = reactions
         self.energy = energy
         self.frame_steps = frame_steps
@@ -222,6 +226,7 @@ def load(path: str | Path) -> Recording:
             status = int(f["status"][0])
             summary = {k: _plain(v) for k, v in f["summary"].attrs.items()} if "summary" in f else {}
             velocities = frames["velocities"][:count] if "velocities" in frames else None
+            energy_density = frames["energy_density"][:count] if "energy_density" in frames else None
             return Recording(
                 path=p,
                 attrs=attrs,
@@ -233,6 +238,7 @@ def load(path: str | Path) -> Recording:
                 times=frames["time"][:count],
                 positions=frames["positions"][:count],
                 velocities=velocities,
+                energy_density=energy_density,
                 reactions=frames["reactions"][:count],
                 energy=EnergyAudit(*(energy[k][:count] for k in ENERGY_KEYS)),
                 frame_steps=frames["steps"][:count],
@@ -269,6 +275,7 @@ class RecordingWriter:
         bodies: list[tuple[str, int, int, int, int]],
         attrs: dict[str, Any],
         store_velocities: bool,
+        store_energy_density: bool,
     ) -> None:
         self.path = path
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -305,6 +312,8 @@ class RecordingWriter:
         if store_velocities:
             series(frames, "velocities", (n, 3), np.float64)
         series(frames, "reactions", (p, 3), np.float64)
+        if store_energy_density:
+            series(frames, "energy_density", (tets.shape[0],), np.float32)
         series(frames, "steps", (), np.int64)
         series(frames, "rejected", (), np.int64)
         series(frames, "step_size", (), np.float64)

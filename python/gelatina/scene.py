@@ -160,11 +160,13 @@ class Scene:
         fixed_step: float | None = None,
         output: str | Path | None = None,
         store_velocities: bool = True,
+        store_energy_density: bool = True,
         progress: Progress | None = None,
         model: Model | None = None,
     ) -> Recording:
         """Runs the scene and returns the recording; with ``output``, it is written frame by frame
-        to that HDF5 file (a killed run keeps every frame written so far)."""
+        to that HDF5 file (a killed run keeps every frame written so far). ``store_velocities`` and
+        ``store_energy_density`` (per-tet strain energy density, float32) add those series."""
         from gelatina.simulate import run
 
         return run(
@@ -179,6 +181,7 @@ class Scene:
             fixed_step=fixed_step,
             output=output,
             store_velocities=store_velocities,
+            store_energy_density=store_energy_density,
             progress=progress,
         )
 

@@ -132,6 +132,7 @@ SIMULATION_KEYS: dict[str, tuple[Check, str]] = {
     "fixed_step": (_number(0, lo_open=True), "fixed step [s]"),
     "output": (_string, "recording path, relative to the scene file"),
     "store_velocities": (lambda v, w: _bool(v, w), "store per-frame velocities"),
+    "store_energy_density": (lambda v, w: _bool(v, w), "store per-frame strain energy density of each tet"),
 }
 MATERIAL_KEYS: dict[str, tuple[Check, str]] = {
     "model": (_choice(tuple(MODELS)), "elastic model"),

@@ -52,6 +52,7 @@ def run(
     fixed_step: float | None,
     output: str | Path | None,
     store_velocities: bool,
+    store_energy_density: bool,
     progress: Progress | None,
 ) -> Recording:
     """Simulates `model` and returns its recording (written frame by frame to `output` if given)."""
@@ -83,6 +84,7 @@ def run(
             bodies=model._core.bodies,
             attrs=attrs,
             store_velocities=store_velocities,
+            store_energy_density=store_energy_density,
         )
     series: dict[str, list[Any]] = {}
     start = time.perf_counter()
@@ -101,6 +103,8 @@ def run(
             }
             if store_velocities:
                 frame["frames/velocities"] = sim.velocities()
+            if store_energy_density:
+                frame["frames/energy_density"] = model.energy_density(frame["frames/positions"]).astype(np.float32)
             for key in ENERGY_KEYS:
                 frame[f"energy/{key}"] = audit[key]
             if writer is not None:
@@ -148,6 +152,7 @@ def run(
         times=np.asarray(series["frames/time"]),
         positions=np.stack(series["frames/positions"]),
         velocities=np.stack(series["frames/velocities"]) if store_velocities else None,
+        energy_density=np.stack(series["frames/energy_density"]) if store_energy_density else None,
         reactions=np.stack(series["frames/reactions"]),
         energy=energy,
         frame_steps=np.asarray(series["frames/steps"], dtype=np.int64),

@@ -1,5 +1,8 @@
 //! The step loop allocates nothing: every buffer lives in the Simulator's workspace.
+//! A binary of its own, because it installs a counting global allocator.
 
+#[allow(dead_code)] // this binary uses only part of the shared builders
+#[path = "engine/common.rs"]
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};

@@ -1,6 +1,6 @@
 //! The paper's showcase: the torus hanging from one vertex falls under gravity for 1.8 s.
 
-mod common;
+use crate::common;
 
 use gelatina::{IntegratorKind, Simulator, Tolerances};
 

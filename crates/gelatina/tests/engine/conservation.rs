@@ -6,7 +6,7 @@
 //! conserved by the equations but not by RK methods: its drift is bounded by the accumulated
 //! local error, O(rtol · energy) for a run of a few characteristic periods.
 
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 

@@ -1,6 +1,6 @@
 //! The assembled elastic and viscous forces of a whole model against finite differences.
 
-mod common;
+use crate::common;
 
 use gelatina::force::{coloring_is_valid, elastic_energy, tet_forces, PARALLEL_MIN_TETS};
 use gelatina::mesh::{torus, TorusParams};

@@ -1,6 +1,6 @@
 //! The consistent mass matrix: sums, kinetic energy, and the factorized solve.
 
-mod common;
+use crate::common;
 
 use gelatina::force::DynamicsWorkspace;
 use gelatina::mass::{MassKind, MassSolveMethod};

@@ -1,7 +1,7 @@
 //! The integrators converge at their order: fixed steps for the order itself, adaptive steps for
 //! tolerance proportionality.
 
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 

@@ -1,5 +1,4 @@
 //! Shared scene builders for the integration tests.
-#![allow(dead_code)]
 
 use std::sync::Arc;
 

@@ -1,0 +1,11 @@
+//! Integration tests of the engine, in one binary (one link instead of one per file).
+//! `no_allocation.rs` stays a binary of its own: it installs a counting global allocator.
+
+mod common;
+
+mod conservation;
+mod elastic_forces;
+mod integrator_order;
+mod inversion_rejection;
+mod mass_matrix;
+mod torus_hanging;

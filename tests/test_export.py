@@ -1,0 +1,115 @@
+"""Exporters: each output reads back with its own ecosystem's library and matches the recording."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import meshio
+import numpy as np
+import pytest
+
+import gelatina as gel
+from gelatina.export import export
+from gelatina.export.surfaces import body_surfaces
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> gel.Recording:
+    scene = gel.Scene()
+    material = gel.Material(young=1e5, poisson=0.3)
+    torus = scene.add_body(gel.mesh.torus(), material, name="torus", position=(-1.3, 0, 0))
+    scene.pin(torus, [0])
+    scene.add_body(gel.mesh.box(size=(0.5, 0.5, 0.5), cells=(2, 2, 2)), material, name="block 2", position=(0, 0, -3))
+    out = tmp_path_factory.mktemp("rec") / "rec.h5"
+    scene.simulate(duration=0.2, fps=30, output=out)
+    return gel.load(out)
+
+
+def test_energy_density_is_recorded(recording: gel.Recording) -> None:
+    assert recording.energy_density is not None
+    assert recording.energy_density.shape == (7, 480 + 48)
+    assert recording.energy_density[0].max() == pytest.approx(0, abs=1e-6)
+    assert recording.energy_density[-1].max() > 0
+
+
+def test_usd_time_samples_match(recording: gel.Recording, tmp_path: Path) -> None:
+    from pxr import Usd, UsdGeom
+
+    path = tmp_path / "rec.usda"
+    export(recording, "usd", path)
+    stage = Usd.Stage.Open(str(path))
+    assert stage.GetTimeCodesPerSecond() == 30
+    assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
+    for s, prim in zip(body_surfaces(recording), ("/World/torus", "/World/block_2"), strict=True):
+        mesh = UsdGeom.Mesh(stage.GetPrimAtPath(prim))
+        points = mesh.GetPointsAttr()
+        assert points.GetNumTimeSamples() == recording.frame_count
+        for k in (0, 3, 6):
+            np.testing.assert_allclose(np.array(points.Get(k)), recording.positions[k, s.vertices], atol=1e-6)
+        assert np.array(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3).tolist() == s.faces.tolist()
+
+
+def test_glb_morph_targets_match(recording: gel.Recording, tmp_path: Path) -> None:
+    import pygltflib
+
+    path = tmp_path / "rec.glb"
+    export(recording, "glb", path)
+    g = pygltflib.GLTF2().load(str(path))
+    blob = g.binary_blob()
+
+    def read(index: int) -> np.ndarray:
+        acc = g.accessors[index]
+        view = g.bufferViews[acc.bufferView]
+        width = {"SCALAR": 1, "VEC3": 3}[acc.type]
+        dtype = np.float32 if acc.componentType == pygltflib.FLOAT else np.uint32
+        data = np.frombuffer(blob, dtype=dtype, count=acc.count * width, offset=view.byteOffset)
+        return data.reshape(acc.count, width) if width > 1 else data
+
+    assert len(g.meshes) == 2 and len(g.animations) == 1
+    np.testing.assert_allclose(read(g.animations[0].samplers[0].input), recording.times, atol=1e-6)
+    for mesh, s in zip(g.meshes, body_surfaces(recording), strict=True):
+        primitive = mesh.primitives[0]
+        base = read(primitive.attributes.POSITION)
+        assert len(primitive.targets) == recording.frame_count
+        for k in (0, 4, 6):
+            np.testing.assert_allclose(
+                base + read(primitive.targets[k]["POSITION"]), recording.positions[k, s.vertices], atol=1e-5
+            )
+        assert read(primitive.indices).reshape(-1, 3).tolist() == s.faces.tolist()
+
+
+def test_vtk_series_matches(recording: gel.Recording, tmp_path: Path) -> None:
+    files = export(recording, "vtk", tmp_path / "rec.pvd")
+    assert files[0].suffix == ".pvd" and len(files) == 1 + recording.frame_count
+    text = files[0].read_text()
+    assert text.count("<DataSet") == recording.frame_count
+    for k in (0, 6):
+        m = meshio.read(files[1 + k])
+        np.testing.assert_allclose(m.points, recording.positions[k])
+        assert m.cells_dict["tetra"].tolist() == recording.tets.tolist()
+        assert recording.energy_density is not None
+        np.testing.assert_allclose(m.cell_data["strain_energy_density"][0], recording.energy_density[k])
+
+
+def test_obj_sequence_matches(recording: gel.Recording, tmp_path: Path) -> None:
+    files = export(recording, "obj", tmp_path / "rec.obj")
+    assert len(files) == recording.frame_count
+    m = meshio.read(files[5])
+    surfaces = body_surfaces(recording)
+    expected = np.concatenate([recording.positions[5, s.vertices] for s in surfaces])
+    np.testing.assert_allclose(m.points, expected, atol=1e-8)
+    assert sum(len(c.data) for c in m.cells) == sum(len(s.faces) for s in surfaces)
+
+
+def test_cli_export_and_errors(recording: gel.Recording, tmp_path: Path) -> None:
+    assert recording.path is not None
+    r = subprocess.run(
+        [sys.executable, "-m", "gelatina", "export", str(recording.path), "--to", "glb", "-o", str(tmp_path / "a.glb")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0 and "wrote" in r.stdout, r.stderr
+    with pytest.raises(gel.GelatinaError, match="unknown export format 'fbx'"):
+        export(recording, "fbx", tmp_path / "a.fbx")
