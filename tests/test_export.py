@@ -113,3 +113,30 @@ def test_cli_export_and_errors(recording: gel.Recording, tmp_path: Path) -> None
     assert r.returncode == 0 and "wrote" in r.stdout, r.stderr
     with pytest.raises(gel.GelatinaError, match="unknown export format 'fbx'"):
         export(recording, "fbx", tmp_path / "a.fbx")
+
+
+@pytest.mark.parametrize("fmt", ["gif", "mp4"])
+def test_video_has_the_frames_and_size_asked(recording: gel.Recording, tmp_path: Path, fmt: str) -> None:
+    import imageio.v3 as iio
+
+    (path,) = export(recording, fmt, tmp_path / f"rec.{fmt}", fps=15, size=(160, 120))
+    frames = iio.imread(path)
+    # 0.2 s at 15 fps: frames at 0, 1/15, 2/15, 3/15 s.
+    assert frames.shape[0] == 4
+    assert frames.shape[1:3] == (120, 160)
+    # Not a blank canvas: the bodies' colours are there, and the picture changes as they move.
+    assert frames[0].std() > 5
+    assert np.abs(frames[-1].astype(float) - frames[0].astype(float)).mean() > 0.1
+
+
+def test_plot_writes_a_png(recording: gel.Recording, tmp_path: Path) -> None:
+    import imageio.v3 as iio
+
+    assert recording.path is not None
+    out = tmp_path / "audit.png"
+    r = subprocess.run(
+        [sys.executable, "-m", "gelatina", "plot", str(recording.path), "-o", str(out)], capture_output=True, text=True
+    )
+    assert r.returncode == 0, r.stderr
+    image = iio.imread(out)
+    assert image.shape[0] > 500 and image.shape[1] > 800 and image[..., :3].std() > 5

@@ -49,8 +49,20 @@ def _parser() -> argparse.ArgumentParser:
         "export", help="export a recording (usd, glb, vtk, obj)", description="Export a recording for other tools."
     )
     export.add_argument("recording", type=Path, help="recording file (.h5)")
-    export.add_argument("--to", dest="fmt", required=True, choices=("usd", "glb", "vtk", "obj"), help="format")
-    export.add_argument("-o", "--output", type=Path, required=True, help="file to write (.usd[a|c], .glb, .pvd, .obj)")
+    export.add_argument(
+        "--to", dest="fmt", required=True, choices=("usd", "glb", "vtk", "obj", "mp4", "gif"), help="format"
+    )
+    export.add_argument(
+        "-o", "--output", type=Path, required=True, help="file to write (.usd[a|c], .glb, .pvd, .obj, .mp4, .gif)"
+    )
+    export.add_argument("--fps", type=float, help="video frame rate (default: the recording's)")
+    export.add_argument("--size", type=int, nargs=2, metavar=("WIDTH", "HEIGHT"), default=(640, 480), help="video size")
+
+    plot = sub.add_parser(
+        "plot", help="plot the energy audit and step sizes", description="Plot a recording's energy audit and steps."
+    )
+    plot.add_argument("recording", type=Path, help="recording file (.h5)")
+    plot.add_argument("-o", "--output", type=Path, required=True, help="PNG to write")
 
     bench = sub.add_parser("bench", help="measure performance", description="Measure performance (medians of runs).")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and no 1M-tet size (for a smoke test)")
@@ -142,9 +154,18 @@ def _export(args: argparse.Namespace) -> int:
     from gelatina.recording import load
 
     rec = load(args.recording)
-    files = export(rec, args.fmt, args.output)
+    options = {"fps": args.fps, "size": tuple(args.size)} if args.fmt in ("mp4", "gif") else {}
+    files = export(rec, args.fmt, args.output, **options)
     more = f" and {len(files) - 1} more files beside it" if len(files) > 1 else ""
     print(f"wrote {files[0]}{more} ({rec.frame_count} frames at {rec.fps:g} fps)")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from gelatina.plot import plot_recording
+    from gelatina.recording import load
+
+    print(f"wrote {plot_recording(load(args.recording), args.output)}")
     return 0
 
 
@@ -158,7 +179,7 @@ def _bench(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``gelatina`` command; returns the exit code."""
     args = _parser().parse_args(argv)
-    handlers = {"run": _run, "info": _info, "export": _export, "bench": _bench}
+    handlers = {"run": _run, "info": _info, "export": _export, "plot": _plot, "bench": _bench}
     try:
         return handlers[args.command](args)
     except GelatinaError as e:

@@ -2,7 +2,7 @@
 
 ``export(recording, fmt, path)`` dispatches on the format name; each format lives in its own module:
 ``usd`` (Blender, Houdini, usdview), ``gltf`` (.glb, web and game engines), ``vtk`` (ParaView: a
-.vtu per frame and a .pvd collection) and ``obj`` (a surface .obj per frame).
+.vtu per frame and a .pvd collection), ``obj`` (a surface .obj per frame) and ``video`` (MP4, GIF).
 """
 
 from __future__ import annotations
@@ -22,19 +22,25 @@ FORMATS: dict[str, tuple[str, str | None]] = {
     "glb": ("gltf", "pygltflib"),
     "vtk": ("vtk", None),
     "obj": ("obj", None),
+    "mp4": ("video", "imageio-ffmpeg"),
+    "gif": ("video", "imageio"),
 }
 
 
-def export(recording: Recording, fmt: str, path: str | Path) -> list[Path]:
-    """Writes `recording` as `fmt` to `path`; returns the files written."""
+def export(recording: Recording, fmt: str, path: str | Path, **options: object) -> list[Path]:
+    """Writes `recording` as `fmt` to `path`; returns the files written. Videos take ``fps`` and
+    ``size=(width, height)``."""
     if fmt not in FORMATS:
         raise GelatinaError(f"unknown export format '{fmt}'; valid formats are {', '.join(FORMATS)}")
     if recording.frame_count == 0:
         raise GelatinaError("the recording has no frames to export")
     module_name, _ = FORMATS[fmt]
     module = import_module(f"gelatina.export.{module_name}")
-    writer: Callable[[Recording, Path], list[Path]] = module.write
-    return writer(recording, Path(path))
+    writer: Callable[..., list[Path]] = module.write
+    p = Path(path)
+    if module_name == "video" and p.suffix.lower() != f".{fmt}":
+        p = p.with_suffix(f".{fmt}")
+    return writer(recording, p, **options)
 
 
 def require(module: str, package: str) -> object:
@@ -43,6 +49,6 @@ def require(module: str, package: str) -> object:
         return import_module(module)
     except ImportError:
         raise GelatinaError(
-            f"this export needs the optional package '{package}': install it with "
+            f"this needs the optional package '{package}': install it with "
             f"`.venv/bin/pip install 'gelatina[export]'` (or `pip install {package}`)"
         ) from None
