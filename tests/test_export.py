@@ -140,3 +140,23 @@ def test_plot_writes_a_png(recording: gel.Recording, tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     image = iio.imread(out)
     assert image.shape[0] > 500 and image.shape[1] > 800 and image[..., :3].std() > 5
+
+
+def test_export_and_plot_report_bad_files_in_one_sentence(tmp_path: Path) -> None:
+    foreign = tmp_path / "foreign.h5"
+    foreign.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 40)
+    text = tmp_path / "notes.h5"
+    text.write_text("hello")
+    cases = [
+        (
+            ["export", str(tmp_path / "missing.h5"), "--to", "obj", "-o", str(tmp_path / "a.obj")],
+            "no such recording file",
+        ),
+        (["export", str(text), "--to", "usd", "-o", str(tmp_path / "a.usda")], "not an HDF5 file"),
+        (["plot", str(foreign), "-o", str(tmp_path / "a.png")], "truncated or damaged"),
+    ]
+    for args, message in cases:
+        r = subprocess.run([sys.executable, "-m", "gelatina", *args], capture_output=True, text=True)
+        assert r.returncode == 2, (args, r.stderr)
+        assert "Traceback" not in r.stderr and message in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1

@@ -184,12 +184,12 @@ def _open_for_reading(path: Path) -> h5py.File:
     _check_not_truncated(path)
     try:
         return h5py.File(path, "r")
-    except OSError:
+    except (OSError, RuntimeError):
         # A writer that was killed leaves the file marked as open for writing; its data is intact
         # up to the last flush, and a single-writer/multiple-reader open can read it.
         try:
             return h5py.File(path, "r", swmr=True, locking=False)
-        except OSError as e:
+        except (OSError, RuntimeError) as e:  # h5py raises RuntimeError for a corrupt superblock
             raise RecordingError(f"{path}: the recording is truncated or damaged and cannot be read ({e})") from e
 
 
