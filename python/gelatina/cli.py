@@ -58,6 +58,14 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("--fps", type=float, help="video frame rate (default: the recording's)")
     export.add_argument("--size", type=int, nargs=2, metavar=("WIDTH", "HEIGHT"), default=(640, 480), help="video size")
 
+    view = sub.add_parser(
+        "view", help="play a recording in the browser", description="Play a recording in real time in the browser."
+    )
+    view.add_argument("recording", type=Path, help="recording file (.h5)")
+    view.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0 for remote machines)")
+    view.add_argument("--port", type=int, default=8080, help="port to serve on")
+    view.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
+
     plot = sub.add_parser(
         "plot", help="plot the energy audit and step sizes", description="Plot a recording's energy audit and steps."
     )
@@ -161,6 +169,24 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view(args: argparse.Namespace) -> int:
+    import time
+
+    from gelatina.recording import load
+    from gelatina.viewer.server import serve
+
+    rec = load(args.recording)
+    server, _, stop = serve(rec, host=args.host, port=args.port, speed=args.speed)
+    shown = "localhost" if args.host in ("0.0.0.0", "127.0.0.1") else args.host
+    print(f"gelatina view: open http://{shown}:{args.port} in a browser (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    finally:
+        stop.set()
+        server.stop()
+
+
 def _plot(args: argparse.Namespace) -> int:
     from gelatina.plot import plot_recording
     from gelatina.recording import load
@@ -179,7 +205,7 @@ def _bench(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``gelatina`` command; returns the exit code."""
     args = _parser().parse_args(argv)
-    handlers = {"run": _run, "info": _info, "export": _export, "plot": _plot, "bench": _bench}
+    handlers = {"run": _run, "info": _info, "view": _view, "export": _export, "plot": _plot, "bench": _bench}
     try:
         return handlers[args.command](args)
     except GelatinaError as e:
@@ -189,7 +215,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"gelatina: error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), file=sys.stderr)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
-        print("gelatina: interrupted; the frames written so far are kept", file=sys.stderr)
+        if args.command == "run":
+            print("gelatina: interrupted; the frames written so far are kept", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

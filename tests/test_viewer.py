@@ -1,0 +1,76 @@
+"""The viewer: the playback clock, and the server starting from the command with its address.
+(The real-browser test of the page is still to come: see the open viewer issue.)"""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+import gelatina as gel
+from gelatina.viewer import Player
+
+
+def test_player_plays_at_the_recording_rate_loops_and_steps() -> None:
+    p = Player(frame_count=61, fps=60)
+    assert p.tick(0.5) == 0, "paused: no motion"
+    p.playing = True
+    assert p.tick(0.5) == 30
+    p.speed = 2.0
+    assert p.tick(0.25) == 60
+    assert p.tick(0.5 / 60) == 0, "loops after the last frame"
+    p.loop = False
+    p.seek(59)
+    p.tick(1.0)
+    assert p.frame == 60 and not p.playing
+    assert p.step(-5) == 55 and not p.playing
+    assert p.seek(1000) == 60
+    with pytest.raises(gel.GelatinaError, match="no frames"):
+        Player(frame_count=0, fps=60)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_view_command_serves_the_page_and_prints_its_address(tmp_path: Path) -> None:
+    scene = gel.Scene()
+    body = scene.add_body(gel.mesh.torus(), gel.Material(young=1e5, poisson=0.3), name="torus", position=(-1.3, 0, 0))
+    scene.pin(body, [0])
+    out = tmp_path / "rec.h5"
+    scene.simulate(duration=0.2, fps=30, output=out)
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gelatina", "view", str(out), "--port", str(port)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        # viser prints a banner of its own first; the command's line names the address to open.
+        lines = []
+        while not any("gelatina view: open" in x for x in lines) and len(lines) < 50:
+            lines.append(proc.stdout.readline())
+            assert lines[-1] or proc.poll() is None, "".join(lines) + (proc.stderr.read() if proc.stderr else "")
+        assert f"gelatina view: open http://localhost:{port}" in lines[-1], "".join(lines)
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5) as r:
+                    assert r.status == 200 and b"<html" in r.read(400).lower()
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
