@@ -3,6 +3,16 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+# The viewer's browser test drives Debian's Chromium.
+if ! command -v chromium >/dev/null; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "setup: installing Debian's chromium for the viewer's browser test"
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  else
+    echo "setup: the viewer's browser test needs Chromium: install Debian's package (apt-get install chromium)" >&2
+    exit 1
+  fi
+fi
 echo "== cargo fmt --check";  cargo fmt --all -- --check
 echo "== cargo clippy";       cargo clippy --workspace --all-targets --locked --release -- -D warnings
 echo "== cargo test";         cargo test --release --locked -p gelatina
