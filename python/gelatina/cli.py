@@ -115,7 +115,9 @@ def _run(args: argparse.Namespace) -> int:
     )
     console.print(f"recording: {output}")
     console.print(f"inspect it with: gelatina info {output}")
-    console.print(f"watch it with: gelatina view {output}   (or export it: gelatina export {output} --to usd -o out.usda)")
+    console.print(
+        f"watch it with: gelatina view {output}   (or export it: gelatina export {output} --to usd -o out.usda)"
+    )
     return 0
 
 
