@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import socket
 from pathlib import Path
 
 import pytest
+
+import gelatina as gel
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -18,3 +21,18 @@ def shared_meshes() -> Path:
     if not path.is_dir():
         pytest.fail(f"shared test data missing at {path}: tests need ../shared/data beside the project")
     return path
+
+
+def hanging_torus_scene() -> gel.Scene:
+    """The paper's torus (E = 1e5 Pa, ν = 0.3), vertex 0 at the origin and pinned."""
+    scene = gel.Scene()
+    body = scene.add_body(gel.mesh.torus(), gel.Material(young=1e5, poisson=0.3), name="torus", position=(-1.3, 0, 0))
+    scene.pin(body, [0])
+    return scene
+
+
+def free_port() -> int:
+    """A TCP port on the loopback interface that nothing listens on now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])

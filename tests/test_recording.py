@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import gelatina as gel
+from conftest import hanging_torus_scene
 
 #: A long run of a soft box: slow enough to be killed mid-run, frames written all along.
 KILL_SCRIPT = """
@@ -26,16 +27,9 @@ scene.simulate(duration=1000.0, fps=200, rtol=1e-7, atol=1e-10, output=sys.argv[
 """
 
 
-def small_scene() -> gel.Scene:
-    scene = gel.Scene()
-    body = scene.add_body(gel.mesh.torus(), gel.Material(young=1e5, poisson=0.3), name="torus", position=(-1.3, 0, 0))
-    scene.pin(body, [0])
-    return scene
-
-
 def test_round_trip(tmp_path: Path) -> None:
     out = tmp_path / "run.h5"
-    rec = small_scene().simulate(duration=0.2, fps=30, output=out)
+    rec = hanging_torus_scene().simulate(duration=0.2, fps=30, output=out)
     back = gel.load(out)
     assert back.complete and rec.complete
     assert back.frame_count == 7
@@ -99,7 +93,7 @@ def test_missing_foreign_and_truncated_files(tmp_path: Path) -> None:
     with pytest.raises(gel.RecordingError, match="not a gelatina recording"):
         gel.load(foreign)
     good = tmp_path / "good.h5"
-    small_scene().simulate(duration=0.1, fps=30, output=good)
+    hanging_torus_scene().simulate(duration=0.1, fps=30, output=good)
     data = good.read_bytes()
     truncated = tmp_path / "truncated.h5"
     truncated.write_bytes(data[: len(data) // 3])

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 import time
@@ -13,6 +12,7 @@ from pathlib import Path
 import pytest
 
 import gelatina as gel
+from conftest import free_port, hanging_torus_scene
 from gelatina.viewer import Player
 
 
@@ -34,18 +34,9 @@ def test_player_plays_at_the_recording_rate_loops_and_steps() -> None:
         Player(frame_count=0, fps=60)
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_view_command_serves_the_page_and_prints_its_address(tmp_path: Path) -> None:
-    scene = gel.Scene()
-    body = scene.add_body(gel.mesh.torus(), gel.Material(young=1e5, poisson=0.3), name="torus", position=(-1.3, 0, 0))
-    scene.pin(body, [0])
     out = tmp_path / "rec.h5"
-    scene.simulate(duration=0.2, fps=30, output=out)
+    hanging_torus_scene().simulate(duration=0.2, fps=30, output=out)
     port = free_port()
     proc = subprocess.Popen(
         [sys.executable, "-m", "gelatina", "view", str(out), "--port", str(port)],

@@ -8,7 +8,6 @@ import io
 import json
 import re
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -21,7 +20,7 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
-import gelatina as gel
+from conftest import free_port, hanging_torus_scene
 
 #: Flags for a headless Chromium on a machine without GPU or network (see the tool notes).
 CHROMIUM_FLAGS = [
@@ -36,12 +35,6 @@ CHROMIUM_FLAGS = [
     "--no-first-run",
     "--window-size=1000,700",
 ]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def wait_http(url: str, timeout: float = 30) -> bytes:
@@ -91,11 +84,8 @@ def shown_frame(text: str) -> int | None:
 
 @pytest.fixture
 def viewer(tmp_path: Path) -> Any:
-    scene = gel.Scene()
-    body = scene.add_body(gel.mesh.torus(), gel.Material(young=1e5, poisson=0.3), name="torus", position=(-1.3, 0, 0))
-    scene.pin(body, [0])
     out = tmp_path / "rec.h5"
-    scene.simulate(duration=1.0, fps=30, output=out)
+    hanging_torus_scene().simulate(duration=1.0, fps=30, output=out)
     port = free_port()
     proc = subprocess.Popen(
         [sys.executable, "-m", "gelatina", "view", str(out), "--port", str(port)], stdout=subprocess.DEVNULL

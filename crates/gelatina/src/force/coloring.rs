@@ -52,18 +52,18 @@ impl TetColoring {
         // Blocks of consecutive tets: meshes from grids and mesh generators number neighbouring
         // tets closely, and visiting in index order streams the vertex arrays (measured faster
         // than a Morton order of the centroids on the box benchmarks).
-        let order: Vec<usize> = (0..k).collect();
+        let block = |b: usize| b * BLOCK_TETS..((b + 1) * BLOCK_TETS).min(k);
         // Colour blocks greedily: bit c of vertex_used[v] says a block of colour c touches v.
         let block_count = k.div_ceil(BLOCK_TETS);
         let mut vertex_used = vec![0u128; vertex_count];
         let mut block_color = Vec::with_capacity(block_count);
-        for block in order.chunks(BLOCK_TETS) {
-            let used = block.iter().flat_map(|&t| tet_vertices[t]).fold(0u128, |acc, v| acc | vertex_used[v as usize]);
+        for b in 0..block_count {
+            let used = block(b).flat_map(|t| tet_vertices[t]).fold(0u128, |acc, v| acc | vertex_used[v as usize]);
             let color = (!used).trailing_zeros() as usize;
             if color >= MAX_COLORS {
                 return sequential();
             }
-            for v in block.iter().flat_map(|&t| tet_vertices[t]) {
+            for v in block(b).flat_map(|t| tet_vertices[t]) {
                 vertex_used[v as usize] |= 1 << color;
             }
             block_color.push(color);
@@ -73,9 +73,9 @@ impl TetColoring {
         let mut block_start = vec![0];
         let mut color_start = vec![0];
         for c in 0..color_count {
-            for (b, block) in order.chunks(BLOCK_TETS).enumerate() {
-                if block_color[b] == c {
-                    tets.extend(block.iter().map(|&t| pack(t)));
+            for (b, &color) in block_color.iter().enumerate() {
+                if color == c {
+                    tets.extend(block(b).map(pack));
                     block_start.push(tets.len());
                 }
             }
