@@ -47,10 +47,10 @@ fn bench_acceleration(py: Python<'_>, model: &Model, evaluations: usize, threads
         let mut a = vec![Vec3::zeros(); m.vertex_count()];
         let mut ws = DynamicsWorkspace::new(&m);
         pool.install(|| {
-            let _ = gelatina::force::acceleration(&m, &x, &v, &mut ws, &mut a);
+            let _ = gelatina::force::acceleration(&m, 0.0, 0.0, &x, &v, &mut ws, &mut a);
             let start = Instant::now();
             for _ in 0..evaluations {
-                let _ = std::hint::black_box(gelatina::force::acceleration(&m, &x, &v, &mut ws, &mut a));
+                let _ = std::hint::black_box(gelatina::force::acceleration(&m, 0.0, 0.0, &x, &v, &mut ws, &mut a));
             }
             start.elapsed().as_secs_f64() / evaluations.max(1) as f64
         })

@@ -21,7 +21,7 @@ fn main() {
     let mut ws = DynamicsWorkspace::new(&model);
     let mut check = 0.0;
     for _ in 0..EVALUATIONS {
-        acceleration(&model, &x, &v, &mut ws, &mut a).expect("the state is admissible");
+        acceleration(&model, 0.0, 0.0, &x, &v, &mut ws, &mut a).expect("the state is admissible");
         check += a[1].z;
     }
     println!("{EVALUATIONS} evaluations, checksum {check:.6e}");

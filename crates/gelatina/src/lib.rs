@@ -21,6 +21,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod constraint;
 pub mod error;
 pub mod force;
 pub mod integrator;
@@ -36,7 +37,7 @@ pub use integrator::{IntegratorKind, Tolerances};
 pub use material::Material;
 pub use mesh::TetMesh;
 pub use model::{Model, ModelBuilder};
-pub use simulator::{EnergyAudit, Simulator, StepStats};
+pub use simulator::{EnergyAudit, FrameConstraints, Simulator, StepStats};
 pub use state::State;
 
 /// A 3-vector of `f64`.

@@ -1,10 +1,13 @@
 //! The read-only Model and the builder that finalizes it (DESIGN §1).
 
+use std::sync::Arc;
+
+use crate::constraint::{Baumgarte, Constraint, ConstraintKind, ConstraintSet, Keyframes, Kinematics, Motion, Prescription};
 use crate::error::{GelatinaError, Result};
-use crate::force::{TetColoring, PARALLEL_MIN_TETS};
+use crate::force::{Drag, ForceCallback, Impulse, Loads, PointForce, Spring, TetColoring, PARALLEL_MIN_TETS};
 use crate::mass::{MassKind, MassMatrix, MassSolveMethod, MassSolver};
 use crate::material::Material;
-use crate::mesh::TetMesh;
+use crate::mesh::{Surface, TetMesh};
 use crate::state::State;
 use crate::{Mat3, Vec3};
 
@@ -65,6 +68,22 @@ pub struct Model {
     pub pinned_vertices: Vec<usize>,
     /// The tets packed and coloured for the force loop.
     pub coloring: TetColoring,
+    /// Prescribed motions.
+    pub prescriptions: Vec<Prescription>,
+    /// Every prescribed vertex, in the order of `prescriptions`.
+    pub prescribed_vertices: Vec<usize>,
+    /// Whether each vertex is pinned or prescribed (eliminated from the free solve).
+    pub vertex_eliminated: Vec<bool>,
+    /// Vertices with a reaction force: the pinned ones, then the prescribed ones.
+    pub reaction_vertices: Vec<usize>,
+    /// Constraints held by multipliers (or as stiff springs when compliant).
+    pub constraints: ConstraintSet,
+    /// External forces besides gravity.
+    pub loads: Loads,
+    /// Boundary triangles of every body, outward, global vertex indices.
+    pub surface_faces: Vec<[u32; 3]>,
+    /// Sorted times at which velocities jump (impulses, keys of linear prescribed paths) [s].
+    pub event_times: Vec<f64>,
 }
 
 impl Model {
@@ -106,7 +125,12 @@ impl Model {
         for &p in &self.pinned_vertices {
             v[p] = Vec3::zeros();
         }
-        State { t: 0.0, x, v }
+        let mut state = State { t: 0.0, x, v };
+        self.for_each_prescribed(0.0, 0.0, |i, k| {
+            state.x[i] = k.x;
+            state.v[i] = k.v;
+        });
+        state
     }
 
     /// Linear momentum Σ (M v)_i [kg·m/s].
@@ -123,6 +147,17 @@ impl Model {
         x.iter().zip(&mv).map(|(xi, p)| xi.cross(p)).sum()
     }
 
+    /// Calls `f(vertex, kinematics)` for every prescribed vertex at time t (`t_ref` as in
+    /// [`Keyframes::at`]).
+    #[inline]
+    pub fn for_each_prescribed(&self, t: f64, t_ref: f64, mut f: impl FnMut(usize, Kinematics)) {
+        for p in &self.prescriptions {
+            for &i in &p.vertices {
+                f(i, p.motion.at(self.vertex_rest_x[i], t, t_ref));
+            }
+        }
+    }
+
     /// Index of the body named `name`.
     pub fn body_index(&self, name: &str) -> Option<usize> {
         self.bodies.iter().position(|b| b.name == name)
@@ -137,7 +172,15 @@ pub struct ModelBuilder {
     mass_solve: MassSolveMethod,
     bodies: Vec<(Body, TetMesh, Material)>,
     pinned: Vec<usize>,
+    prescriptions: Vec<Prescription>,
+    constraints: Vec<Constraint>,
+    baumgarte: Baumgarte,
+    loads: Loads,
 }
+
+/// Constraints whose initial violation |h| exceeds this fraction of the scene's size are
+/// rejected: bodies must be placed so that their joints and slides hold at the start.
+const INITIAL_GAP_RELATIVE: f64 = 1e-6;
 
 impl ModelBuilder {
     /// A builder with gravitational acceleration `gravity` [m/s²].
@@ -148,6 +191,10 @@ impl ModelBuilder {
             mass_solve: MassSolveMethod::Auto,
             bodies: Vec::new(),
             pinned: Vec::new(),
+            prescriptions: Vec::new(),
+            constraints: Vec::new(),
+            baumgarte: Baumgarte::default(),
+            loads: Loads::default(),
         }
     }
 
@@ -220,6 +267,199 @@ impl ModelBuilder {
         Ok(())
     }
 
+    /// The global index of vertex `vertex` of `body`; the error names both.
+    pub fn global_vertex(&self, body: usize, vertex: usize) -> Result<usize> {
+        let count = self.bodies.len();
+        let (b, _, _) =
+            self.bodies.get(body).ok_or_else(|| GelatinaError::Model(format!("there is no body {body}; the model has {count} bodies")))?;
+        if vertex >= b.vertex_count {
+            return Err(GelatinaError::Model(format!(
+                "body '{}' has {} vertices (valid indices 0..{}); there is no vertex {vertex}",
+                b.name, b.vertex_count, b.vertex_count
+            )));
+        }
+        Ok(b.vertex_start + vertex)
+    }
+
+    /// The global vertex indices of tet `tet` of `body`.
+    pub fn global_tet(&self, body: usize, tet: usize) -> Result<[usize; 4]> {
+        let count = self.bodies.len();
+        let (b, mesh, _) =
+            self.bodies.get(body).ok_or_else(|| GelatinaError::Model(format!("there is no body {body}; the model has {count} bodies")))?;
+        let t = mesh.tet_vertices.get(tet).ok_or_else(|| {
+            GelatinaError::Model(format!(
+                "body '{}' has {} tets (valid indices 0..{}); there is no tet {tet}",
+                b.name, b.tet_count, b.tet_count
+            ))
+        })?;
+        Ok(t.map(|i| i + b.vertex_start))
+    }
+
+    /// The name of the body owning global vertex `vertex`, and its local index.
+    fn locate(&self, vertex: usize) -> (String, usize) {
+        self.bodies
+            .iter()
+            .find(|(b, _, _)| (b.vertex_start..b.vertex_start + b.vertex_count).contains(&vertex))
+            .map(|(b, _, _)| (b.name.clone(), vertex - b.vertex_start))
+            .unwrap_or_else(|| ("?".into(), vertex))
+    }
+
+    /// Makes the given global vertices follow `motion`.
+    pub fn prescribe(&mut self, vertices: Vec<usize>, motion: Motion) -> &mut Self {
+        self.prescriptions.push(Prescription { vertices, motion });
+        self
+    }
+
+    /// Adds a constraint (global vertex indices); its name appears in errors and outputs.
+    pub fn add_constraint(&mut self, constraint: Constraint) -> &mut Self {
+        self.constraints.push(constraint);
+        self
+    }
+
+    /// Sets the drift stabilization of the hard constraints.
+    pub fn baumgarte(&mut self, baumgarte: Baumgarte) -> &mut Self {
+        self.baumgarte = baumgarte;
+        self
+    }
+
+    /// Sets the resistance of the medium.
+    pub fn drag(&mut self, drag: Drag) -> &mut Self {
+        self.loads.drag = drag;
+        self
+    }
+
+    /// Adds a (constant or keyframed) force on each of the given global vertices.
+    pub fn add_point_force(&mut self, vertices: Vec<usize>, force: Keyframes) -> &mut Self {
+        self.loads.point_forces.push(PointForce { vertices, force });
+        self
+    }
+
+    /// Adds an impulse [N·s] on each of the given global vertices at `time` [s].
+    pub fn add_impulse(&mut self, vertices: Vec<usize>, impulse: Vec3, time: f64) -> &mut Self {
+        self.loads.impulses.push(Impulse { vertices, impulse, time });
+        self
+    }
+
+    /// Adds a spring from a global vertex to a (possibly moving) anchor.
+    pub fn add_spring(&mut self, spring: Spring) -> &mut Self {
+        self.loads.springs.push(spring);
+        self
+    }
+
+    /// Adds a user force callback.
+    pub fn add_callback(&mut self, callback: Arc<dyn ForceCallback>) -> &mut Self {
+        self.loads.callbacks.push(callback);
+        self
+    }
+
+    fn validate_loads(&self) -> Result<()> {
+        let d = &self.loads.drag;
+        for (name, value) in [("linear drag", d.linear), ("quadratic drag", d.quadratic), ("medium density", d.medium_density)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(GelatinaError::Model(format!("{name} = {value} is invalid: use a finite number ≥ 0")));
+            }
+        }
+        if d.wind.iter().any(|c| !c.is_finite()) {
+            return Err(GelatinaError::Model(format!("wind {:?} must have finite components", d.wind.as_slice())));
+        }
+        for (k, s) in self.loads.springs.iter().enumerate() {
+            if !(s.stiffness.is_finite() && s.stiffness >= 0.0 && s.damping.is_finite() && s.damping >= 0.0) {
+                return Err(GelatinaError::Model(format!(
+                    "spring {k}: stiffness {} and damping {} must be finite numbers ≥ 0",
+                    s.stiffness, s.damping
+                )));
+            }
+        }
+        for (k, i) in self.loads.impulses.iter().enumerate() {
+            if !i.time.is_finite() || i.time < 0.0 || i.impulse.iter().any(|c| !c.is_finite()) {
+                return Err(GelatinaError::Model(format!(
+                    "impulse {k}: time {} must be ≥ 0 and the impulse {:?} finite",
+                    i.time,
+                    i.impulse.as_slice()
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_constraints(&self, x: &[Vec3], vertex_eliminated: &[bool], pinned: &[bool]) -> Result<()> {
+        let mut prescribed_by = vec![usize::MAX; x.len()];
+        for (k, p) in self.prescriptions.iter().enumerate() {
+            for &i in &p.vertices {
+                let (body, local) = self.locate(i);
+                if pinned[i] {
+                    return Err(GelatinaError::Model(format!(
+                        "vertex {local} of body '{body}' is both pinned and prescribed (prescription {k}); a vertex can be held one way only"
+                    )));
+                }
+                if prescribed_by[i] != usize::MAX {
+                    return Err(GelatinaError::Model(format!(
+                        "vertex {local} of body '{body}' is prescribed twice (prescriptions {} and {k})",
+                        prescribed_by[i]
+                    )));
+                }
+                prescribed_by[i] = k;
+            }
+        }
+        let (lo, hi) = x.iter().fold((Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+        let tolerance = INITIAL_GAP_RELATIVE * (hi - lo).norm();
+        let v0 = vec![Vec3::zeros(); x.len()];
+        for c in &self.constraints {
+            if !(c.compliance.is_finite() && c.compliance >= 0.0) {
+                return Err(GelatinaError::Model(format!(
+                    "constraint '{}': compliance {} must be a finite number ≥ 0 (0 for a hard constraint)",
+                    c.name, c.compliance
+                )));
+            }
+            let vertices = c.kind.vertices();
+            let mut sorted = vertices.clone();
+            sorted.sort_unstable();
+            sorted.dedup();
+            if sorted.len() != vertices.len() {
+                return Err(GelatinaError::Model(format!("constraint '{}' names the same vertex twice", c.name)));
+            }
+            match &c.kind {
+                ConstraintKind::Distance { length, .. } if !(length.is_finite() && *length > 0.0) => {
+                    return Err(GelatinaError::Model(format!(
+                        "constraint '{}': the two vertices must start apart (distance {length})",
+                        c.name
+                    )));
+                }
+                ConstraintKind::Attach { weights, .. }
+                    if weights.iter().any(|w| !w.is_finite()) || (weights.iter().sum::<f64>() - 1.0).abs() > 1e-9 =>
+                {
+                    return Err(GelatinaError::Model(format!(
+                        "constraint '{}': barycentric coordinates {weights:?} must be finite and sum to 1",
+                        c.name
+                    )));
+                }
+                ConstraintKind::Plane { point, normal, .. } if point.iter().chain(normal.iter()).any(|v| !v.is_finite()) => {
+                    return Err(GelatinaError::Model(format!("constraint '{}': the plane must be finite", c.name)));
+                }
+                ConstraintKind::Line { point, normals, .. }
+                    if point.iter().chain(normals[0].iter()).chain(normals[1].iter()).any(|v| !v.is_finite()) =>
+                {
+                    return Err(GelatinaError::Model(format!("constraint '{}': the line must be finite", c.name)));
+                }
+                _ => {}
+            }
+            if c.compliance == 0.0 && vertices.iter().all(|&i| vertex_eliminated[i]) {
+                continue; // reported by ConstraintSet::new with the constraint's name
+            }
+            let mut rows = vec![crate::constraint::Row::default(); c.kind.row_count()];
+            c.kind.rows(x, &v0, &mut rows);
+            let gap = rows.iter().map(|r| r.h * r.h).sum::<f64>().sqrt();
+            if gap > tolerance {
+                return Err(GelatinaError::Model(format!(
+                    "constraint '{}' does not hold at the start: it is off by {gap:.3e} m (tolerance {tolerance:.1e} m); \
+                     place the bodies so that it holds",
+                    c.name
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// Builds the read-only model: rest data per tet, mass matrix and its factorization,
     /// gravity forces and the tet colouring used by the force loop.
     pub fn finalize(&self) -> Result<Model> {
@@ -234,8 +474,10 @@ impl ModelBuilder {
         let mut tet_material = Vec::new();
         let mut materials: Vec<Material> = Vec::new();
         let mut bodies = Vec::new();
+        let mut surface_faces = Vec::new();
         for (body, mesh, material) in &self.bodies {
             let offset = vertex_rest_x.len();
+            surface_faces.extend(Surface::of(mesh).face_vertices.iter().map(|f| f.map(|i| (i + offset) as u32)));
             if offset + mesh.vertex_count() > u32::MAX as usize {
                 return Err(GelatinaError::Model("more than 2³² vertices are not supported".into()));
             }
@@ -273,7 +515,23 @@ impl ModelBuilder {
         if pinned_vertices.len() == n {
             return Err(GelatinaError::Model("every vertex is pinned; nothing would move".into()));
         }
-        let mass_solver = MassSolver::new(&mass, &vertex_pinned, self.mass_solve)?;
+        self.validate_loads()?;
+        let prescribed_vertices: Vec<usize> = self.prescriptions.iter().flat_map(|p| p.vertices.iter().copied()).collect();
+        let mut vertex_eliminated = vertex_pinned.clone();
+        for &p in &prescribed_vertices {
+            vertex_eliminated[p] = true;
+        }
+        self.validate_constraints(&vertex_rest_x, &vertex_eliminated, &vertex_pinned)?;
+        if vertex_eliminated.iter().all(|&e| e) {
+            return Err(GelatinaError::Model("every vertex is pinned or prescribed; nothing would move".into()));
+        }
+        let mass_solver = MassSolver::new(&mass, &vertex_eliminated, self.mass_solve)?;
+        let constraints = ConstraintSet::new(self.constraints.clone(), self.baumgarte, &vertex_rest_x, &vertex_eliminated, &mass_solver)?;
+        let mut event_times: Vec<f64> = self.loads.impulses.iter().map(|i| i.time).collect();
+        event_times.extend(self.prescriptions.iter().flat_map(|p| p.motion.rate_jumps()));
+        event_times.sort_by(f64::total_cmp);
+        event_times.dedup();
+        let reaction_vertices = pinned_vertices.iter().chain(&prescribed_vertices).copied().collect();
         let vertex_gravity_force = mass.lumped.iter().map(|&m| self.gravity * m).collect();
         let coloring = TetColoring::new(n, &tet_vertices, &tet_rest, &tet_material, tet_vertices.len() >= PARALLEL_MIN_TETS);
         Ok(Model {
@@ -290,6 +548,14 @@ impl ModelBuilder {
             vertex_pinned,
             pinned_vertices,
             coloring,
+            prescriptions: self.prescriptions.clone(),
+            prescribed_vertices,
+            vertex_eliminated,
+            reaction_vertices,
+            constraints,
+            loads: self.loads.clone(),
+            surface_faces,
+            event_times,
         })
     }
 }

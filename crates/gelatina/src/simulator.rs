@@ -1,14 +1,20 @@
 //! The Simulator: drives an integrator through a run, gives frames at exact times by dense
 //! output, and keeps the energy audit (DESIGN §8).
 //!
-//! The integrated vector is `y = (x, v, D)`: positions and velocities of every vertex (pinned
-//! ones included, with zero velocity and acceleration, so they stay exactly in place) and the
-//! energy D dissipated by viscosity so far, integrated with the same accuracy as the motion.
+//! The integrated vector is `y = (x, v, e)`: positions and velocities of every vertex (pinned
+//! ones included, with zero velocity and acceleration, so they stay exactly in place; prescribed
+//! ones overwritten by their paths) and the audit integrals `e` (energy dissipated by viscosity
+//! and by drag, work of external forces, of prescribed motion and of constraint forces so far),
+//! integrated with the same accuracy as the motion.
+//!
+//! Velocities jump at events (impulses, keys of linear prescribed paths): a step never crosses
+//! one; the jump is applied through the mass matrix when the next step starts, so a frame at the
+//! event's time shows the state just before it.
 
 use std::sync::Arc;
 
 use crate::error::{GelatinaError, Result};
-use crate::force::{acceleration, elastic_energy, pin_reactions, DynamicsWorkspace, StageFailure, PARALLEL_MIN_TETS};
+use crate::force::{acceleration, elastic_energy, reactions, DynamicsWorkspace, StageFailure, PARALLEL_MIN_TETS};
 use crate::integrator::{
     hermite_cubic, hermite_quintic, initial_step, EmbeddedRk, IntegratorKind, OdeSystem, StepOutcome, Tolerances, MIN_STEP_RELATIVE,
     STAGE_FAILURE_SHRINK, STEP_MAX_FACTOR, STEP_MIN_FACTOR, STEP_SAFETY,
@@ -20,31 +26,58 @@ use crate::Vec3;
 /// A step within this fraction of the remaining time to the stop time is stretched to reach it.
 const STOP_SNAP_RELATIVE: f64 = 1e-9;
 
+/// Audit integrals after x and v in y, in this order.
+const AUDIT_VISCOUS: usize = 0;
+const AUDIT_DRAG: usize = 1;
+const AUDIT_EXTERNAL: usize = 2;
+const AUDIT_PRESCRIBED: usize = 3;
+const AUDIT_CONSTRAINT: usize = 4;
+const AUDIT_COMPONENTS: usize = 5;
+
 /// The equations of motion of a model as a first-order system.
 struct ElasticSystem {
     model: Arc<Model>,
     ws: DynamicsWorkspace,
     n: usize,
+    /// Start of the step being taken (paths take their left limit at a key that ends it).
+    t_ref: f64,
 }
 
 impl OdeSystem for ElasticSystem {
     fn dim(&self) -> usize {
-        6 * self.n + 1
+        6 * self.n + AUDIT_COMPONENTS
     }
     fn error_dim(&self) -> usize {
         6 * self.n
     }
-    fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) -> std::result::Result<(), StageFailure> {
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> std::result::Result<(), StageFailure> {
         let n3 = 3 * self.n;
         let x: &[Vec3] = bytemuck::cast_slice(&y[..n3]);
         let v: &[Vec3] = bytemuck::cast_slice(&y[n3..2 * n3]);
         let (dx, rest) = dy.split_at_mut(n3);
-        let (dv, dd) = rest.split_at_mut(n3);
+        let (dv, de) = rest.split_at_mut(n3);
         dx.copy_from_slice(&y[n3..2 * n3]);
         let a: &mut [Vec3] = bytemuck::cast_slice_mut(dv);
-        dd[0] = acceleration(&self.model, x, v, &mut self.ws, a)?;
+        let p = acceleration(&self.model, t, self.t_ref, x, v, &mut self.ws, a)?;
+        let dx: &mut [Vec3] = bytemuck::cast_slice_mut(dx);
+        self.model.for_each_prescribed(t, self.t_ref, |i, k| dx[i] = k.v);
+        de[AUDIT_VISCOUS] = p.viscous_dissipation;
+        de[AUDIT_DRAG] = -p.drag;
+        de[AUDIT_EXTERNAL] = p.external;
+        de[AUDIT_PRESCRIBED] = p.prescribed;
+        de[AUDIT_CONSTRAINT] = p.constraint;
         Ok(())
     }
+}
+
+/// Puts the prescribed vertices of `y` on their paths at time t.
+fn place_prescribed(model: &Model, n: usize, t: f64, t_ref: f64, y: &mut [f64]) {
+    let (x, v) = y[..6 * n].split_at_mut(3 * n);
+    let (x, v): (&mut [Vec3], &mut [Vec3]) = (bytemuck::cast_slice_mut(x), bytemuck::cast_slice_mut(v));
+    model.for_each_prescribed(t, t_ref, |i, k| {
+        x[i] = k.x;
+        v[i] = k.v;
+    });
 }
 
 /// Counters of a run.
@@ -73,8 +106,9 @@ impl StepStats {
     }
 }
 
-/// The energy audit at one instant [J]: `total = kinetic + elastic + gravitational + dissipated`
-/// is constant up to the integration error when no other force does work.
+/// The energy audit at one instant [J]:
+/// `total = kinetic + elastic + gravitational + dissipated + drag_dissipated − external_work −
+/// prescribed_work − constraint_work` is constant up to the integration error.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EnergyAudit {
     /// Time [s].
@@ -87,8 +121,27 @@ pub struct EnergyAudit {
     pub gravitational: f64,
     /// Energy dissipated by internal viscosity since the start.
     pub dissipated: f64,
-    /// Sum of the four.
+    /// Energy taken by drag since the start (negative when wind does net work).
+    pub drag_dissipated: f64,
+    /// Work done by point forces, impulses, springs and callbacks since the start.
+    pub external_work: f64,
+    /// Work done by prescribed motion since the start.
+    pub prescribed_work: f64,
+    /// Work done by constraint forces since the start (Baumgarte corrections, soft constraints).
+    pub constraint_work: f64,
+    /// The balance: stored energies plus losses minus work done.
     pub total: f64,
+}
+
+/// What the constraints do at a frame.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FrameConstraints {
+    /// Reaction forces [N] at pinned then prescribed vertices ([`Model::reaction_vertices`]).
+    pub reactions: Vec<Vec3>,
+    /// Force [N] each constraint exerts on its first vertex.
+    pub forces: Vec<Vec3>,
+    /// Violation |h| [m] of each constraint.
+    pub drift: Vec<f64>,
 }
 
 /// Drives one run of a model.
@@ -109,6 +162,9 @@ pub struct Simulator {
     stats: StepStats,
     frame_time: f64,
     frame_y: Vec<f64>,
+    next_event: usize,
+    event_force: Vec<Vec3>,
+    event_dv: Vec<Vec3>,
 }
 
 impl Simulator {
@@ -129,7 +185,7 @@ impl Simulator {
                 state.v.len()
             )));
         }
-        let mut system = ElasticSystem { ws: DynamicsWorkspace::new(&model), model: model.clone(), n };
+        let mut system = ElasticSystem { ws: DynamicsWorkspace::new(&model), model: model.clone(), n, t_ref: state.t };
         let mut y = vec![0.0; system.dim()];
         y[..3 * n].copy_from_slice(bytemuck::cast_slice(&state.x));
         y[3 * n..6 * n].copy_from_slice(bytemuck::cast_slice(&state.v));
@@ -137,6 +193,18 @@ impl Simulator {
             if state.v[p] != Vec3::zeros() {
                 return Err(GelatinaError::InvalidArgument(format!("pinned vertex {p} has a non-zero initial velocity")));
             }
+        }
+        place_prescribed(&model, n, state.t, state.t, &mut y);
+        // Initial velocities that violate the constraints are projected onto them (an impulse
+        // through the mass matrix); the kinetic energy it removes is constraint work.
+        if !model.constraints.is_empty() {
+            let (x, v) = y[..6 * n].split_at_mut(3 * n);
+            let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
+            let before = model.mass.kinetic_energy(v);
+            if !model.constraints.project_velocities(x, &model.mass_solver, &mut system.ws.constraints, v) {
+                return Err(GelatinaError::Model("the constraints are singular in the initial configuration".into()));
+            }
+            y[6 * n + AUDIT_CONSTRAINT] = model.mass.kinetic_energy(bytemuck::cast_slice(&y[3 * n..6 * n])) - before;
         }
         let mut f = vec![0.0; system.dim()];
         system
@@ -164,6 +232,9 @@ impl Simulator {
             stop_time: f64::INFINITY,
             stats,
             frame_time: state.t,
+            next_event: model.event_times.partition_point(|&e| e < state.t),
+            event_force: vec![Vec3::zeros(); n],
+            event_dv: vec![Vec3::zeros(); n],
             model,
         })
     }
@@ -227,11 +298,18 @@ impl Simulator {
     }
 
     fn step(&mut self) -> Result<()> {
+        while self.model.event_times.get(self.next_event).is_some_and(|&e| e <= self.t) {
+            self.apply_event()?;
+            self.next_event += 1;
+        }
         let fixed = self.tol.fixed_step.is_some();
         let exponent = 1.0 / (self.kind.tableau().error_order as f64 + 1.0);
         let mut after_rejection = false;
+        // Steps end on the stop time and on every event.
+        let barrier = self.model.event_times.get(self.next_event).map_or(self.stop_time, |&e| e.min(self.stop_time));
+        self.system.t_ref = self.t;
         loop {
-            let remaining = self.stop_time - self.t;
+            let remaining = barrier - self.t;
             let mut h = self.h.min(self.tol.max_step);
             // Land exactly on the stop time rather than leave a sliver of a step after it.
             let lands_on_stop = remaining > 0.0 && h >= remaining * (1.0 - STOP_SNAP_RELATIVE);
@@ -255,7 +333,8 @@ impl Simulator {
                     std::mem::swap(&mut self.f_prev, &mut self.f);
                     std::mem::swap(&mut self.f, &mut self.rk.f_new);
                     self.t_prev = self.t;
-                    self.t = if lands_on_stop { self.stop_time } else { self.t + h };
+                    self.t = if lands_on_stop { barrier } else { self.t + h };
+                    place_prescribed(&self.model, self.system.n, self.t, self.t_prev, &mut self.y);
                     self.stats.steps += 1;
                     self.stats.last_step = h;
                     self.stats.min_step = self.stats.min_step.min(h);
@@ -287,6 +366,57 @@ impl Simulator {
         }
     }
 
+    /// Applies the velocity jumps of the event at the current time through the mass matrix:
+    /// prescribed vertices take their new path velocity (the free ones respond with
+    /// `Δv_f = −M_ff⁻¹ M_fp Δv_p`), then impulses act (`Δv_f = M_ff⁻¹ J_f`), each followed by a
+    /// projection onto the constraints. The kinetic energy each adds is work done.
+    fn apply_event(&mut self) -> Result<()> {
+        let (model, n, t) = (self.model.clone(), self.system.n, self.t);
+        let failed = || GelatinaError::IntegrationFailed { time: t, reason: "the constraints are singular at an event".into() };
+        let m = &model.mass;
+        let kinetic = |y: &[f64]| m.kinetic_energy(bytemuck::cast_slice(&y[3 * n..6 * n]));
+        for phase in [AUDIT_PRESCRIBED, AUDIT_EXTERNAL] {
+            let before = kinetic(&self.y);
+            self.event_force.iter_mut().for_each(|f| *f = Vec3::zeros());
+            let (x, v) = self.y[..6 * n].split_at_mut(3 * n);
+            let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
+            if phase == AUDIT_PRESCRIBED {
+                let force = &mut self.event_force;
+                model.for_each_prescribed(t, t, |p, k| {
+                    let dv = k.v - v[p];
+                    v[p] = k.v;
+                    for e in m.row_start[p]..m.row_start[p + 1] {
+                        force[m.col[e]] -= dv * m.val[e];
+                    }
+                });
+            } else {
+                for imp in model.loads.impulses.iter().filter(|i| i.time == t) {
+                    for &i in &imp.vertices {
+                        self.event_force[i] += imp.impulse;
+                    }
+                }
+            }
+            model.mass_solver.solve(&self.event_force, &mut self.event_dv, &mut self.system.ws.mass);
+            for (vi, dv) in v.iter_mut().zip(&self.event_dv) {
+                *vi += dv;
+            }
+            if !model.constraints.project_velocities(x, &model.mass_solver, &mut self.system.ws.constraints, v) {
+                return Err(failed());
+            }
+            self.y[6 * n + phase] += kinetic(&self.y) - before;
+        }
+        self.system.t_ref = t;
+        self.system
+            .rhs(t, &self.y, &mut self.f)
+            .map_err(|e| GelatinaError::IntegrationFailed { time: t, reason: describe(e, "the state after an event") })?;
+        self.stats.rhs_evaluations += 1;
+        // A step of zero length: frames at this time interpolate from the new state.
+        self.t_prev = t;
+        self.y_prev.copy_from_slice(&self.y);
+        self.f_prev.copy_from_slice(&self.f);
+        Ok(())
+    }
+
     fn interpolate_frame(&mut self, target: f64) {
         self.frame_time = target;
         let h = self.t - self.t_prev;
@@ -303,8 +433,10 @@ impl Simulator {
             self.frame_y[m] = x;
             self.frame_y[n3 + m] = v;
         }
-        let d = 2 * n3;
-        self.frame_y[d] = hermite_cubic(s, h, [y0[d], y1[d]], [f0[d], f1[d]]);
+        for d in 2 * n3..2 * n3 + AUDIT_COMPONENTS {
+            self.frame_y[d] = hermite_cubic(s, h, [y0[d], y1[d]], [f0[d], f1[d]]);
+        }
+        place_prescribed(&self.model, self.system.n, target, self.t_prev, &mut self.frame_y);
     }
 
     /// Time of the current frame [s].
@@ -324,7 +456,7 @@ impl Simulator {
 
     /// Energy dissipated by viscosity up to the frame [J].
     pub fn frame_dissipated(&self) -> f64 {
-        self.frame_y[6 * self.system.n]
+        self.frame_y[6 * self.system.n + AUDIT_VISCOUS]
     }
 
     /// The energy audit at the frame.
@@ -333,24 +465,39 @@ impl Simulator {
         let kinetic = self.model.mass.kinetic_energy(v);
         let elastic = elastic_energy(&self.model, x);
         let gravitational = self.model.gravitational_energy(x);
-        let dissipated = self.frame_dissipated();
+        let e = &self.frame_y[6 * self.system.n..];
+        let [dissipated, drag_dissipated, external_work, prescribed_work, constraint_work] =
+            [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED, AUDIT_CONSTRAINT].map(|k| e[k]);
         EnergyAudit {
             time: self.frame_time,
             kinetic,
             elastic,
             gravitational,
             dissipated,
-            total: kinetic + elastic + gravitational + dissipated,
+            drag_dissipated,
+            external_work,
+            prescribed_work,
+            constraint_work,
+            total: kinetic + elastic + gravitational + dissipated + drag_dissipated - external_work - prescribed_work - constraint_work,
         }
     }
 
-    /// Reaction forces [N] of the pins at the frame, in the order of `Model::pinned_vertices`.
-    pub fn frame_reactions(&mut self) -> Result<Vec<Vec3>> {
+    /// Reactions at pinned and prescribed vertices, constraint forces and drift at the frame.
+    pub fn frame_constraints(&mut self) -> Result<FrameConstraints> {
         let n3 = 3 * self.system.n;
         let x: Vec<Vec3> = bytemuck::cast_slice(&self.frame_y[..n3]).to_vec();
         let v: Vec<Vec3> = bytemuck::cast_slice(&self.frame_y[n3..2 * n3]).to_vec();
-        pin_reactions(&self.model, &x, &v, &mut self.system.ws)
-            .map_err(|e| GelatinaError::IntegrationFailed { time: self.frame_time, reason: describe(e, "the frame") })
+        let ws = &mut self.system.ws;
+        let reactions = reactions(&self.model, self.frame_time, &x, &v, ws)
+            .map_err(|e| GelatinaError::IntegrationFailed { time: self.frame_time, reason: describe(e, "the frame") })?;
+        let set = &self.model.constraints;
+        Ok(FrameConstraints { reactions, forces: set.primary_forces(&ws.constraints), drift: set.drift(&ws.constraints) })
+    }
+
+    /// Reaction forces [N] at the frame, in the order of `Model::reaction_vertices` (pinned
+    /// vertices, then prescribed ones).
+    pub fn frame_reactions(&mut self) -> Result<Vec<Vec3>> {
+        Ok(self.frame_constraints()?.reactions)
     }
 
     /// The state at the frame.
@@ -363,5 +510,9 @@ fn describe(failure: StageFailure, what: &str) -> String {
     match failure {
         StageFailure::Inverted { tet } => format!("{what} inverts tet {tet} (its volume reached zero)"),
         StageFailure::NonFinite => format!("{what} produces a non-finite force or acceleration"),
+        StageFailure::Callback => format!("a force callback failed while evaluating {what}"),
+        StageFailure::SingularConstraints => {
+            format!("the constraints became singular in {what} (a distance constraint's vertices met, or constraints became dependent)")
+        }
     }
 }

@@ -1,7 +1,16 @@
-//! The right-hand side of the equations of motion: `M_ff a_f = F_f`, `a_p = 0` (pins by
-//! elimination, DESIGN §7), with F = elastic + viscous + gravity.
+//! The right-hand side of the equations of motion (DESIGN §4–7):
+//!
+//! ```text
+//! M_ff a_f = F_f − M_fp a_p + J_fᵀ λ,   a_p given (zero for pins, the path's for prescribed vertices)
+//! ```
+//!
+//! with F = elastic + viscous + gravity + external + soft constraints, and λ from the hard
+//! constraints. Besides the accelerations it returns the power of every force that is not the
+//! gradient of a stored energy, for the energy audit.
 
+use super::external::CallbackFailed;
 use super::tet_loop::tet_forces;
+use crate::constraint::{ConstraintWorkspace, Kinematics};
 use crate::mass::MassSolveWorkspace;
 use crate::model::Model;
 use crate::Vec3;
@@ -16,52 +25,178 @@ pub enum StageFailure {
     },
     /// A force or acceleration is NaN or infinite.
     NonFinite,
+    /// A user force callback failed (it keeps the details).
+    Callback,
+    /// The hard constraints became singular (for instance a distance constraint of length zero).
+    SingularConstraints,
+}
+
+impl From<CallbackFailed> for StageFailure {
+    fn from(_: CallbackFailed) -> Self {
+        StageFailure::Callback
+    }
+}
+
+/// Power [W] of the forces the audit accounts for separately.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Powers {
+    /// Power dissipated by internal viscosity (≥ 0).
+    pub viscous_dissipation: f64,
+    /// Power of the drag forces (≤ 0 in still air).
+    pub drag: f64,
+    /// Power of point forces, springs and callbacks.
+    pub external: f64,
+    /// Power of the prescribed motion: Σ reaction · velocity over prescribed vertices.
+    pub prescribed: f64,
+    /// Power of the constraint forces (zero for ideal constraints without drift).
+    pub constraint: f64,
 }
 
 /// Scratch of the force and mass-solve evaluation; one per integrator.
 pub struct DynamicsWorkspace {
-    /// Vertex forces [N], shape (vertex_count, 3).
+    /// Vertex forces [N], shape (vertex_count, 3): everything except constraint forces.
     pub force: Vec<Vec3>,
     /// Mass-solve scratch.
     pub mass: MassSolveWorkspace,
+    /// Constraint rows and multipliers of the last evaluation.
+    pub constraints: ConstraintWorkspace,
+    /// Positions and velocities with the prescribed vertices' set from their paths.
+    x: Vec<Vec3>,
+    v: Vec<Vec3>,
+    /// Right-hand side of the free solve, `F − M a_p`.
+    rhs: Vec<Vec3>,
+    /// Scratch for user callbacks.
+    scratch: Vec<Vec3>,
 }
 
 impl DynamicsWorkspace {
     /// Allocates scratch for `model`.
     pub fn new(model: &Model) -> Self {
-        DynamicsWorkspace { force: vec![Vec3::zeros(); model.vertex_count()], mass: model.mass_solver.workspace() }
+        let n = model.vertex_count();
+        let sized = |needed: bool| vec![Vec3::zeros(); if needed { n } else { 0 }];
+        let prescribed = !model.prescribed_vertices.is_empty();
+        DynamicsWorkspace {
+            force: vec![Vec3::zeros(); n],
+            mass: model.mass_solver.workspace(),
+            constraints: model.constraints.workspace(&model.mass_solver),
+            x: sized(prescribed),
+            v: sized(prescribed),
+            rhs: sized(prescribed),
+            scratch: sized(!model.loads.callbacks.is_empty()),
+        }
     }
 }
 
-/// Total generalized force on each vertex (into `ws.force`); returns the dissipated power [W].
-pub fn total_forces(model: &Model, x: &[Vec3], v: &[Vec3], ws: &mut DynamicsWorkspace) -> Result<f64, StageFailure> {
+/// Accelerations [m/s²] (shape (vertex_count, 3)) at time t, positions `x` and velocities `v`
+/// (prescribed vertices' entries are replaced by their paths'); returns the powers for the audit.
+/// `t_ref` is the start of the step being taken (see [`crate::constraint::Keyframes::at`]).
+pub fn acceleration(
+    model: &Model,
+    t: f64,
+    t_ref: f64,
+    x: &[Vec3],
+    v: &[Vec3],
+    ws: &mut DynamicsWorkspace,
+    a: &mut [Vec3],
+) -> Result<Powers, StageFailure> {
+    if model.prescribed_vertices.is_empty() {
+        return accelerate(model, t, t_ref, x, v, ws, a);
+    }
+    // Move the buffers out so they can be read while the rest of the workspace is written.
+    let (mut xe, mut ve) = (std::mem::take(&mut ws.x), std::mem::take(&mut ws.v));
+    xe.copy_from_slice(x);
+    ve.copy_from_slice(v);
+    model.for_each_prescribed(t, t_ref, |i, k| {
+        xe[i] = k.x;
+        ve[i] = k.v;
+    });
+    let result = accelerate(model, t, t_ref, &xe, &ve, ws, a);
+    (ws.x, ws.v) = (xe, ve);
+    result
+}
+
+fn accelerate(
+    model: &Model,
+    t: f64,
+    t_ref: f64,
+    x: &[Vec3],
+    v: &[Vec3],
+    ws: &mut DynamicsWorkspace,
+    a: &mut [Vec3],
+) -> Result<Powers, StageFailure> {
     let summary = tet_forces(model, x, v, &mut ws.force);
     if let Some(tet) = summary.inverted_tet {
         return Err(StageFailure::Inverted { tet });
     }
+    let mut powers = Powers { viscous_dissipation: summary.dissipated_power, ..Default::default() };
     for (f, g) in ws.force.iter_mut().zip(&model.vertex_gravity_force) {
         *f += g;
     }
-    Ok(summary.dissipated_power)
-}
-
-/// Accelerations [m/s²] (shape (vertex_count, 3)) at positions `x` and velocities `v`;
-/// returns the power dissipated by viscosity [W].
-pub fn acceleration(model: &Model, x: &[Vec3], v: &[Vec3], ws: &mut DynamicsWorkspace, a: &mut [Vec3]) -> Result<f64, StageFailure> {
-    let power = total_forces(model, x, v, ws)?;
-    model.mass_solver.solve(&ws.force, a, &mut ws.mass);
-    if !power.is_finite() || a.iter().any(|ai| !(ai.x.is_finite() && ai.y.is_finite() && ai.z.is_finite())) {
+    if !model.loads.is_empty() {
+        let p = model.loads.add_forces(t, x, v, &model.mass.lumped, &model.surface_faces, &mut ws.scratch, &mut ws.force)?;
+        (powers.drag, powers.external) = (p.drag, p.other);
+    }
+    if !model.constraints.is_empty() {
+        model.constraints.add_soft_forces(x, v, &mut ws.constraints, &mut ws.force);
+    }
+    if model.prescribed_vertices.is_empty() {
+        model.mass_solver.solve(&ws.force, a, &mut ws.mass);
+    } else {
+        // F_f − M_fp a_p: the mass is symmetric, so M_fp a_p is scattered from the rows of p.
+        ws.rhs.copy_from_slice(&ws.force);
+        let m = &model.mass;
+        model.for_each_prescribed(t, t_ref, |p, k| {
+            for e in m.row_start[p]..m.row_start[p + 1] {
+                ws.rhs[m.col[e]] -= k.a * m.val[e];
+            }
+        });
+        model.mass_solver.solve(&ws.rhs, a, &mut ws.mass);
+        model.for_each_prescribed(t, t_ref, |p, k| a[p] = k.a);
+    }
+    if !model.constraints.is_empty() {
+        powers.constraint = model
+            .constraints
+            .correct_accelerations(v, &model.mass_solver, &mut ws.constraints, a)
+            .ok_or(StageFailure::SingularConstraints)?;
+    }
+    if !model.prescribed_vertices.is_empty() {
+        powers.prescribed = model.prescribed_vertices.iter().map(|&p| reaction(model, p, a, ws).dot(&v[p])).sum();
+    }
+    let finite = |p: &Powers| [p.viscous_dissipation, p.drag, p.external, p.prescribed, p.constraint].iter().all(|c| c.is_finite());
+    if !finite(&powers) || a.iter().any(|ai| !(ai.x.is_finite() && ai.y.is_finite() && ai.z.is_finite())) {
         return Err(StageFailure::NonFinite);
     }
-    Ok(power)
+    Ok(powers)
 }
 
-/// Reaction force [N] that each pin exerts on the body, in the order of
-/// [`Model::pinned_vertices`]: `R_p = (M a)_p − F_p` with `a_p = 0`.
-pub fn pin_reactions(model: &Model, x: &[Vec3], v: &[Vec3], ws: &mut DynamicsWorkspace) -> Result<Vec<Vec3>, StageFailure> {
+/// Force [N] that an eliminated vertex's pin or path exerts on the body, after an evaluation:
+/// `R_p = (M a)_p − F_p − (Jᵀλ)_p`.
+fn reaction(model: &Model, p: usize, a: &[Vec3], ws: &DynamicsWorkspace) -> Vec3 {
+    let m = &model.mass;
+    let ma: Vec3 = (m.row_start[p]..m.row_start[p + 1]).map(|e| a[m.col[e]] * m.val[e]).sum();
+    let mut constraint = Vec3::zeros();
+    for (row, lambda) in ws.constraints.rows.iter().zip(&ws.constraints.lambda) {
+        for (i, c) in row.terms() {
+            if *i == p {
+                constraint += c * *lambda;
+            }
+        }
+    }
+    ma - ws.force[p] - constraint
+}
+
+/// Reaction forces [N] at the pinned and prescribed vertices, in the order of
+/// [`Model::reaction_vertices`], at time t and state (x, v). Leaves the constraint rows and
+/// multipliers of that state in `ws.constraints`.
+pub fn reactions(model: &Model, t: f64, x: &[Vec3], v: &[Vec3], ws: &mut DynamicsWorkspace) -> Result<Vec<Vec3>, StageFailure> {
     let mut a = vec![Vec3::zeros(); model.vertex_count()];
-    acceleration(model, x, v, ws, &mut a)?;
-    let mut ma = vec![Vec3::zeros(); model.vertex_count()];
-    model.mass.mul(&a, &mut ma);
-    Ok(model.pinned_vertices.iter().map(|&p| ma[p] - ws.force[p]).collect())
+    acceleration(model, t, t, x, v, ws, &mut a)?;
+    Ok(model.reaction_vertices.iter().map(|&p| reaction(model, p, &a, ws)).collect())
+}
+
+/// Kinematics of a prescribed vertex, for callers outside the force loop.
+pub fn prescribed_kinematics(model: &Model, t: f64) -> Vec<(usize, Kinematics)> {
+    let mut out = Vec::with_capacity(model.prescribed_vertices.len());
+    model.for_each_prescribed(t, t, |i, k| out.push((i, k)));
+    out
 }

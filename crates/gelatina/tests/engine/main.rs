@@ -4,6 +4,7 @@
 mod common;
 
 mod conservation;
+mod constraints;
 mod elastic_forces;
 mod integrator_order;
 mod inversion_rejection;
