@@ -60,7 +60,7 @@ def test_rest_state_has_no_elastic_energy_and_gravity_is_the_weight() -> None:
     # At rest and unstressed, the pin carries none of the weight yet: the reaction is the inertial
     # share of the pinned vertex, (M a)_p, and stays far below the weight.
     weight = model.total_mass * 9.81
-    reaction = model.pin_reactions(x, v)
+    reaction = model.reactions(x, v)
     assert reaction.shape == (1, 3)
     assert np.linalg.norm(reaction) < weight
 

@@ -10,6 +10,7 @@
 """
 
 from gelatina import mesh
+from gelatina import selection as select
 from gelatina._core import __version__
 from gelatina.errors import GelatinaError, RecordingError, SceneError
 from gelatina.material import Material
@@ -28,4 +29,5 @@ __all__ = [
     "__version__",
     "load",
     "mesh",
+    "select",
 ]

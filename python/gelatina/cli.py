@@ -10,6 +10,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from gelatina.errors import GelatinaError
 
 __all__ = ["main"]
@@ -102,7 +104,10 @@ def _run(args: argparse.Namespace) -> int:
     model = scene.build()
     console.print(
         f"[bold]{args.scene}[/]: {len(scene.bodies)} bodies, {model.vertex_count} vertices, {model.tet_count} tets, "
-        f"{len(model.pinned_vertices)} pinned; {options['integrator']} rtol={options['rtol']:g} "
+        f"{len(model.pinned_vertices)} pinned"
+        + (f", {len(model.prescribed_vertices)} prescribed" if model.prescribed_vertices else "")
+        + (f", {len(model.constraint_names)} constraints" if model.constraint_names else "")
+        + f"; {options['integrator']} rtol={options['rtol']:g} "
         f"for {options['duration']:g} s at {options['fps']:g} fps"
     )
     with RunProgress(console, float(options["duration"]), enabled=not args.quiet) as progress:
@@ -112,6 +117,7 @@ def _run(args: argparse.Namespace) -> int:
         f"[green]done[/]: {rec.frame_count} frames, {st['steps']} steps ({st['rejected']} rejected), "
         f"{st['rhs_evaluations']} force evaluations, wall time {st['wall_time']:.3f} s, "
         f"energy audit drift {st['audit_drift']:.3g} J ({st['audit_relative_drift']:.2e} of the energy exchanged)"
+        + (f", largest constraint drift {st['max_constraint_drift']:.2e} m" if rec.constraint_names else "")
     )
     console.print(f"recording: {output}")
     console.print(f"inspect it with: gelatina info {output}")
@@ -139,6 +145,13 @@ def _info(args: argparse.Namespace) -> int:
     )
     t.add_row("bodies", ", ".join(f"{b.name} ({b.vertex_count} vertices, {b.tet_count} tets)" for b in rec.bodies))
     t.add_row("pinned", f"{rec.pinned.shape[0]} vertices")
+    prescribed = rec.reaction_vertices.shape[0] - rec.pinned.shape[0]
+    if prescribed:
+        t.add_row("prescribed", f"{prescribed} vertices")
+    if rec.constraint_names:
+        names = ", ".join(rec.constraint_names[:6]) + (" …" if len(rec.constraint_names) > 6 else "")
+        drift = f"; largest drift {rec.constraint_drift.max():.2e} m" if rec.constraint_drift.size else ""
+        t.add_row("constraints", f"{len(rec.constraint_names)} ({names}){drift}")
     if rec.frame_count:
         t.add_row("frames", f"{rec.frame_count} at {rec.fps:g} fps, t = {rec.times[0]:g} … {rec.times[-1]:g} s")
     else:
@@ -155,6 +168,18 @@ def _info(args: argparse.Namespace) -> int:
             f"kinetic {e.kinetic[-1]:.4g} J, elastic {e.elastic[-1]:.4g} J, gravitational {e.gravitational[-1]:.4g} J, "
             f"dissipated {e.dissipated[-1]:.4g} J",
         )
+        works = [
+            (label, series[-1])
+            for label, series in (
+                ("taken by drag", e.drag_dissipated),
+                ("work of external forces", e.external_work),
+                ("work of prescribed motion", e.prescribed_work),
+                ("work of constraint forces", e.constraint_work),
+            )
+            if np.any(series != 0)
+        ]
+        if works:
+            t.add_row("work and losses", ", ".join(f"{label} {value:.4g} J" for label, value in works))
         t.add_row("audit drift", f"{abs(e.drift).max():.3g} J ({e.relative_drift:.2e} of {e.scale:.4g} J exchanged)")
     console.print(t)
     return 0

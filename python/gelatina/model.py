@@ -116,6 +116,20 @@ class Model:
         """(x, v) at t = 0."""
         return self._core.initial_state()
 
-    def pin_reactions(self, x: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
-        """Force each pin exerts on the body [N], (pins, 3), in the order of pinned_vertices."""
-        return self._core.pin_reactions(_positions(x), _positions(v))
+    @property
+    def reaction_vertices(self) -> list[int]:
+        """Vertices with a reaction force: the pinned ones, then the prescribed ones (global)."""
+        return self._core.reaction_vertices
+
+    @property
+    def prescribed_vertices(self) -> list[int]:
+        return self._core.prescribed_vertices
+
+    @property
+    def constraint_names(self) -> list[str]:
+        return self._core.constraint_names
+
+    def reactions(self, x: ArrayLike, v: ArrayLike, t: float = 0.0) -> NDArray[np.float64]:
+        """Force each pin and prescribed path exerts on the body [N], (r, 3), in the order of
+        reaction_vertices, at time t [s] and state (x, v)."""
+        return self._core.reactions(_positions(x), _positions(v), t)

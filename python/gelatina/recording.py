@@ -1,21 +1,31 @@
 """The recording file: an HDF5 file written frame by frame, readable after a crash.
 
-Layout (format ``gelatina-recording`` version 1; all lengths in m, times in s, energies in J):
+Layout (format ``gelatina-recording`` version 2; all lengths in m, times in s, energies in J,
+forces in N):
 
 - attributes of ``/``: ``format``, ``format_version``, ``gelatina_version``, ``scene`` (TOML text or ""),
   ``fps``, ``duration``, ``integrator``, ``rtol``, ``atol``, ``mass``, ``gravity``
-- ``/mesh/rest_positions`` (n,3), ``/mesh/tets`` (k,4), ``/mesh/surface_faces`` (f,3), ``/mesh/pinned`` (p,)
+- ``/mesh/rest_positions`` (n,3), ``/mesh/tets`` (k,4), ``/mesh/surface_faces`` (f,3), ``/mesh/pinned`` (p,),
+  ``/mesh/reaction_vertices`` (r,): the pinned vertices, then the prescribed ones
+- ``/constraints/name`` (c,), ``/constraints/vertex`` (c,): each constraint and the vertex its
+  reported force acts on
 - ``/bodies/name`` (b,), ``/bodies/vertex_start``, ``vertex_count``, ``tet_start``, ``tet_count`` (b,)
 - ``/frames/time`` (F,), ``/frames/positions`` (F,n,3), ``/frames/velocities`` (F,n,3, optional),
-  ``/frames/reactions`` (F,p,3), ``/frames/energy_density`` (F,k) float32 strain energy density of
+  ``/frames/reactions`` (F,r,3) force of each pin and prescribed path on the body,
+  ``/frames/constraint_forces`` (F,c,3), ``/frames/constraint_drift`` (F,c) violation |h| [m],
+  ``/frames/energy_density`` (F,k) float32 strain energy density of
   each tet [J/m³] (optional), ``/frames/steps``, ``/frames/rejected`` (F,) cumulative counts,
   ``/frames/step_size`` (F,) last accepted step
-- ``/energy/{kinetic,elastic,gravitational,dissipated,total}`` (F,)
+- ``/energy/{kinetic,elastic,gravitational,dissipated,drag_dissipated,external_work,prescribed_work,
+  constraint_work,total}`` (F,)
 - ``/status`` (1,): 0 while running, 1 when the run finished; ``/summary`` attributes once it finished.
 
 The file is written in HDF5's single-writer/multiple-reader mode and flushed after every frame, so
 ``/frames/time`` always holds only frames whose data is complete. A frame counts once its time is
 written, and the time is written last.
+
+Version 1 files (before constraints and external forces) read with zero work terms and no
+constraints.
 """
 
 from __future__ import annotations
@@ -35,21 +45,44 @@ from gelatina.errors import RecordingError
 __all__ = ["FORMAT", "FORMAT_VERSION", "EnergyAudit", "Recording", "RecordingWriter", "load"]
 
 FORMAT = "gelatina-recording"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 #: Energy components stored per frame.
-ENERGY_KEYS = ("kinetic", "elastic", "gravitational", "dissipated", "total")
+ENERGY_KEYS = (
+    "kinetic",
+    "elastic",
+    "gravitational",
+    "dissipated",
+    "drag_dissipated",
+    "external_work",
+    "prescribed_work",
+    "constraint_work",
+    "total",
+)
+#: Energy keys that version 1 files lack (read as zeros).
+ENERGY_KEYS_SINCE_2 = ("drag_dissipated", "external_work", "prescribed_work", "constraint_work")
 #: Denominator floor for the relative audit drift [J], so a body at rest does not divide by zero.
 ENERGY_SCALE_FLOOR = 1e-300
 
 
 @dataclass(frozen=True)
 class EnergyAudit:
-    """Per-frame energies [J], each (F,). ``total = kinetic + elastic + gravitational + dissipated``."""
+    """Per-frame energies [J], each (F,). The balance ``total = kinetic + elastic + gravitational
+    + dissipated + drag_dissipated − external_work − prescribed_work − constraint_work`` stays
+    constant up to the integration error."""
 
     kinetic: NDArray[np.float64]
     elastic: NDArray[np.float64]
     gravitational: NDArray[np.float64]
+    #: Dissipated by internal viscosity.
     dissipated: NDArray[np.float64]
+    #: Taken by drag (negative when wind does net work).
+    drag_dissipated: NDArray[np.float64]
+    #: Done by point forces, impulses, springs and callbacks.
+    external_work: NDArray[np.float64]
+    #: Done by prescribed motion.
+    prescribed_work: NDArray[np.float64]
+    #: Done by constraint forces (drift corrections, soft constraints).
+    constraint_work: NDArray[np.float64]
     total: NDArray[np.float64]
 
     @property
@@ -60,11 +93,14 @@ class EnergyAudit:
     @property
     def scale(self) -> float:
         """Energy that moves around in the run: max over frames of kinetic + elastic + dissipated
-        + |gravitational change| [J]; the reference for relative drift."""
+        + |gravitational change| + |drag| + |each work| [J]; the reference for relative drift."""
         if not self.total.size:
             return 0.0
         g = np.abs(self.gravitational - self.gravitational[0])
-        return float(np.max(self.kinetic + self.elastic + self.dissipated + g))
+        works = sum(
+            np.abs(w) for w in (self.drag_dissipated, self.external_work, self.prescribed_work, self.constraint_work)
+        )
+        return float(np.max(self.kinetic + self.elastic + self.dissipated + g + works))
 
     @property
     def relative_drift(self) -> float:
@@ -102,6 +138,11 @@ class Recording:
         energy_density: NDArray[np.float32] | None,
         reactions: NDArray[np.float64],
         energy: EnergyAudit,
+        reaction_vertices: NDArray[np.int64] | None = None,
+        constraint_names: list[str] | None = None,
+        constraint_vertices: NDArray[np.int64] | None = None,
+        constraint_forces: NDArray[np.float64] | None = None,
+        constraint_drift: NDArray[np.float64] | None = None,
         frame_steps: NDArray[np.int64],
         frame_rejected: NDArray[np.int64],
         frame_step_size: NDArray[np.float64],
@@ -120,7 +161,21 @@ class Recording:
         self.velocities = velocities
         #: Strain energy density of each tet at each frame [J/m³], (F, k) float32, if stored.
         self.energy_density = energy_density
+        #: Force of each pin and prescribed path on the body per frame [N], (F, r, 3), in the
+        #: order of ``reaction_vertices``.
         self.reactions = reactions
+        #: Vertices with a reaction: the pinned ones, then the prescribed ones.
+        self.reaction_vertices = reaction_vertices if reaction_vertices is not None else pinned
+        #: Names of the constraints.
+        self.constraint_names = constraint_names or []
+        #: The vertex each constraint's force acts on, (c,).
+        self.constraint_vertices = constraint_vertices if constraint_vertices is not None else np.zeros(0, np.int64)
+        frames = times.shape[0]
+        c = len(self.constraint_names)
+        #: Force each constraint exerts on its vertex per frame [N], (F, c, 3).
+        self.constraint_forces = constraint_forces if constraint_forces is not None else np.zeros((frames, c, 3))
+        #: Violation |h| of each constraint per frame [m], (F, c).
+        self.constraint_drift = constraint_drift if constraint_drift is not None else np.zeros((frames, c))
         self.energy = energy
         self.frame_steps = frame_steps
         self.frame_rejected = frame_rejected
@@ -208,10 +263,15 @@ def load(path: str | Path) -> Recording:
             attrs = {k: _plain(v) for k, v in f.attrs.items()}
             frames = f["frames"]
             count = int(frames["time"].shape[0])
-            for name in ("positions", "reactions", "steps"):
+            for name in ("positions", "steps"):
                 count = min(count, int(frames[name].shape[0]))
             energy = f["energy"]
-            count = min(count, *(int(energy[k].shape[0]) for k in ENERGY_KEYS))
+            stored = [k for k in ENERGY_KEYS if version >= 2 or k not in ENERGY_KEYS_SINCE_2]
+            count = min(count, *(int(energy[k].shape[0]) for k in stored))
+            constraints = f.get("constraints")
+            names = (
+                [n.decode() if isinstance(n, bytes) else str(n) for n in constraints["name"][()]] if constraints else []
+            )
             bodies_group = f["bodies"]
             bodies = [
                 BodyRecord(
@@ -239,8 +299,13 @@ def load(path: str | Path) -> Recording:
                 positions=frames["positions"][:count],
                 velocities=velocities,
                 energy_density=energy_density,
-                reactions=frames["reactions"][:count],
-                energy=EnergyAudit(*(energy[k][:count] for k in ENERGY_KEYS)),
+                reactions=frames["reactions"][:count] if "reactions" in frames else np.zeros((count, 0, 3)),
+                energy=EnergyAudit(*(energy[k][:count] if k in stored else np.zeros(count) for k in ENERGY_KEYS)),
+                reaction_vertices=f["mesh/reaction_vertices"][()] if "reaction_vertices" in f["mesh"] else None,
+                constraint_names=names,
+                constraint_vertices=constraints["vertex"][()] if constraints else None,
+                constraint_forces=frames["constraint_forces"][:count] if "constraint_forces" in frames else None,
+                constraint_drift=frames["constraint_drift"][:count] if "constraint_drift" in frames else None,
                 frame_steps=frames["steps"][:count],
                 frame_rejected=frames["rejected"][:count],
                 frame_step_size=frames["step_size"][:count],
@@ -274,6 +339,9 @@ class RecordingWriter:
         pinned: list[int],
         bodies: list[tuple[str, int, int, int, int]],
         attrs: dict[str, Any],
+        reaction_vertices: list[int] | None = None,
+        constraint_names: list[str] | None = None,
+        constraint_vertices: list[int] | None = None,
         store_velocities: bool,
         store_energy_density: bool,
     ) -> None:
@@ -290,12 +358,18 @@ class RecordingWriter:
         for k, v in attrs.items():
             f.attrs[k] = v
         n = rest_positions.shape[0]
-        p = len(pinned)
+        reaction_vertices = list(pinned) if reaction_vertices is None else reaction_vertices
+        p = len(reaction_vertices)
+        names = constraint_names or []
         mesh = f.create_group("mesh")
         mesh["rest_positions"] = rest_positions
         mesh["tets"] = tets
         mesh["surface_faces"] = surface_faces
         mesh["pinned"] = np.asarray(pinned, dtype=np.int64)
+        mesh["reaction_vertices"] = np.asarray(reaction_vertices, dtype=np.int64)
+        c = f.create_group("constraints")
+        c["name"] = np.array(names, dtype=h5py.string_dtype())
+        c["vertex"] = np.asarray(constraint_vertices or [], dtype=np.int64)
         g = f.create_group("bodies")
         g["name"] = np.array([b[0] for b in bodies], dtype=h5py.string_dtype())
         for i, key in enumerate(("vertex_start", "vertex_count", "tet_start", "tet_count"), start=1):
@@ -304,14 +378,22 @@ class RecordingWriter:
         self._series: dict[str, h5py.Dataset] = {}
 
         def series(group: h5py.Group, name: str, shape: tuple[int, ...], dtype: Any) -> None:
+            if 0 in shape:
+                return  # HDF5 cannot chunk a series with no columns; readers treat it as empty
             self._series[f"{group.name.strip('/')}/{name}"] = group.create_dataset(
-                name, shape=(0, *shape), maxshape=(None, *shape), chunks=(1, *shape) if shape else (256,), dtype=dtype
+                name,
+                shape=(0, *shape),
+                maxshape=(None, *shape),
+                chunks=(1, *shape) if shape else (256,),
+                dtype=dtype,
             )
 
         series(frames, "positions", (n, 3), np.float64)
         if store_velocities:
             series(frames, "velocities", (n, 3), np.float64)
         series(frames, "reactions", (p, 3), np.float64)
+        series(frames, "constraint_forces", (len(names), 3), np.float64)
+        series(frames, "constraint_drift", (len(names),), np.float64)
         if store_energy_density:
             series(frames, "energy_density", (tets.shape[0],), np.float32)
         series(frames, "steps", (), np.int64)

@@ -1,30 +1,53 @@
-"""Scenes: bodies placed in the world with materials, initial motion and pins."""
+"""Scenes: bodies placed in the world with materials and initial motion, held by pins, prescribed
+motion and constraints, and pushed by external forces (DESIGN §6–7)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from gelatina import _core
 from gelatina.errors import GelatinaError
 from gelatina.material import Material
 from gelatina.mesh import TetMesh
 from gelatina.model import Model
+from gelatina.selection import (
+    BoxSelection,
+    IndexSelection,
+    NearestSelection,
+    PlaneSideSelection,
+    Selection,
+    Vertices,
+    indices,
+)
 from gelatina.transforms import rotation_matrix
 
 if TYPE_CHECKING:
     from gelatina.recording import Recording
     from gelatina.simulate import Progress
 
-__all__ = ["INTEGRATORS", "Body", "Scene"]
+__all__ = ["INTEGRATORS", "INTERPOLATIONS", "Body", "ForceCallback", "Scene"]
 
 #: Integrators the engine provides.
 INTEGRATORS = ("rkf45", "dopri5")
+#: How keyframed paths are interpolated: "linear" (rate jumps at keys) or "smooth" (C¹ cubic,
+#: at rest at the first and last key).
+INTERPOLATIONS = ("linear", "smooth")
+#: Default drift stabilization of hard constraints (the engine's Baumgarte defaults).
+BAUMGARTE_FREQUENCY = 50.0
+BAUMGARTE_DAMPING_RATIO = 1.0
+#: A vertex given by position matches a vertex of the other body within this distance [m]
+#: relative to the scene's size.
+COINCIDENT_RELATIVE = 1e-6
+
+#: A user force field: f(t [s], x (n,3) [m], v (n,3) [m/s]) -> forces (n,3) [N].
+ForceCallback = Callable[[float, np.ndarray, np.ndarray], ArrayLike]
 
 
 @dataclass
@@ -41,10 +64,49 @@ class Body:
 
 
 def _vec3(value: ArrayLike, what: str) -> tuple[float, float, float]:
-    a = np.asarray(value, dtype=np.float64)
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise GelatinaError(f"{what} must be three finite numbers; got {value!r}") from None
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise GelatinaError(f"{what} must be three finite numbers; got {value!r}")
     return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _scalar(value: float, what: str, *, minimum: float = 0.0) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise GelatinaError(f"{what} must be a number; got {value!r}") from None
+    if not (math.isfinite(x) and x >= minimum):
+        raise GelatinaError(f"{what} = {value!r} is invalid: use a finite number ≥ {minimum:g}")
+    return x
+
+
+def _keyframes(keys: Sequence[tuple[float, ArrayLike]], what: str) -> list[tuple[float, list[float]]]:
+    """[(t, xyz), ...] with finite, strictly increasing times."""
+    try:
+        out = [(float(t), list(_vec3(v, f"{what}: keyframe {k} value"))) for k, (t, v) in enumerate(keys)]
+    except GelatinaError:
+        raise
+    except (TypeError, ValueError):
+        raise GelatinaError(f"{what}: keyframes must be a list of (time, (x, y, z)) pairs; got {keys!r}") from None
+    if not out:
+        raise GelatinaError(f"{what}: give at least one keyframe (time, (x, y, z))")
+    for k, (t, _) in enumerate(out):
+        if not math.isfinite(t):
+            raise GelatinaError(f"{what}: keyframe {k} has a non-finite time {t}")
+        if k and t <= out[k - 1][0]:
+            raise GelatinaError(
+                f"{what}: keyframe times must increase strictly; keyframe {k} has t = {t} after {out[k - 1][0]}"
+            )
+    return out
+
+
+def _interpolation(value: str, what: str) -> str:
+    if value not in INTERPOLATIONS:
+        raise GelatinaError(f"{what}: interpolation = {value!r} is invalid: use 'linear' or 'smooth'")
+    return value
 
 
 class Scene:
@@ -70,6 +132,20 @@ class Scene:
         #: How the consistent mass is solved: "auto" (by size), "cholesky" or "chebyshev".
         self.mass_solver = mass_solver
         self.bodies: list[Body] = []
+        #: Named vertex selections: name -> (body name, local indices).
+        self.selections: dict[str, tuple[str, NDArray[np.int64]]] = {}
+        #: Constraints as given to the engine (global vertex indices).
+        self.constraints: list[dict[str, Any]] = []
+        #: Prescribed motions (global vertex indices).
+        self.prescriptions: list[dict[str, Any]] = []
+        #: Drag: (linear rate [1/s], quadratic coefficient, medium density [kg/m³], wind [m/s]).
+        self.drag: tuple[float, float, float, tuple[float, float, float]] = (0.0, 0.0, 0.0, (0.0, 0.0, 0.0))
+        self.point_forces: list[tuple[list[int], list[tuple[float, list[float]]], str]] = []
+        self.impulses: list[tuple[list[int], tuple[float, float, float], float]] = []
+        self.springs: list[tuple[int, list[tuple[float, list[float]]], str, float, float]] = []
+        self.force_callbacks: list[ForceCallback] = []
+        #: Drift stabilization of hard constraints: (ω [rad/s], ζ).
+        self.baumgarte = (BAUMGARTE_FREQUENCY, BAUMGARTE_DAMPING_RATIO)
         #: The TOML text this scene came from, stored in recordings.
         self.source_text: str | None = None
         #: Run settings read from a scene file's [simulation] table.
@@ -120,17 +196,354 @@ class Scene:
         names = ", ".join(repr(b.name) for b in self.bodies) or "none"
         raise GelatinaError(f"no body named '{name}'; bodies are {names}")
 
-    def pin(self, body: Body | str, vertices: Sequence[int]) -> None:
-        """Holds the given vertices of `body` (indices local to the body) fixed for the whole run."""
-        b = self.body(body) if isinstance(body, str) else body
-        idx = [int(v) for v in np.asarray(vertices, dtype=np.int64).ravel()]
-        for v in idx:
-            if not 0 <= v < b.mesh.vertex_count:
+    def _body(self, body: Body | str) -> Body:
+        if isinstance(body, Body):
+            if body.index >= len(self.bodies) or self.bodies[body.index] is not body:
+                raise GelatinaError(f"body '{body.name}' does not belong to this scene")
+            return body
+        if isinstance(body, str):
+            return self.body(body)
+        raise GelatinaError(f"expected a body or a body name; got {body!r}")
+
+    def _offset(self, b: Body) -> int:
+        return sum(x.mesh.vertex_count for x in self.bodies[: b.index])
+
+    def vertices(self, body: Body | str, vertices: Vertices, what: str = "selection") -> NDArray[np.int64]:
+        """Resolves a selection to local vertex indices of `body` (sorted, unique); one that
+        matches no vertex is an error naming it."""
+        b = self._body(body)
+        if isinstance(vertices, str):
+            if vertices not in self.selections:
+                known = ", ".join(map(repr, self.selections)) or "none"
+                raise GelatinaError(f"{what}: no selection named '{vertices}'; named selections are {known}")
+            owner, idx = self.selections[vertices]
+            if owner != b.name:
+                raise GelatinaError(f"{what}: selection '{vertices}' is of body '{owner}', not '{b.name}'")
+            return idx
+        sel: Selection
+        if isinstance(vertices, IndexSelection | BoxSelection | PlaneSideSelection | NearestSelection):
+            sel = vertices
+        else:
+            try:
+                sel = indices(np.atleast_1d(np.asarray(vertices, dtype=np.int64)))
+            except (TypeError, ValueError):
                 raise GelatinaError(
-                    f"body '{b.name}' has {b.mesh.vertex_count} vertices (valid indices 0..{b.mesh.vertex_count - 1}); "
-                    f"cannot pin vertex {v}"
+                    f"{what}: expected vertex indices, a selection or a selection name; got {vertices!r}"
+                ) from None
+        try:
+            idx = sel.resolve(b.mesh)
+        except GelatinaError as e:
+            raise GelatinaError(f"{what} of body '{b.name}': {e}") from None
+        if idx.size == 0:
+            raise GelatinaError(f"{what} ({sel.describe()}) matches no vertex of body '{b.name}'")
+        return idx
+
+    def _vertex(self, body: Body | str, vertex: Vertices, what: str) -> int:
+        idx = self.vertices(body, vertex, what)
+        if idx.size != 1:
+            raise GelatinaError(f"{what} must be one vertex; the selection matches {idx.size}")
+        return int(idx[0])
+
+    def _global(self, b: Body, local: NDArray[np.int64] | int) -> list[int]:
+        return [int(i) + self._offset(b) for i in np.atleast_1d(local)]
+
+    def select(self, name: str, body: Body | str, vertices: Vertices) -> NDArray[np.int64]:
+        """Names a vertex selection of `body` so that later calls (and scene files) can use the
+        name; returns the local indices it matches."""
+        if not isinstance(name, str) or not name:
+            raise GelatinaError(f"a selection name must be a non-empty string; got {name!r}")
+        if name in self.selections:
+            raise GelatinaError(f"a selection named '{name}' already exists")
+        b = self._body(body)
+        idx = self.vertices(b, vertices, f"selection '{name}'")
+        self.selections[name] = (b.name, idx)
+        return idx
+
+    def pin(self, body: Body | str, vertices: Vertices) -> None:
+        """Holds the given vertices of `body` (indices local to the body, or a selection) fixed
+        for the whole run."""
+        b = self._body(body)
+        idx = self.vertices(b, vertices, "pin")
+        b.pinned.extend(int(v) for v in idx if int(v) not in b.pinned)
+
+    def _name(self, kind: str, name: str | None) -> str:
+        if name is None:
+            return f"{kind} {sum(c['name'].startswith(kind + ' ') for c in self.constraints)}"
+        if any(c["name"] == name for c in self.constraints):
+            raise GelatinaError(f"a constraint named '{name}' already exists; constraint names must be unique")
+        return name
+
+    def _add_constraint(
+        self, kind: str, name: str, vertices: list[int], params: Sequence[float], compliance: float
+    ) -> str:
+        self.constraints.append(
+            {
+                "name": name,
+                "kind": kind,
+                "vertices": vertices,
+                "params": [float(p) for p in params],
+                "compliance": _scalar(compliance, f"constraint '{name}': compliance"),
+            }
+        )
+        return name
+
+    def _coincident(self, b: Body, point: NDArray[np.float64], what: str) -> int:
+        extent = float(np.linalg.norm(np.ptp(np.vstack([x.mesh.vertices for x in self.bodies]), axis=0)))
+        d = np.linalg.norm(b.mesh.vertices - point, axis=1)
+        k = int(np.argmin(d))
+        if d[k] > COINCIDENT_RELATIVE * extent:
+            raise GelatinaError(
+                f"{what}: body '{b.name}' has no vertex at {point.tolist()} "
+                f"(the nearest, vertex {k}, is {d[k]:.3g} m away)"
+            )
+        return k
+
+    def joint(
+        self,
+        body_a: Body | str,
+        vertex_a: Vertices,
+        body_b: Body | str,
+        vertex_b: Vertices | None = None,
+        *,
+        name: str | None = None,
+        compliance: float = 0.0,
+    ) -> str:
+        """Joins vertex `vertex_a` of `body_a` to `vertex_b` of `body_b`: the two coincide for the
+        whole run (a ball joint). Without `vertex_b`, the vertex of `body_b` at the same place is
+        used. ``compliance`` [m/N] > 0 makes it a stiff spring instead. Returns its name."""
+        a, b = self._body(body_a), self._body(body_b)
+        name = self._name("joint", name)
+        va = self._vertex(a, vertex_a, f"joint '{name}': vertex_a")
+        vb = (
+            self._coincident(b, a.mesh.vertices[va], f"joint '{name}'")
+            if vertex_b is None
+            else self._vertex(b, vertex_b, f"joint '{name}': vertex_b")
+        )
+        return self._add_constraint("joint", name, self._global(a, va) + self._global(b, vb), [], compliance)
+
+    def attach(
+        self,
+        body: Body | str,
+        vertex: Vertices,
+        host_body: Body | str,
+        host_tet: int,
+        barycentric: ArrayLike | None = None,
+        *,
+        name: str | None = None,
+        compliance: float = 0.0,
+    ) -> str:
+        """Holds `vertex` of `body` at barycentric coordinates (4, summing to 1) inside tet
+        `host_tet` of `host_body`; without them, at the vertex's current place in that tet."""
+        b, h = self._body(body), self._body(host_body)
+        name = self._name("attach", name)
+        v = self._vertex(b, vertex, f"attach '{name}': vertex")
+        if not 0 <= int(host_tet) < h.mesh.tet_count:
+            raise GelatinaError(
+                f"attach '{name}': body '{h.name}' has {h.mesh.tet_count} tets (valid 0..{h.mesh.tet_count - 1}); "
+                f"there is no tet {host_tet}"
+            )
+        corners = h.mesh.tets[int(host_tet)]
+        if barycentric is None:
+            p = h.mesh.vertices[corners]
+            w123 = np.linalg.solve((p[1:] - p[0]).T, b.mesh.vertices[v] - p[0])
+            w = np.concatenate([[1.0 - w123.sum()], w123])
+        else:
+            w = np.asarray(barycentric, dtype=np.float64)
+            if w.shape != (4,) or not np.all(np.isfinite(w)) or abs(w.sum() - 1.0) > 1e-9:
+                raise GelatinaError(
+                    f"attach '{name}': barycentric must be 4 finite numbers summing to 1; got {barycentric!r}"
                 )
-        b.pinned.extend(v for v in idx if v not in b.pinned)
+        return self._add_constraint(
+            "attach", name, self._global(b, v) + self._global(h, corners.astype(np.int64)), w.tolist(), compliance
+        )
+
+    def slide(
+        self,
+        body: Body | str,
+        vertices: Vertices,
+        *,
+        plane: tuple[ArrayLike, ArrayLike] | None = None,
+        line: tuple[ArrayLike, ArrayLike] | None = None,
+        name: str | None = None,
+        compliance: float = 0.0,
+    ) -> list[str]:
+        """Keeps each of `vertices` on a plane ``(point, normal)`` or a line ``(point,
+        direction)``; the vertices must start on it. One constraint per vertex, named
+        ``"NAME/v<index>"``; returns the names."""
+        b = self._body(body)
+        if (plane is None) == (line is None):
+            raise GelatinaError("slide needs exactly one of plane=(point, normal) or line=(point, direction)")
+        kind = "plane" if plane is not None else "line"
+        point, direction = plane if plane is not None else line  # type: ignore[misc]
+        base = self._name("slide", name)
+        p = _vec3(point, f"slide '{base}': {kind} point")
+        d = np.asarray(_vec3(direction, f"slide '{base}': {kind} {'normal' if kind == 'plane' else 'direction'}"))
+        if not np.linalg.norm(d) > 0:
+            raise GelatinaError(f"slide '{base}': the {kind}'s {'normal' if kind == 'plane' else 'direction'} is zero")
+        d = d / np.linalg.norm(d)
+        names = []
+        for v in self.vertices(b, vertices, f"slide '{base}'"):
+            names.append(self._add_constraint(kind, f"{base}/v{int(v)}", self._global(b, int(v)), [*p, *d], compliance))
+        return names
+
+    def distance(
+        self,
+        body_a: Body | str,
+        vertex_a: Vertices,
+        body_b: Body | str,
+        vertex_b: Vertices,
+        *,
+        name: str | None = None,
+        compliance: float = 0.0,
+    ) -> str:
+        """Keeps the current distance between two vertices (a rigid massless rod)."""
+        a, b = self._body(body_a), self._body(body_b)
+        name = self._name("distance", name)
+        va = self._vertex(a, vertex_a, f"distance '{name}': vertex_a")
+        vb = self._vertex(b, vertex_b, f"distance '{name}': vertex_b")
+        return self._add_constraint("distance", name, self._global(a, va) + self._global(b, vb), [], compliance)
+
+    def prescribe(
+        self,
+        body: Body | str,
+        vertices: Vertices,
+        keyframes: Sequence[tuple[float, ArrayLike]] | None = None,
+        *,
+        interpolation: str = "linear",
+        rotation: tuple[ArrayLike, ArrayLike, Sequence[tuple[float, float]]] | None = None,
+    ) -> None:
+        """Moves `vertices` along a path, exactly (they are eliminated like pins and their
+        reaction forces are recorded). ``keyframes`` [(t [s], displacement (x, y, z) [m]), ...]
+        from the rest position; ``rotation=(pivot, axis, [(t, angle [degrees]), ...])`` adds a
+        rotation about ``axis`` through ``pivot`` (applied before the displacement), making the
+        motion rigid. Outside the keys the motion holds still."""
+        b = self._body(body)
+        what = f"prescription {len(self.prescriptions)}"
+        idx = self.vertices(b, vertices, what)
+        interpolation = _interpolation(interpolation, what)
+        translation = _keyframes(keyframes if keyframes is not None else [(0.0, (0.0, 0.0, 0.0))], f"{what}: keyframes")
+        rot = None
+        if rotation is not None:
+            try:
+                pivot, axis, angles = rotation
+            except (TypeError, ValueError):
+                raise GelatinaError(f"{what}: rotation must be (pivot, axis, [(t, degrees), ...])") from None
+            keys = _keyframes([(t, (a, 0.0, 0.0)) for t, a in angles], f"{what}: rotation keyframes")
+            rot = (
+                list(_vec3(pivot, f"{what}: pivot")),
+                list(_vec3(axis, f"{what}: axis")),
+                [(t, math.radians(v[0])) for t, v in keys],
+            )
+        self.prescriptions.append(
+            {
+                "name": what,
+                "vertices": self._global(b, idx),
+                "translation": translation,
+                "interpolation": interpolation,
+                "rotation": rot,
+            }
+        )
+
+    def add_drag(
+        self,
+        linear: float | None = None,
+        *,
+        quadratic: float | None = None,
+        medium_density: float | None = None,
+        wind: ArrayLike | None = None,
+    ) -> None:
+        """Resistance of the medium, which moves at ``wind`` [m/s]. ``linear=c`` [1/s] gives the
+        force −c·m_i·(v_i − wind) on every vertex (m_i its lumped mass): terminal speed g/c.
+        ``quadratic=C_d`` with ``medium_density=ρ`` [kg/m³] pushes each surface triangle moving
+        into the medium with ½ρC_d·A·v_n² against its normal. Later calls change only what they give."""
+        lin, quad, rho, w = self.drag
+        lin = _scalar(linear, "linear drag") if linear is not None else lin
+        quad = _scalar(quadratic, "quadratic drag") if quadratic is not None else quad
+        rho = _scalar(medium_density, "medium density") if medium_density is not None else rho
+        w = _vec3(wind, "wind") if wind is not None else w
+        if quad > 0 and rho == 0:
+            raise GelatinaError("quadratic drag needs medium_density (for air, about 1.2 kg/m³)")
+        self.drag = (lin, quad, rho, w)
+
+    def add_force(
+        self,
+        body: Body | str,
+        vertices: Vertices,
+        force: ArrayLike | None = None,
+        *,
+        keyframes: Sequence[tuple[float, ArrayLike]] | None = None,
+        impulse_at: float | None = None,
+        interpolation: str = "linear",
+    ) -> None:
+        """A force [N] on each of `vertices`: constant ``force``, or keyframed
+        ``[(t, (fx, fy, fz)), ...]``; with ``impulse_at=t`` [s], ``force`` is instead an impulse
+        [N·s] on each vertex at that instant."""
+        b = self._body(body)
+        what = f"force {len(self.point_forces) + len(self.impulses)}"
+        g = self._global(b, self.vertices(b, vertices, what))
+        if impulse_at is not None:
+            if force is None or keyframes is not None:
+                raise GelatinaError(f"{what}: an impulse needs force=(Jx, Jy, Jz) [N·s] and no keyframes")
+            self.impulses.append((g, _vec3(force, f"{what}: impulse"), _scalar(impulse_at, f"{what}: impulse_at")))
+            return
+        if (force is None) == (keyframes is None):
+            raise GelatinaError(f"{what}: give either force=(fx, fy, fz) or keyframes=[(t, (fx, fy, fz)), ...]")
+        keys = (
+            _keyframes(keyframes, f"{what}: keyframes")
+            if keyframes is not None
+            else [(0.0, list(_vec3(force, f"{what}: force")))]  # type: ignore[arg-type]
+        )
+        self.point_forces.append((g, keys, _interpolation(interpolation, what)))
+
+    def add_spring(
+        self,
+        body: Body | str,
+        vertex: Vertices,
+        anchor: ArrayLike | None = None,
+        *,
+        stiffness: float,
+        damping: float = 0.0,
+        anchor_keyframes: Sequence[tuple[float, ArrayLike]] | None = None,
+        interpolation: str = "linear",
+    ) -> None:
+        """A spring [N/m] with damper [N·s/m] from `vertex` to a fixed ``anchor`` [m] or one that
+        moves through ``anchor_keyframes`` [(t, (x, y, z)), ...] — interactive dragging."""
+        b = self._body(body)
+        what = f"spring {len(self.springs)}"
+        v = self._vertex(b, vertex, f"{what}: vertex")
+        if (anchor is None) == (anchor_keyframes is None):
+            raise GelatinaError(f"{what}: give either anchor=(x, y, z) or anchor_keyframes=[(t, (x, y, z)), ...]")
+        keys = (
+            _keyframes(anchor_keyframes, f"{what}: anchor_keyframes")
+            if anchor_keyframes is not None
+            else [(0.0, list(_vec3(anchor, f"{what}: anchor")))]  # type: ignore[arg-type]
+        )
+        self.springs.append(
+            (
+                self._global(b, v)[0],
+                keys,
+                _interpolation(interpolation, what),
+                _scalar(stiffness, f"{what}: stiffness"),
+                _scalar(damping, f"{what}: damping"),
+            )
+        )
+
+    def add_force_callback(self, fn: ForceCallback) -> None:
+        """Adds forces computed by ``fn(t, x, v) -> (n, 3)`` [N] for all n vertices of the scene
+        (global order), called at every evaluation of the equations of motion — the slow path
+        (about a thousand times per simulated second): prefer the built-in forces where they do.
+        An exception in ``fn`` stops the run and is raised with the time it happened."""
+        if not callable(fn):
+            raise GelatinaError(f"add_force_callback needs a callable f(t, x, v); got {fn!r}")
+        self.force_callbacks.append(fn)
+
+    def constraint_stabilization(
+        self, frequency: float = BAUMGARTE_FREQUENCY, damping_ratio: float = BAUMGARTE_DAMPING_RATIO
+    ) -> None:
+        """Baumgarte stabilization of hard constraints: drift h obeys ḧ + 2ζω ḣ + ω² h = 0, with
+        ω = ``frequency`` [rad/s] and ζ = ``damping_ratio``. Higher ω holds tighter but needs
+        smaller steps (keep ω·step ≲ 1)."""
+        self.baumgarte = (_scalar(frequency, "frequency"), _scalar(damping_ratio, "damping_ratio"))
 
     def build(self) -> Model:
         """Finalizes the scene into a read-only :class:`Model` (mass matrix factorized once)."""
@@ -145,6 +558,16 @@ class Scene:
             list(self.gravity),
             self.mass,
             self.mass_solver,
+            self.prescriptions,
+            self.constraints,
+            {
+                "drag": (self.drag[0], self.drag[1], self.drag[2], list(self.drag[3])),
+                "point_forces": self.point_forces,
+                "impulses": [(v, list(j), t) for v, j, t in self.impulses],
+                "springs": self.springs,
+                "callbacks": list(self.force_callbacks),
+                "baumgarte": self.baumgarte,
+            },
         )
         return Model(core)
 

@@ -9,15 +9,18 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import tomllib
 
+from gelatina import selection
 from gelatina.errors import GelatinaError, SceneError
 from gelatina.material import MODELS, Material
 from gelatina.mesh import TetMesh, box, load, single_tet, torus
-from gelatina.scene import INTEGRATORS, Scene
+from gelatina.scene import INTEGRATORS, INTERPOLATIONS, Scene
+from gelatina.selection import Vertices
 
 __all__ = ["load_scene", "parse_scene"]
 
@@ -152,7 +155,7 @@ BODY_KEYS: dict[str, tuple[Check, str]] = {
     "rotation": (_VEC3, "Euler angles in degrees about x, y, z"),
     "velocity": (_VEC3, "initial velocity [m/s]"),
     "angular_velocity": (_VEC3, "initial angular velocity [rad/s]"),
-    "pin": (_index_list, "vertices held fixed"),
+    "pin": (lambda v, w: _vertices(v, w), "vertices held fixed"),
 }
 MESH_KEYS: dict[str, dict[str, tuple[Check, str]]] = {
     "torus": {
@@ -174,6 +177,52 @@ FILE_MESH_KEYS: dict[str, tuple[Check, str]] = {
 }
 
 
+def _vertices(v: Any, what: str) -> Vertices:
+    """A vertex index, a list of them, a selection's name, or {near = [x, y, z]} /
+    {box = {min, max}} / {plane_side = {point, normal}}."""
+    if isinstance(v, str) and v:
+        return v
+    if isinstance(v, int) and not isinstance(v, bool) and v >= 0:
+        return selection.indices([v])
+    if isinstance(v, list):
+        return selection.indices(_index_list(v, what))
+    if isinstance(v, dict) and len(v) == 1:
+        ((kind, params),) = v.items()
+        if kind == "box" and isinstance(params, dict) and set(params) == {"min", "max"}:
+            return selection.box(_VEC3(params["min"], "box min"), _VEC3(params["max"], "box max"))
+        if kind == "near":
+            return selection.nearest(_VEC3(params, "point"))
+        if kind == "plane_side" and isinstance(params, dict) and set(params) == {"point", "normal"}:
+            return selection.plane_side(_VEC3(params["point"], "plane point"), _VEC3(params["normal"], "plane normal"))
+    raise ValueError(
+        f"expected vertex indices, a selection name, {{ near = [x, y, z] }}, {{ box = {{ min = [..], max = [..] }} }} "
+        f"or {{ plane_side = {{ point = [..], normal = [..] }} }} ({what}); got {v!r}"
+    )
+
+
+def _keys(v: Any, what: str) -> list[tuple[float, list[float]]]:
+    if not isinstance(v, list) or not v:
+        raise ValueError(f"expected a list of [time, [x, y, z]] pairs ({what}); got {v!r}")
+    out = []
+    for k in v:
+        if not isinstance(k, list) or len(k) != 2:
+            raise ValueError(f"expected a list of [time, [x, y, z]] pairs ({what}); got {k!r}")
+        out.append((_number()(k[0], "time"), _VEC3(k[1], what)))
+    return out
+
+
+def _angle_keys(v: Any, what: str) -> list[tuple[float, float]]:
+    if not isinstance(v, list) or not v or any(not isinstance(k, list) or len(k) != 2 for k in v):
+        raise ValueError(f"expected a list of [time, degrees] pairs ({what}); got {v!r}")
+    return [(_number()(k[0], "time"), _number()(k[1], "degrees")) for k in v]
+
+
+def _pair(v: Any, what: str, second: str) -> tuple[list[float], list[float]]:
+    if not isinstance(v, dict) or set(v) != {"point", second}:
+        raise ValueError(f"expected {{ point = [x, y, z], {second} = [x, y, z] }} ({what}); got {v!r}")
+    return _VEC3(v["point"], what), _VEC3(v[second], what)
+
+
 def _bool(v: Any, what: str) -> bool:
     if not isinstance(v, bool):
         raise ValueError(f"expected true or false ({what}); got {v!r}")
@@ -184,6 +233,86 @@ def _tets_per_cube(v: Any, what: str) -> int:
     if v not in (5, 6) or isinstance(v, bool):
         raise ValueError(f"must be 5 or 6 ({what}); got {v!r}")
     return int(v)
+
+
+_INTERPOLATION = (_choice(INTERPOLATIONS), "keyframe interpolation")
+_COMPLIANCE = (_number(0), "compliance [m/N]; 0 for a hard constraint")
+PIN_KEYS: dict[str, tuple[Check, str]] = {
+    "body": (_string, "body name"),
+    "vertices": (_vertices, "vertices held fixed"),
+}
+SELECTION_KEYS: dict[str, tuple[Check, str]] = {
+    "name": (_string, "selection name"),
+    "body": (_string, "body name"),
+    "vertices": (_vertices, "vertices"),
+}
+JOINT_KEYS: dict[str, tuple[Check, str]] = {
+    "name": (_string, "constraint name"),
+    "body_a": (_string, "first body"),
+    "vertex_a": (_vertices, "vertex of the first body"),
+    "body_b": (_string, "second body"),
+    "vertex_b": (_vertices, "vertex of the second body (default: the one at the same place)"),
+    "compliance": _COMPLIANCE,
+}
+ATTACH_KEYS: dict[str, tuple[Check, str]] = {
+    "name": (_string, "constraint name"),
+    "body": (_string, "body of the attached vertex"),
+    "vertex": (_vertices, "the attached vertex"),
+    "host": (_string, "host body"),
+    "tet": (_integer(0), "host tet"),
+    "barycentric": (_vector(4, _number()), "barycentric coordinates in the host tet (default: where the vertex is)"),
+    "compliance": _COMPLIANCE,
+}
+SLIDE_KEYS: dict[str, tuple[Check, str]] = {
+    "name": (_string, "constraint name"),
+    "body": (_string, "body name"),
+    "vertices": (_vertices, "vertices"),
+    "plane": (lambda v, w: _pair(v, w, "normal"), "plane { point, normal }"),
+    "line": (lambda v, w: _pair(v, w, "direction"), "line { point, direction }"),
+    "compliance": _COMPLIANCE,
+}
+DISTANCE_KEYS: dict[str, tuple[Check, str]] = {
+    k: JOINT_KEYS[k] for k in ("name", "body_a", "vertex_a", "body_b", "vertex_b", "compliance")
+}
+PRESCRIBE_KEYS: dict[str, tuple[Check, str]] = {
+    "body": (_string, "body name"),
+    "vertices": (_vertices, "vertices"),
+    "keyframes": (_keys, "displacement keyframes [[t, [dx, dy, dz]], ...]"),
+    "interpolation": _INTERPOLATION,
+    "rotation": (lambda v, w: v, "rotation { pivot, axis, keyframes = [[t, degrees], ...] }"),
+}
+ROTATION_KEYS: dict[str, tuple[Check, str]] = {
+    "pivot": (_VEC3, "point the rotation turns about [m]"),
+    "axis": (_VEC3, "rotation axis"),
+    "keyframes": (_angle_keys, "angle keyframes [[t, degrees], ...]"),
+}
+DRAG_KEYS: dict[str, tuple[Check, str]] = {
+    "linear": (_number(0), "linear drag rate c [1/s]"),
+    "quadratic": (_number(0), "quadratic drag coefficient C_d"),
+    "medium_density": (_number(0), "medium density [kg/m³]"),
+    "wind": (_VEC3, "wind velocity [m/s]"),
+}
+FORCE_KEYS: dict[str, tuple[Check, str]] = {
+    "body": (_string, "body name"),
+    "vertices": (_vertices, "vertices"),
+    "force": (_VEC3, "force on each vertex [N] (an impulse [N·s] with impulse_at)"),
+    "keyframes": (_keys, "force keyframes [[t, [fx, fy, fz]], ...]"),
+    "impulse_at": (_number(0), "time of the impulse [s]"),
+    "interpolation": _INTERPOLATION,
+}
+SPRING_KEYS: dict[str, tuple[Check, str]] = {
+    "body": (_string, "body name"),
+    "vertex": (_vertices, "vertex"),
+    "anchor": (_VEC3, "fixed anchor [m]"),
+    "anchor_keyframes": (_keys, "anchor keyframes [[t, [x, y, z]], ...]"),
+    "stiffness": (_number(0), "stiffness [N/m]"),
+    "damping": (_number(0), "damping [N·s/m]"),
+    "interpolation": _INTERPOLATION,
+}
+CONSTRAINTS_KEYS: dict[str, tuple[Check, str]] = {
+    "stabilization_frequency": (_number(0), "Baumgarte ω [rad/s]"),
+    "stabilization_damping": (_number(0), "Baumgarte ζ"),
+}
 
 
 def _table(ctx: _Context, value: Any, path: str, keys: dict[str, tuple[Check, str]]) -> dict[str, Any]:
@@ -209,7 +338,23 @@ def parse_scene(text: str, path: Path) -> Scene:
     except tomllib.TOMLDecodeError as e:
         raise SceneError(f"{path}: invalid TOML: {e}") from None
     ctx = _Context(path, text)
-    top = {"scene", "simulation", "materials", "bodies"}
+    top = {
+        "scene",
+        "simulation",
+        "materials",
+        "bodies",
+        "selections",
+        "pins",
+        "joints",
+        "attachments",
+        "slides",
+        "distances",
+        "prescribed",
+        "drag",
+        "forces",
+        "springs",
+        "constraints",
+    }
     for key in data:
         if key not in top:
             raise ctx.error(key, f"unknown table '{key}'; allowed tables are {', '.join(sorted(top))}")
@@ -266,7 +411,184 @@ def parse_scene(text: str, path: Path) -> Scene:
                 scene.pin(body, opts["pin"])
         except GelatinaError as e:
             raise ctx.error(where, str(e)) from None
+    _interactions(ctx, data, scene)
     return scene
+
+
+def _entries(
+    ctx: _Context, data: dict[str, Any], name: str, keys: dict[str, tuple[Check, str]]
+) -> list[tuple[str, dict[str, Any]]]:
+    raw = data.get(name, [])
+    if not isinstance(raw, list):
+        raise ctx.error(name, f"expected an array of tables written [[{name}]]")
+    return [(f"{name}[{i}]", _table(ctx, item, f"{name}[{i}]", keys)) for i, item in enumerate(raw)]
+
+
+def _require(ctx: _Context, where: str, opts: dict[str, Any], *keys: str) -> None:
+    for key in keys:
+        if key not in opts:
+            raise ctx.error(where, f"missing key '{key}'")
+
+
+def _interactions(ctx: _Context, data: dict[str, Any], scene: Scene) -> None:
+    """Selections, constraints, prescribed motion and external forces, in that order (so that
+    later tables can use the selections' names)."""
+    steps: list[tuple[str, Callable[[], Any]]] = []
+    for where, o in _entries(ctx, data, "selections", SELECTION_KEYS):
+        _require(ctx, where, o, "name", "body", "vertices")
+        steps.append((where, partial(scene.select, o["name"], o["body"], o["vertices"])))
+    for where, o in _entries(ctx, data, "pins", PIN_KEYS):
+        _require(ctx, where, o, "body", "vertices")
+        steps.append((where, partial(scene.pin, o["body"], o["vertices"])))
+    for where, o in _entries(ctx, data, "joints", JOINT_KEYS):
+        _require(ctx, where, o, "body_a", "vertex_a", "body_b")
+        steps.append(
+            (
+                where,
+                partial(
+                    scene.joint,
+                    o["body_a"],
+                    o["vertex_a"],
+                    o["body_b"],
+                    o.get("vertex_b"),
+                    name=o.get("name"),
+                    compliance=o.get("compliance", 0.0),
+                ),
+            )
+        )
+    for where, o in _entries(ctx, data, "attachments", ATTACH_KEYS):
+        _require(ctx, where, o, "body", "vertex", "host", "tet")
+        steps.append(
+            (
+                where,
+                partial(
+                    scene.attach,
+                    o["body"],
+                    o["vertex"],
+                    o["host"],
+                    o["tet"],
+                    o.get("barycentric"),
+                    name=o.get("name"),
+                    compliance=o.get("compliance", 0.0),
+                ),
+            )
+        )
+    for where, o in _entries(ctx, data, "slides", SLIDE_KEYS):
+        _require(ctx, where, o, "body", "vertices")
+        steps.append(
+            (
+                where,
+                partial(
+                    scene.slide,
+                    o["body"],
+                    o["vertices"],
+                    plane=o.get("plane"),
+                    line=o.get("line"),
+                    name=o.get("name"),
+                    compliance=o.get("compliance", 0.0),
+                ),
+            )
+        )
+    for where, o in _entries(ctx, data, "distances", DISTANCE_KEYS):
+        _require(ctx, where, o, "body_a", "vertex_a", "body_b", "vertex_b")
+        steps.append(
+            (
+                where,
+                partial(
+                    scene.distance,
+                    o["body_a"],
+                    o["vertex_a"],
+                    o["body_b"],
+                    o["vertex_b"],
+                    name=o.get("name"),
+                    compliance=o.get("compliance", 0.0),
+                ),
+            )
+        )
+    for where, o in _entries(ctx, data, "prescribed", PRESCRIBE_KEYS):
+        _require(ctx, where, o, "body", "vertices")
+        rotation = None
+        if "rotation" in o:
+            r = _table(ctx, o["rotation"], f"{where}.rotation", ROTATION_KEYS)
+            _require(ctx, f"{where}.rotation", r, "pivot", "axis", "keyframes")
+            rotation = (r["pivot"], r["axis"], r["keyframes"])
+        steps.append(
+            (
+                where,
+                partial(
+                    scene.prescribe,
+                    o["body"],
+                    o["vertices"],
+                    o.get("keyframes"),
+                    interpolation=o.get("interpolation", "linear"),
+                    rotation=rotation,
+                ),
+            )
+        )
+    if "drag" in data:
+        d = _table(ctx, data["drag"], "drag", DRAG_KEYS)
+        steps.append(
+            (
+                "drag",
+                partial(
+                    scene.add_drag,
+                    d.get("linear"),
+                    quadratic=d.get("quadratic"),
+                    medium_density=d.get("medium_density"),
+                    wind=d.get("wind"),
+                ),
+            )
+        )
+    for where, o in _entries(ctx, data, "forces", FORCE_KEYS):
+        _require(ctx, where, o, "body", "vertices")
+        steps.append(
+            (
+                where,
+                partial(
+                    scene.add_force,
+                    o["body"],
+                    o["vertices"],
+                    o.get("force"),
+                    keyframes=o.get("keyframes"),
+                    impulse_at=o.get("impulse_at"),
+                    interpolation=o.get("interpolation", "linear"),
+                ),
+            )
+        )
+    for where, o in _entries(ctx, data, "springs", SPRING_KEYS):
+        _require(ctx, where, o, "body", "vertex", "stiffness")
+        steps.append(
+            (
+                where,
+                partial(
+                    scene.add_spring,
+                    o["body"],
+                    o["vertex"],
+                    o.get("anchor"),
+                    stiffness=o["stiffness"],
+                    damping=o.get("damping", 0.0),
+                    anchor_keyframes=o.get("anchor_keyframes"),
+                    interpolation=o.get("interpolation", "linear"),
+                ),
+            )
+        )
+    if "constraints" in data:
+        c = _table(ctx, data["constraints"], "constraints", CONSTRAINTS_KEYS)
+        steps.append(
+            (
+                "constraints",
+                partial(
+                    scene.constraint_stabilization,
+                    c.get("stabilization_frequency", 50.0),
+                    c.get("stabilization_damping", 1.0),
+                ),
+            )
+        )
+    for where, step in steps:
+        try:
+            step()
+        except GelatinaError as e:
+            raise ctx.error(where, str(e)) from None
 
 
 def _mesh(ctx: _Context, raw: Any, where: str, scene_path: Path) -> TetMesh:

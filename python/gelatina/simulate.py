@@ -70,6 +70,9 @@ def run(
         "gravity": np.asarray(scene.gravity, dtype=np.float64),
     }
     pinned = model.pinned_vertices
+    reaction_vertices = model.reaction_vertices
+    constraint_names = model.constraint_names
+    constraint_vertices = model._core.constraint_vertices
     from gelatina.mesh import TetMesh
 
     surface = TetMesh(model.rest_positions, model.tets).surface.faces
@@ -83,6 +86,9 @@ def run(
             pinned=pinned,
             bodies=model._core.bodies,
             attrs=attrs,
+            reaction_vertices=reaction_vertices,
+            constraint_names=constraint_names,
+            constraint_vertices=constraint_vertices,
             store_velocities=store_velocities,
             store_energy_density=store_energy_density,
         )
@@ -93,10 +99,16 @@ def run(
             sim.advance_to(float(t))
             audit = sim.audit()
             stats = sim.stats()
+            if reaction_vertices or constraint_names:
+                reactions, constraint_forces, constraint_drift = sim.constraints()
+            else:
+                reactions, constraint_forces, constraint_drift = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
             frame: dict[str, Any] = {
                 "frames/time": float(t),
                 "frames/positions": sim.positions(),
-                "frames/reactions": sim.reactions() if pinned else np.zeros((0, 3)),
+                "frames/reactions": reactions,
+                "frames/constraint_forces": constraint_forces,
+                "frames/constraint_drift": constraint_drift,
                 "frames/steps": int(stats["steps"]),
                 "frames/rejected": int(stats["rejected"]),
                 "frames/step_size": float(stats["last_step"]),
@@ -121,6 +133,7 @@ def run(
     wall = time.perf_counter() - start
     stats = sim.stats()
     summary: dict[str, Any] = {
+        "events": len(model._core.event_times),
         "steps": int(stats["steps"]),
         "rejected": int(stats["rejected"]),
         "rejected_error": int(stats["rejected_error"]),
@@ -136,11 +149,15 @@ def run(
         energy = recording.energy
         summary["audit_drift"] = float(np.max(np.abs(energy.drift)))
         summary["audit_relative_drift"] = energy.relative_drift
+        drift = recording.constraint_drift
+        summary["max_constraint_drift"] = float(drift.max()) if drift.size else 0.0
         writer.finish(summary)
         return load(Path(output))  # type: ignore[arg-type]
     energy = EnergyAudit(*(np.asarray(series[f"energy/{k}"], dtype=np.float64) for k in ENERGY_KEYS))
     summary["audit_drift"] = float(np.max(np.abs(energy.drift)))
     summary["audit_relative_drift"] = energy.relative_drift
+    drift = np.stack(series["frames/constraint_drift"])
+    summary["max_constraint_drift"] = float(drift.max()) if drift.size else 0.0
     return Recording(
         path=None,
         attrs=attrs,
@@ -155,6 +172,11 @@ def run(
         energy_density=np.stack(series["frames/energy_density"]) if store_energy_density else None,
         reactions=np.stack(series["frames/reactions"]),
         energy=energy,
+        reaction_vertices=np.asarray(reaction_vertices, dtype=np.int64),
+        constraint_names=constraint_names,
+        constraint_vertices=np.asarray(constraint_vertices, dtype=np.int64),
+        constraint_forces=np.stack(series["frames/constraint_forces"]),
+        constraint_drift=np.stack(series["frames/constraint_drift"]),
         frame_steps=np.asarray(series["frames/steps"], dtype=np.int64),
         frame_rejected=np.asarray(series["frames/rejected"], dtype=np.int64),
         frame_step_size=np.asarray(series["frames/step_size"]),

@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 
 mod bench;
 mod errors;
+mod interactions;
 mod material;
 mod mesh;
 mod model;

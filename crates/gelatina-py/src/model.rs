@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use gelatina::force::{elastic_energy, pin_reactions, tet_forces, DynamicsWorkspace};
+use gelatina::force::{elastic_energy, reactions, tet_forces, DynamicsWorkspace};
 use gelatina::mass::{MassKind, MassSolveMethod};
 use gelatina::{ModelBuilder, Vec3};
 use numpy::ndarray::Array1;
@@ -10,6 +10,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 use crate::errors::{to_py, GelatinaError};
+use crate::interactions::{add_to_builder, ConstraintSpec, LoadSpec, PrescriptionSpec, PyForceCallback};
 use crate::material::Material;
 use crate::mesh::{index_array, mesh_from_arrays, vec3_array};
 
@@ -21,6 +22,8 @@ type BodySpec<'py> = (String, PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, 
 #[pyclass(module = "gelatina._core", frozen)]
 pub struct Model {
     pub inner: Arc<gelatina::Model>,
+    /// The model's Python force callbacks (their exceptions are raised by the simulator).
+    pub callbacks: Vec<Arc<PyForceCallback>>,
 }
 
 /// Reads positions of shape (vertex_count, 3).
@@ -35,7 +38,8 @@ pub fn read_positions(a: &PyReadonlyArray2<'_, f64>, n: usize, what: &str) -> Py
 #[pymethods]
 impl Model {
     #[new]
-    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto"))]
+    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto", prescriptions=vec![], constraints=vec![], loads=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         bodies: Vec<BodySpec<'_>>,
@@ -43,6 +47,9 @@ impl Model {
         gravity: [f64; 3],
         mass: &str,
         mass_solver: &str,
+        prescriptions: Vec<PrescriptionSpec>,
+        constraints: Vec<ConstraintSpec>,
+        loads: Option<LoadSpec>,
     ) -> PyResult<Self> {
         let mut builder = ModelBuilder::new(gravity);
         builder.mass_kind(match mass {
@@ -58,8 +65,10 @@ impl Model {
                 return Err(GelatinaError::new_err(format!("mass_solver = '{other}' is invalid: use 'auto', 'cholesky' or 'chebyshev'")))
             }
         });
+        let mut rest = Vec::new();
         for (name, vertices, tets, material, velocity, angular_velocity) in &bodies {
             let raw = mesh_from_arrays(vertices, tets)?;
+            rest.extend_from_slice(&raw.vertex_x);
             let mesh = gelatina::TetMesh::new(raw.vertex_x, raw.tet_vertices)
                 .map_err(|source| to_py(gelatina::GelatinaError::Mesh { body: Some(name.clone()), source }))?;
             let index = builder.add_body(name, mesh, material.inner).map_err(to_py)?;
@@ -68,8 +77,10 @@ impl Model {
         for (body, vertices) in &pins {
             builder.pin(*body, vertices).map_err(to_py)?;
         }
+        let loads = loads.unwrap_or_default();
+        let callbacks = add_to_builder(&mut builder, &rest, &prescriptions, &constraints, &loads)?;
         let model = py.detach(|| builder.finalize()).map_err(to_py)?;
-        Ok(Model { inner: Arc::new(model) })
+        Ok(Model { inner: Arc::new(model), callbacks })
     }
 
     /// Number of vertices.
@@ -106,6 +117,36 @@ impl Model {
     #[getter]
     fn pinned_vertices(&self) -> Vec<usize> {
         self.inner.pinned_vertices.clone()
+    }
+
+    /// Vertices with a reaction force: pinned, then prescribed (global indices).
+    #[getter]
+    fn reaction_vertices(&self) -> Vec<usize> {
+        self.inner.reaction_vertices.clone()
+    }
+
+    /// Prescribed vertices (global indices).
+    #[getter]
+    fn prescribed_vertices(&self) -> Vec<usize> {
+        self.inner.prescribed_vertices.clone()
+    }
+
+    /// Names of the constraints, in order.
+    #[getter]
+    fn constraint_names(&self) -> Vec<String> {
+        self.inner.constraints.constraints.iter().map(|c| c.name.clone()).collect()
+    }
+
+    /// The vertex each constraint's reported force acts on (global index), in order.
+    #[getter]
+    fn constraint_vertices(&self) -> Vec<usize> {
+        self.inner.constraints.constraints.iter().map(|c| c.kind.primary_vertex()).collect()
+    }
+
+    /// Times at which velocities jump (impulses, keys of linear paths) [s].
+    #[getter]
+    fn event_times(&self) -> Vec<f64> {
+        self.inner.event_times.clone()
     }
 
     /// Bodies as (name, vertex_start, vertex_count, tet_start, tet_count).
@@ -213,17 +254,21 @@ impl Model {
         (vec3_array(py, &s.x), vec3_array(py, &s.v))
     }
 
-    /// Reaction forces [N] of the pins, shape (pins, 3), at state (x, v).
-    fn pin_reactions<'py>(
+    /// Reaction forces [N] at the pinned then prescribed vertices, shape (r, 3), at time t and
+    /// state (x, v).
+    #[pyo3(signature = (x, v, t=0.0))]
+    fn reactions<'py>(
         &self,
         py: Python<'py>,
         x: PyReadonlyArray2<'py, f64>,
         v: PyReadonlyArray2<'py, f64>,
+        t: f64,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.inner.vertex_count();
         let (x, v) = (read_positions(&x, n, "x")?, read_positions(&v, n, "v")?);
         let mut ws = DynamicsWorkspace::new(&self.inner);
-        let r = pin_reactions(&self.inner, &x, &v, &mut ws).map_err(|e| GelatinaError::new_err(format!("{e:?}")))?;
+        let r = reactions(&self.inner, t, &x, &v, &mut ws)
+            .map_err(|e| GelatinaError::new_err(format!("the state is not admissible: {e:?}")))?;
         Ok(vec3_array(py, &r))
     }
 

@@ -13,6 +13,20 @@ use crate::model::{read_positions, Model};
 #[pyclass(module = "gelatina._core")]
 pub struct Simulator {
     inner: gelatina::Simulator,
+    callbacks: Vec<std::sync::Arc<crate::interactions::PyForceCallback>>,
+}
+
+impl Simulator {
+    /// The engine's error, with a force callback's own exception as its cause when one failed.
+    fn error(&self, py: Python<'_>, err: gelatina::GelatinaError) -> PyErr {
+        let e = to_py(err);
+        if let Some(cause) = self.callbacks.iter().find_map(|c| c.take_error()) {
+            let e = GelatinaError::new_err(format!("{}: {}", e.value(py), cause.value(py)));
+            e.set_cause(py, Some(cause));
+            return e;
+        }
+        e
+    }
 }
 
 #[pymethods]
@@ -43,8 +57,21 @@ impl Simulator {
             state.v = read_positions(&v, n, "v")?;
         }
         let state = State { t: 0.0, ..state };
-        let inner = py.detach(|| gelatina::Simulator::with_state(m, kind, tol, &state)).map_err(to_py)?;
-        Ok(Simulator { inner })
+        let callbacks = model.callbacks.clone();
+        match py.detach(|| gelatina::Simulator::with_state(m, kind, tol, &state)) {
+            Ok(inner) => Ok(Simulator { inner, callbacks }),
+            Err(err) => {
+                let e = to_py(err);
+                match callbacks.iter().find_map(|c| c.take_error()) {
+                    Some(cause) => {
+                        let e = GelatinaError::new_err(format!("{}: {}", e.value(py), cause.value(py)));
+                        e.set_cause(py, Some(cause));
+                        Err(e)
+                    }
+                    None => Err(e),
+                }
+            }
+        }
     }
 
     /// Steps never go past this time [s].
@@ -59,7 +86,8 @@ impl Simulator {
     /// Integrates to `t` [s]; the frame is then the state at exactly `t`.
     fn advance_to(&mut self, py: Python<'_>, t: f64) -> PyResult<()> {
         let inner = &mut self.inner;
-        py.detach(|| inner.advance_to(t)).map_err(to_py)
+        let result = py.detach(|| inner.advance_to(t));
+        result.map_err(|e| self.error(py, e))
     }
 
     /// Time of the current frame [s].
@@ -90,10 +118,22 @@ impl Simulator {
         vec3_array(py, self.inner.frame_velocities())
     }
 
-    /// Pin reaction forces at the frame [N], shape (pins,3).
+    /// Reaction forces at the frame [N] at the pinned then prescribed vertices, shape (r,3).
     fn reactions<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let r = self.inner.frame_reactions().map_err(to_py)?;
+        let r = self.inner.frame_reactions().map_err(|e| self.error(py, e))?;
         Ok(vec3_array(py, &r))
+    }
+
+    /// At the frame: reactions (r,3) [N], constraint forces on each constraint's first vertex
+    /// (c,3) [N] and constraint drift |h| (c,) [m].
+    #[allow(clippy::type_complexity)]
+    fn constraints<'py>(
+        &mut self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, numpy::PyArray1<f64>>)> {
+        use numpy::IntoPyArray;
+        let c = self.inner.frame_constraints().map_err(|e| self.error(py, e))?;
+        Ok((vec3_array(py, &c.reactions), vec3_array(py, &c.forces), c.drift.into_pyarray(py)))
     }
 
     /// Energy audit at the frame [J]: kinetic, elastic, gravitational, dissipated, total.
@@ -105,6 +145,10 @@ impl Simulator {
         d.set_item("elastic", a.elastic)?;
         d.set_item("gravitational", a.gravitational)?;
         d.set_item("dissipated", a.dissipated)?;
+        d.set_item("drag_dissipated", a.drag_dissipated)?;
+        d.set_item("external_work", a.external_work)?;
+        d.set_item("prescribed_work", a.prescribed_work)?;
+        d.set_item("constraint_work", a.constraint_work)?;
         d.set_item("total", a.total)?;
         Ok(d)
     }
