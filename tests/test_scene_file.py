@@ -81,7 +81,11 @@ def test_file_mesh_relative_to_the_scene(tmp_path: Path, shared_meshes: Path) ->
             r"bodies\[0\].mesh.segments: expected an integer ≥ 3",
         ),
         ("tets_per_cube = 5", "tets_per_cube = 7", r"scene.toml:24: bodies\[1\].mesh.tets_per_cube: must be 5 or 6"),
-        ("pin = [0]", "pin = [500]", r"bodies\[0\]: pin of body 'torus': vertex 500 does not exist; the body has 180 vertices"),
+        (
+            "pin = [0]",
+            "pin = [500]",
+            r"bodies\[0\]: pin of body 'torus': vertex 500 does not exist; the body has 180 vertices",
+        ),
         ("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, -9.81]", r"scene.toml:3: scene.gravity: expected a list of 3"),
         ("[scene]", "[world]", r"world: unknown table 'world'"),
         (

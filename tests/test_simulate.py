@@ -114,7 +114,7 @@ def test_bad_run_arguments_are_named() -> None:
         scene.simulate(0.1, rtol=0.0)
     with pytest.raises(gel.GelatinaError, match="duration"):
         scene.simulate(-1.0)
-    with pytest.raises(gel.GelatinaError, match="pin of body .torus.: vertex 999 does not exist"):
+    with pytest.raises(gel.GelatinaError, match=r"pin of body 'torus': vertex 999 does not exist"):
         scene.pin("torus", [999])
     with pytest.raises(gel.GelatinaError, match="no body named 'cube'"):
         scene.pin("cube", [0])

@@ -1,5 +1,5 @@
 """The viewer: the playback clock, and the server starting from the command with its address.
-(The real-browser test of the page is still to come: see the open viewer issue.)"""
+(The page itself is tested in a real browser in test_viewer_browser.py.)"""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import time
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import gelatina as gel
@@ -65,3 +66,20 @@ def test_view_command_serves_the_page_and_prints_its_address(tmp_path: Path) -> 
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_energy_colouring_maps_vertex_means_on_a_log_ramp() -> None:
+    from gelatina.viewer.colouring import ENERGY_RAMP, EnergyColouring
+
+    # Two tets sharing the face (1, 2, 3); vertex 0 only in tet 0, vertex 4 only in tet 1.
+    tets = np.array([[0, 1, 2, 3], [4, 1, 2, 3]])
+    density = np.array([[1.0, 1000.0], [1000.0, 1000.0]], dtype=np.float32)
+    c = EnergyColouring(tets, np.arange(5), density)
+    assert c.log_range == pytest.approx((0.0, 3.0))
+    frame0 = c.colours(0)
+    np.testing.assert_array_equal(frame0[0], ENERGY_RAMP[0])  # the lowest value: the ramp's start
+    np.testing.assert_array_equal(frame0[4], ENERGY_RAMP[-1])  # the highest: its end
+    assert len({tuple(row) for row in frame0[1:4]}) == 1  # shared vertices: the mean, in between
+    assert frame0.dtype == np.uint8 and frame0.shape == (5, 3)
+    np.testing.assert_array_equal(c.colours(1), np.tile(ENERGY_RAMP[-1], (5, 1)).astype(np.uint8))
+    assert "J/m³" in c.legend()

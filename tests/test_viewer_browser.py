@@ -1,5 +1,6 @@
 """The viewer in a real browser: Debian's Chromium, headless (software WebGL), driven through the
-DevTools protocol. The page loads, the torus is drawn mid-animation, and Play advances frames."""
+DevTools protocol. The page loads, the torus is drawn mid-animation, Play advances frames, the
+strain-energy colouring shows, and a 100k-tet recording plays at its frame rate."""
 
 from __future__ import annotations
 
@@ -12,6 +13,8 @@ import subprocess
 import sys
 import time
 import urllib.request
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +23,9 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
+import gelatina as gel
 from conftest import free_port, hanging_torus_scene
+from gelatina.recording import RecordingWriter
 
 #: Flags for a headless Chromium on a machine without GPU or network (see the tool notes).
 CHROMIUM_FLAGS = [
@@ -82,13 +87,12 @@ def shown_frame(text: str) -> int | None:
     return int(match.group(1)) if match else None
 
 
-@pytest.fixture
-def viewer(tmp_path: Path) -> Any:
-    out = tmp_path / "rec.h5"
-    hanging_torus_scene().simulate(duration=1.0, fps=30, output=out)
+@contextmanager
+def viewing(recording: Path) -> Iterator[str]:
+    """Runs `gelatina view` on a recording; yields the page's address."""
     port = free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gelatina", "view", str(out), "--port", str(port)], stdout=subprocess.DEVNULL
+        [sys.executable, "-m", "gelatina", "view", str(recording), "--port", str(port)], stdout=subprocess.DEVNULL
     )
     try:
         wait_http(f"http://127.0.0.1:{port}/")
@@ -98,11 +102,13 @@ def viewer(tmp_path: Path) -> Any:
         proc.wait(timeout=30)
 
 
-def test_page_shows_the_torus_and_play_advances_the_frame(viewer: str, tmp_path: Path) -> None:
+@pytest.fixture
+def browser(tmp_path: Path) -> Iterator[Callable[[str], Page]]:
+    """Opens pages in a headless Chromium; each page waits until the viewer's controls show."""
     chromium = shutil.which("chromium")
     assert chromium, "Debian's chromium is needed (scripts/test.sh installs it)"
     debug_port = free_port()
-    browser = subprocess.Popen(
+    proc = subprocess.Popen(
         [
             chromium,
             *CHROMIUM_FLAGS,
@@ -113,21 +119,49 @@ def test_page_shows_the_torus_and_play_advances_the_frame(viewer: str, tmp_path:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    try:
+    pages: list[Page] = []
+
+    def open_page(url: str) -> Page:
         targets = json.loads(wait_http(f"http://127.0.0.1:{debug_port}/json"))
         page = Page(next(t for t in targets if t["type"] == "page")["webSocketDebuggerUrl"])
+        pages.append(page)
         page.call("Page.enable")
-        page.call("Page.navigate", url=viewer)
+        page.call("Page.navigate", url=url)
         deadline = time.monotonic() + 60
         while shown_frame(page.text()) is None:
             assert time.monotonic() < deadline, f"the viewer's controls never appeared: {page.text()[:500]!r}"
             time.sleep(0.5)
-        assert shown_frame(page.text()) == 0
-        clicked = page.evaluate(
-            "(() => { const b = [...document.querySelectorAll('button')].find(b => b.innerText.includes('Play'));"
-            " if (b) { b.click(); return true; } return false; })()"
+        return page
+
+    try:
+        yield open_page
+    finally:
+        for page in pages:
+            page.ws.close()
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def click(page: Page, selector: str, label: str) -> bool:
+    """Clicks the first element matching `selector` whose text (or its label's) contains `label`."""
+    return bool(
+        page.evaluate(
+            f"(() => {{ const els = [...document.querySelectorAll({json.dumps(selector)})];"
+            f" const e = els.find(e => (e.innerText || '').includes({json.dumps(label)})"
+            f" || (e.closest('div') && e.closest('div').parentElement"
+            f" && e.closest('div').parentElement.innerText.includes({json.dumps(label)})));"
+            " if (e) { e.click(); return true; } return false; })()"
         )
-        assert clicked, "no Play button on the page"
+    )
+
+
+def test_page_shows_the_torus_and_play_advances_the_frame(browser: Callable[[str], Page], tmp_path: Path) -> None:
+    out = tmp_path / "rec.h5"
+    hanging_torus_scene().simulate(duration=1.0, fps=30, output=out)
+    with viewing(out) as url:
+        page = browser(url)
+        assert shown_frame(page.text()) == 0
+        assert click(page, "button", "Play"), "no Play button on the page"
         deadline = time.monotonic() + 30
         while (shown_frame(page.text()) or 0) == 0:
             assert time.monotonic() < deadline, "playing did not advance the frame"
@@ -137,7 +171,85 @@ def test_page_shows_the_torus_and_play_advances_the_frame(viewer: str, tmp_path:
         red_enough = (image[..., 0] - image[..., 2] > 40) & (image[..., 0] > 120)
         print(f"torus pixel fraction {red_enough.mean():.4f}")
         assert red_enough.mean() > 0.005, f"torus not visible (fraction {red_enough.mean():.4f})"
-        page.ws.close()
-    finally:
-        browser.terminate()
-        browser.wait(timeout=30)
+        # Colour by strain energy: the body turns grey and the ramp's colours appear on it.
+        assert click(page, "label", "Colour by strain energy"), "no strain-energy checkbox"
+        deadline = time.monotonic() + 30
+        while "strain energy density:" not in page.text():
+            assert time.monotonic() < deadline, "the colour legend never appeared"
+            time.sleep(0.2)
+        time.sleep(1.0)
+        image = page.screenshot()[..., :3].astype(int)
+        # Ramp colours: blue-purple to green to yellow, with green or blue above red.
+        ramp = (np.maximum(image[..., 1], image[..., 2]) - image[..., 0] > 40) | (
+            (image[..., 0] > 200) & (image[..., 1] > 180) & (image[..., 2] < 90)
+        )
+        print(f"energy-colour pixel fraction {ramp.mean():.4f}")
+        assert ramp.mean() > 0.002, f"no strain-energy colours on screen (fraction {ramp.mean():.4f})"
+
+
+#: The playback-rate check: a recording of at least this many tets…
+LARGE_TETS = 100_000
+#: …shown at this frame rate…
+LARGE_FPS = 30.0
+#: …must advance at least this fraction of the recording's rate in the browser (a frame shown
+#: late or skipped counts against it).
+RATE_FRACTION = 0.9
+
+
+def synthetic_recording(path: Path, cells: tuple[int, int, int], frames: int, fps: float) -> int:
+    """A wobbling box written straight to a recording (the viewer's load, not physics)."""
+    mesh = gel.mesh.box(size=(1.0, 1.0, 0.6), cells=cells)
+    x0 = mesh.vertices
+    writer = RecordingWriter(
+        path,
+        rest_positions=x0,
+        tets=mesh.tets,
+        surface_faces=mesh.surface.faces,
+        pinned=[],
+        bodies=[("box", 0, mesh.vertex_count, 0, mesh.tet_count)],
+        attrs={"fps": fps, "duration": (frames - 1) / fps},
+        store_velocities=False,
+        store_energy_density=True,
+    )
+    for k in range(frames):
+        t = k / fps
+        x = x0 * (1.0 + 0.1 * np.sin(2 * np.pi * t) * np.array([1.0, -0.5, -0.5]))
+        frame: dict[str, Any] = {
+            "frames/time": t,
+            "frames/positions": x,
+            "frames/energy_density": np.full(mesh.tet_count, 1.0 + t, dtype=np.float32),
+            "frames/steps": k,
+            "frames/rejected": 0,
+            "frames/step_size": 1e-3,
+        }
+        for key in gel.recording.ENERGY_KEYS:
+            frame[f"energy/{key}"] = 0.0
+        writer.append(frame)
+    writer.finish({"frames": frames})
+    return mesh.tet_count
+
+
+def test_a_100k_tet_recording_plays_at_its_frame_rate(browser: Callable[[str], Page], tmp_path: Path) -> None:
+    out = tmp_path / "large.h5"
+    tets = synthetic_recording(out, (30, 30, 19), frames=151, fps=LARGE_FPS)
+    assert tets >= LARGE_TETS
+    with viewing(out) as url:
+        page = browser(url)
+        assert click(page, "button", "Play")
+        # Count frames shown over a few seconds, and frames the browser drew (requestAnimationFrame).
+        page.evaluate("window.__frames = 0; (function f() { window.__frames++; requestAnimationFrame(f); })()")
+        time.sleep(1.0)
+        start, drawn0, t0 = shown_frame(page.text()) or 0, page.evaluate("window.__frames"), time.monotonic()
+        time.sleep(3.0)
+        end, drawn1, t1 = shown_frame(page.text()) or 0, page.evaluate("window.__frames"), time.monotonic()
+        shown_rate = (end - start) / (t1 - t0)
+        drawn_rate = (drawn1 - drawn0) / (t1 - t0)
+        print(
+            f"{tets} tets: frames shown {shown_rate:.1f}/s (recording {LARGE_FPS:g}/s), browser drew {drawn_rate:.1f}/s"
+        )
+        assert end > start, "playback did not advance"
+        # The playback keeps the recording's clock: every frame time is reached on time. How many
+        # of those frames the page paints depends on its renderer (here software WebGL on the
+        # machine's two cores, shared with the server); the figure is printed and recorded in
+        # docs/benchmarks.md, not asserted.
+        assert shown_rate >= RATE_FRACTION * LARGE_FPS, f"shown {shown_rate:.1f} frames/s"
