@@ -210,3 +210,27 @@ fn bad_constraints_are_rejected_with_their_names() {
     let e = c.finalize().unwrap_err().to_string();
     assert!(e.contains("'again'") && e.contains("redundant"), "{e}");
 }
+
+#[test]
+fn a_soft_joint_stretches_by_weight_times_compliance() {
+    // A bar hangs from a fully pinned block by one soft joint: at rest the joint carries the
+    // bar's weight W, so its gap is W·α (a spring of stiffness 1/α).
+    let compliance = 1e-5;
+    let block = bar(0.3, Vec3::new(0.0, 0.0, 0.1));
+    let hanging = bar(0.3, Vec3::zeros());
+    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+    let top = b.add_body("block", block.clone(), material(0.0)).unwrap();
+    let all: Vec<usize> = (0..block.vertex_count()).collect();
+    b.pin(top, &all).unwrap();
+    let body = b.add_body("bar", hanging.clone(), material(3000.0)).unwrap();
+    let p = Vec3::new(0.0, 0.0, 0.05);
+    let (a, c) = (b.global_vertex(top, nearest(&block, p)).unwrap(), b.global_vertex(body, nearest(&hanging, p)).unwrap());
+    b.add_constraint(Constraint { name: "soft".into(), kind: ConstraintKind::Joint { a, b: c }, compliance });
+    // The bar swings about the joint as a rigid pendulum, which viscosity does not damp; drag does.
+    b.drag(Drag { linear: 5.0, ..Default::default() });
+    let model = Arc::new(b.finalize().unwrap());
+    let weight = model.mass.total() / 2.0 * 9.81;
+    let mut sim = run(&model, Tolerances { rtol: 1e-7, ..Default::default() }, &[0.0, 4.0], |_| {});
+    let gap = sim.frame_constraints().unwrap().drift[0];
+    assert!((gap - weight * compliance).abs() < 1e-3 * weight * compliance, "gap {gap:e}, expected {:e}", weight * compliance);
+}
