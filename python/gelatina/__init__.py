@@ -9,7 +9,7 @@
 (4, 180, 3)
 """
 
-from gelatina import mesh
+from gelatina import collision, mesh
 from gelatina import selection as select
 from gelatina._core import __version__
 from gelatina.errors import GelatinaError, RecordingError, SceneError
@@ -27,6 +27,7 @@ __all__ = [
     "Scene",
     "SceneError",
     "__version__",
+    "collision",
     "load",
     "mesh",
     "select",

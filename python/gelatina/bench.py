@@ -14,8 +14,10 @@ import statistics
 import time
 from collections.abc import Callable
 from functools import partial
+from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rich.console import Console
 from rich.table import Table
 
@@ -31,6 +33,10 @@ __all__ = ["benchmark_torus_scene", "run_benchmarks"]
 SIZE_CELLS = {"1k": (6, 6, 5), "100k": (26, 26, 25), "1M": (55, 55, 55)}
 #: Megabytes per array of the bandwidth baseline (well beyond the caches).
 STREAM_MEGABYTES = 64
+
+
+#: The CCD benchmark's sample queries (../shared/data beside the project).
+CCD_DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "ccd" / "wang2021"
 
 
 def _median(f: Callable[[], float], repeats: int) -> float:
@@ -53,6 +59,20 @@ def _box_model(cells: tuple[int, int, int]) -> Model:
     xmin = mesh.vertices[:, 0].min()
     scene.pin(body, [int(i) for i in (mesh.vertices[:, 0] == xmin).nonzero()[0]])
     return scene.build()
+
+
+def _ccd_rows(repeats: int) -> list[tuple[str, int, float, int, int]]:
+    """Queries per second on one thread, misses and false positives, per kind."""
+    from gelatina.collision import ccd_edge_edge, ccd_vertex_face, read_benchmark
+
+    if not CCD_DATA.is_dir():
+        return []
+    rows = []
+    for kind, (q, truth) in read_benchmark(CCD_DATA).items():
+        per_pass = _median(partial(_core.bench_ccd, kind, q, 20), repeats)
+        hit, _ = (ccd_vertex_face if kind == "vertex-face" else ccd_edge_edge)(q)
+        rows.append((kind, len(q), len(q) / per_pass, int(np.sum(truth & ~hit)), int(np.sum(~truth & hit))))
+    return rows
 
 
 def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | None = None) -> dict[str, Any]:
@@ -118,6 +138,7 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
             )
         )
     results["sizes"] = size_rows
+    results["ccd"] = _ccd_rows(repeats)
     stream_after = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
     results["stream"] = (stream_before, stream_after)
 
@@ -155,6 +176,17 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
             str(nnz),
         )
     console.print(t)
+    if results["ccd"]:
+        t = Table(
+            title=f"narrow-phase CCD on the Wang et al. 2021 sample ({CCD_DATA}), one thread, median of {repeats}"
+        )
+        for col in ("kind", "queries", "M queries/s", "missed (false negatives)", "false positives"):
+            t.add_column(col, justify="right")
+        for kind, count, rate, fn, fp in results["ccd"]:
+            t.add_row(kind, str(count), f"{rate / 1e6:.2f}", str(fn), f"{fp} ({fp / count:.1%})")
+        console.print(t)
+    else:
+        console.print(f"CCD benchmark skipped: no query files under {CCD_DATA}")
     (b1, b2), (a1, a2) = stream_before, stream_after
     console.print(
         f"machine baseline (triad over {STREAM_MEGABYTES} MB arrays): {b1 / 1e9:.1f} / {b2 / 1e9:.1f} GB/s "

@@ -5,6 +5,7 @@
 use pyo3::prelude::*;
 
 mod bench;
+mod collision;
 mod errors;
 mod interactions;
 mod material;
@@ -22,5 +23,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::Model>()?;
     m.add_class::<simulator::Simulator>()?;
     bench::register(m)?;
+    collision::register(m)?;
     Ok(())
 }

@@ -21,6 +21,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod collision;
 pub mod constraint;
 pub mod error;
 pub mod force;
