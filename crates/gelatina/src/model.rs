@@ -2,6 +2,7 @@
 
 use std::sync::Arc;
 
+use crate::collision::{ContactMaterial, PlaneCollider};
 use crate::constraint::{Baumgarte, Constraint, ConstraintKind, ConstraintSet, Keyframes, Kinematics, Motion, Prescription};
 use crate::error::{GelatinaError, Result};
 use crate::force::{Drag, ForceCallback, Impulse, Loads, PointForce, Spring, TetColoring, PARALLEL_MIN_TETS};
@@ -37,6 +38,10 @@ pub struct Body {
     pub velocity: Vec3,
     /// Initial angular velocity about the centre of mass [rad/s].
     pub angular_velocity: Vec3,
+    /// Whether the body collides (with colliders).
+    pub collides: bool,
+    /// The body's own contact material, combined with each collider's; None uses the collider's.
+    pub contact: Option<ContactMaterial>,
 }
 
 /// Everything constant during a run. Built by [`ModelBuilder::finalize`]; read-only after.
@@ -84,6 +89,12 @@ pub struct Model {
     pub surface_faces: Vec<[u32; 3]>,
     /// Sorted times at which velocities jump (impulses, keys of linear prescribed paths) [s].
     pub event_times: Vec<f64>,
+    /// Static plane colliders.
+    pub planes: Vec<PlaneCollider>,
+    /// Free surface vertices of colliding bodies, with their body's index.
+    pub collision_vertices: Vec<(usize, usize)>,
+    /// Contacts closer than this count as touching [m] (a fraction of the model's size).
+    pub contact_gap: f64,
 }
 
 impl Model {
@@ -164,6 +175,17 @@ impl Model {
     }
 }
 
+fn check_material(m: &ContactMaterial, what: &str) -> Result<()> {
+    let ok = |x: f64| x.is_finite() && x >= 0.0;
+    if !(ok(m.static_friction) && ok(m.kinetic_friction) && ok(m.restitution) && m.restitution <= 1.0) {
+        return Err(GelatinaError::Model(format!(
+            "{what}: friction {} (static {}) must be finite and ≥ 0, restitution {} between 0 and 1",
+            m.kinetic_friction, m.static_friction, m.restitution
+        )));
+    }
+    Ok(())
+}
+
 /// Collects bodies, materials and pins; [`ModelBuilder::finalize`] makes the [`Model`].
 #[derive(Debug, Clone)]
 pub struct ModelBuilder {
@@ -176,7 +198,15 @@ pub struct ModelBuilder {
     constraints: Vec<Constraint>,
     baumgarte: Baumgarte,
     loads: Loads,
+    planes: Vec<PlaneCollider>,
 }
+
+/// Surface vertices within this fraction of the model's size of a collider count as touching
+/// it: far above rounding, far below anything visible.
+pub const CONTACT_GAP_RELATIVE: f64 = 1e-6;
+/// A vertex deeper than this fraction of the model's size inside a collider at the start is an
+/// error (the scene is set up intersecting).
+const INITIAL_PENETRATION_RELATIVE: f64 = 1e-6;
 
 /// Constraints whose initial violation |h| exceeds this fraction of the scene's size are
 /// rejected: bodies must be placed so that their joints and slides hold at the start.
@@ -195,6 +225,7 @@ impl ModelBuilder {
             constraints: Vec::new(),
             baumgarte: Baumgarte::default(),
             loads: Loads::default(),
+            planes: Vec::new(),
         }
     }
 
@@ -225,6 +256,8 @@ impl ModelBuilder {
             tet_count: mesh.tet_count(),
             velocity: Vec3::zeros(),
             angular_velocity: Vec3::zeros(),
+            collides: true,
+            contact: None,
         };
         self.bodies.push((body, mesh, material));
         Ok(self.bodies.len() - 1)
@@ -314,6 +347,29 @@ impl ModelBuilder {
     pub fn add_constraint(&mut self, constraint: Constraint) -> &mut Self {
         self.constraints.push(constraint);
         self
+    }
+
+    /// Adds a static plane collider (the normal is normalized).
+    pub fn add_plane(&mut self, point: [f64; 3], normal: [f64; 3], material: ContactMaterial) -> Result<&mut Self> {
+        let (p, n) = (Vec3::from(point), Vec3::from(normal));
+        let k = self.planes.len();
+        if p.iter().chain(n.iter()).any(|c| !c.is_finite()) || n.norm() == 0.0 {
+            return Err(GelatinaError::Model(format!("plane {k}: the point and a non-zero normal must be finite")));
+        }
+        check_material(&material, &format!("plane {k}"))?;
+        self.planes.push(PlaneCollider { point: p, normal: n.normalize(), material });
+        Ok(self)
+    }
+
+    /// Sets whether a body collides and its own contact material.
+    pub fn set_contact(&mut self, body: usize, collides: bool, material: Option<ContactMaterial>) -> Result<()> {
+        let b = self.body_mut(body)?;
+        if let Some(m) = &material {
+            check_material(m, &format!("body '{}'", b.name))?;
+        }
+        b.collides = collides;
+        b.contact = material;
+        Ok(())
     }
 
     /// Sets the drift stabilization of the hard constraints.
@@ -534,6 +590,36 @@ impl ModelBuilder {
         let reaction_vertices = pinned_vertices.iter().chain(&prescribed_vertices).copied().collect();
         let vertex_gravity_force = mass.lumped.iter().map(|&m| self.gravity * m).collect();
         let coloring = TetColoring::new(n, &tet_vertices, &tet_rest, &tet_material, tet_vertices.len() >= PARALLEL_MIN_TETS);
+        let extent = {
+            let (lo, hi) = vertex_rest_x
+                .iter()
+                .fold((Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.inf(p), hi.sup(p)));
+            (hi - lo).norm().max(f64::MIN_POSITIVE)
+        };
+        let mut collision_vertices = Vec::new();
+        for (bi, (body, mesh, _)) in self.bodies.iter().enumerate() {
+            if !body.collides {
+                continue;
+            }
+            for v in Surface::of(mesh).vertices {
+                let g = body.vertex_start + v;
+                if !vertex_eliminated[g] {
+                    collision_vertices.push((g, bi));
+                }
+            }
+        }
+        for (k, plane) in self.planes.iter().enumerate() {
+            for &(g, _) in &collision_vertices {
+                let depth = -plane.gap(vertex_rest_x[g]);
+                if depth > INITIAL_PENETRATION_RELATIVE * extent {
+                    let (body, local) = self.locate(g);
+                    return Err(GelatinaError::Model(format!(
+                        "body '{body}' starts intersecting plane {k}: its vertex {local} is {depth:.3e} m inside; \
+                         move the body (or the plane) so that they start apart"
+                    )));
+                }
+            }
+        }
         Ok(Model {
             vertex_rest_x,
             tet_vertices,
@@ -556,6 +642,9 @@ impl ModelBuilder {
             loads: self.loads.clone(),
             surface_faces,
             event_times,
+            planes: self.planes.clone(),
+            collision_vertices,
+            contact_gap: CONTACT_GAP_RELATIVE * extent,
         })
     }
 }

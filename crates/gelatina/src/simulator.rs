@@ -13,6 +13,7 @@
 
 use std::sync::Arc;
 
+use crate::collision::{Contact, RESTING_SPEED};
 use crate::error::{GelatinaError, Result};
 use crate::force::{acceleration, elastic_energy, reactions, DynamicsWorkspace, StageFailure, PARALLEL_MIN_TETS};
 use crate::integrator::{
@@ -32,7 +33,8 @@ const AUDIT_DRAG: usize = 1;
 const AUDIT_EXTERNAL: usize = 2;
 const AUDIT_PRESCRIBED: usize = 3;
 const AUDIT_CONSTRAINT: usize = 4;
-const AUDIT_COMPONENTS: usize = 5;
+const AUDIT_CONTACT: usize = 5;
+const AUDIT_COMPONENTS: usize = 6;
 
 /// The equations of motion of a model as a first-order system.
 struct ElasticSystem {
@@ -66,6 +68,7 @@ impl OdeSystem for ElasticSystem {
         de[AUDIT_EXTERNAL] = p.external;
         de[AUDIT_PRESCRIBED] = p.prescribed;
         de[AUDIT_CONSTRAINT] = p.constraint;
+        de[AUDIT_CONTACT] = -p.contact;
         Ok(())
     }
 }
@@ -129,6 +132,8 @@ pub struct EnergyAudit {
     pub prescribed_work: f64,
     /// Work done by constraint forces since the start (Baumgarte corrections, soft constraints).
     pub constraint_work: f64,
+    /// Energy taken by contacts since the start: impacts (restitution below 1) and friction.
+    pub contact_dissipated: f64,
     /// The balance: stored energies plus losses minus work done.
     pub total: f64,
 }
@@ -142,6 +147,8 @@ pub struct FrameConstraints {
     pub forces: Vec<Vec3>,
     /// Violation |h| [m] of each constraint.
     pub drift: Vec<f64>,
+    /// (vertex, force [N]) of each contact in force at the frame.
+    pub contacts: Vec<(usize, Vec3)>,
 }
 
 /// Drives one run of a model.
@@ -165,6 +172,15 @@ pub struct Simulator {
     next_event: usize,
     event_force: Vec<Vec3>,
     event_dv: Vec<Vec3>,
+    /// A step was cut short at a new contact: its impulses are due when the next step starts.
+    pending_impact: bool,
+    /// (vertex, plane) of the contact that cut the last step short.
+    flagged: Option<(usize, usize)>,
+    next_contacts: Vec<Contact>,
+    in_contact: Vec<bool>,
+    /// Impact impulses since the last frame was read: (vertex, impulse [N·s]).
+    impulses: Vec<(usize, Vec3)>,
+    scratch_y: Vec<f64>,
 }
 
 impl Simulator {
@@ -235,6 +251,12 @@ impl Simulator {
             next_event: model.event_times.partition_point(|&e| e < state.t),
             event_force: vec![Vec3::zeros(); n],
             event_dv: vec![Vec3::zeros(); n],
+            pending_impact: false,
+            flagged: None,
+            next_contacts: Vec::new(),
+            in_contact: vec![false; n],
+            impulses: Vec::new(),
+            scratch_y: vec![0.0; 6 * n + AUDIT_COMPONENTS],
             model,
         })
     }
@@ -298,6 +320,9 @@ impl Simulator {
     }
 
     fn step(&mut self) -> Result<()> {
+        if !self.model.planes.is_empty() {
+            self.update_contacts()?;
+        }
         while self.model.event_times.get(self.next_event).is_some_and(|&e| e <= self.t) {
             self.apply_event()?;
             self.next_event += 1;
@@ -335,6 +360,9 @@ impl Simulator {
                     self.t_prev = self.t;
                     self.t = if lands_on_stop { barrier } else { self.t + h };
                     place_prescribed(&self.model, self.system.n, self.t, self.t_prev, &mut self.y);
+                    if !self.model.planes.is_empty() {
+                        self.stop_at_new_contact()?;
+                    }
                     self.stats.steps += 1;
                     self.stats.last_step = h;
                     self.stats.min_step = self.stats.min_step.min(h);
@@ -364,6 +392,139 @@ impl Simulator {
                 }
             }
         }
+    }
+
+    /// The contacts in force for the next step: colliding surface vertices within the contact gap
+    /// of a plane (or inside it), and the one that cut the last step short. When the set changes,
+    /// or impacts are due, the derivative is evaluated again (a step of zero length).
+    fn update_contacts(&mut self) -> Result<()> {
+        let (model, n) = (self.model.clone(), self.system.n);
+        let x: &[Vec3] = bytemuck::cast_slice(&self.y[..3 * n]);
+        self.next_contacts.clear();
+        for &(vertex, body) in &model.collision_vertices {
+            for (plane, p) in model.planes.iter().enumerate() {
+                if p.gap(x[vertex]) <= model.contact_gap || self.flagged == Some((vertex, plane)) {
+                    let material = p.material.combine(model.bodies[body].contact);
+                    self.next_contacts.push(Contact { vertex, plane, material });
+                }
+            }
+        }
+        self.flagged = None;
+        // A touching vertex that approaches fast needs an impulse, not only a contact force
+        // (which would stop it only over the stabilization time, deep inside).
+        let v: &[Vec3] = bytemuck::cast_slice(&self.y[3 * n..6 * n]);
+        if self.next_contacts.iter().any(|c| model.planes[c.plane].normal.dot(&v[c.vertex]) < -RESTING_SPEED) {
+            self.pending_impact = true;
+        }
+        let ws = &mut self.system.ws;
+        let same = ws.contact.contacts.len() == self.next_contacts.len()
+            && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.vertex == b.vertex && a.plane == b.plane);
+        if same && !self.pending_impact {
+            return Ok(());
+        }
+        if !same {
+            for c in &ws.contact.contacts {
+                self.in_contact[c.vertex] = false;
+            }
+            ws.contact.set_contacts(&self.next_contacts, &model.mass_solver, &mut ws.mass, n);
+            for c in &self.next_contacts {
+                self.in_contact[c.vertex] = true;
+            }
+        }
+        if self.pending_impact {
+            self.pending_impact = false;
+            let before = model.mass.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
+            let (x, v) = self.y[..6 * n].split_at_mut(3 * n);
+            let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
+            ws.contact.impact_impulses(&model.planes, &model.mass_solver, &mut ws.mass, v);
+            for (c, j) in ws.contact.contacts.iter().zip(&ws.contact.force) {
+                if *j != Vec3::zeros() {
+                    self.impulses.push((c.vertex, *j));
+                }
+            }
+            if !model.constraints.project_velocities(x, &model.mass_solver, &mut ws.constraints, v) {
+                return Err(GelatinaError::IntegrationFailed { time: self.t, reason: "the constraints are singular at an impact".into() });
+            }
+            let after = model.mass.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
+            self.y[6 * n + AUDIT_CONTACT] += before - after;
+        }
+        let t = self.t;
+        self.system.t_ref = t;
+        self.system
+            .rhs(t, &self.y, &mut self.f)
+            .map_err(|e| GelatinaError::IntegrationFailed { time: t, reason: describe(e, "the state at a contact") })?;
+        self.stats.rhs_evaluations += 1;
+        self.t_prev = t;
+        self.y_prev.copy_from_slice(&self.y);
+        self.f_prev.copy_from_slice(&self.f);
+        Ok(())
+    }
+
+    /// After an accepted step: if a colliding vertex that was not touching crossed a plane
+    /// (its gap, linear over the step, changes sign), the step ends at the earliest crossing,
+    /// with the state there from dense output; the impact is applied when the next step starts.
+    /// The step-size controller keeps its proposal: contacts do not reset it.
+    fn stop_at_new_contact(&mut self) -> Result<()> {
+        let (model, n) = (self.model.clone(), self.system.n);
+        let x0: &[Vec3] = bytemuck::cast_slice(&self.y_prev[..3 * n]);
+        let x1: &[Vec3] = bytemuck::cast_slice(&self.y[..3 * n]);
+        let mut earliest: Option<(f64, usize, usize)> = None;
+        for &(vertex, _) in &model.collision_vertices {
+            if self.in_contact[vertex] {
+                continue;
+            }
+            for (plane, p) in model.planes.iter().enumerate() {
+                let (g0, g1) = (p.gap(x0[vertex]), p.gap(x1[vertex]));
+                if g1 < 0.0 && g0 > 0.0 {
+                    let s = g0 / (g0 - g1);
+                    if earliest.is_none_or(|(e, _, _)| s < e) {
+                        earliest = Some((s, vertex, plane));
+                    }
+                }
+            }
+        }
+        let Some((s, vertex, plane)) = earliest else { return Ok(()) };
+        let h = self.t - self.t_prev;
+        let t_c = self.t_prev + s * h;
+        if t_c <= self.t_prev {
+            self.flagged = Some((vertex, plane));
+            self.pending_impact = true;
+            return Ok(());
+        }
+        self.hermite_into(t_c);
+        std::mem::swap(&mut self.y, &mut self.scratch_y);
+        self.system.t_ref = self.t_prev;
+        self.system
+            .rhs(t_c, &self.y, &mut self.f)
+            .map_err(|e| GelatinaError::IntegrationFailed { time: t_c, reason: describe(e, "the state at a contact") })?;
+        self.stats.rhs_evaluations += 1;
+        self.t = t_c;
+        self.stats.last_step = t_c - self.t_prev;
+        self.flagged = Some((vertex, plane));
+        self.pending_impact = true;
+        Ok(())
+    }
+
+    /// The dense-output state at time `target` inside the last step, into `scratch_y`.
+    fn hermite_into(&mut self, target: f64) {
+        let h = self.t - self.t_prev;
+        let s = (target - self.t_prev) / h;
+        let n3 = 3 * self.system.n;
+        let (y0, y1, f0, f1) = (&self.y_prev, &self.y, &self.f_prev, &self.f);
+        for m in 0..n3 {
+            let (x, v) = hermite_quintic(s, h, [y0[m], y1[m]], [y0[n3 + m], y1[n3 + m]], [f0[n3 + m], f1[n3 + m]]);
+            self.scratch_y[m] = x;
+            self.scratch_y[n3 + m] = v;
+        }
+        for d in 2 * n3..2 * n3 + AUDIT_COMPONENTS {
+            self.scratch_y[d] = hermite_cubic(s, h, [y0[d], y1[d]], [f0[d], f1[d]]);
+        }
+        place_prescribed(&self.model, self.system.n, target, self.t_prev, &mut self.scratch_y);
+    }
+
+    /// Impact impulses applied since the last call: (vertex, impulse [N·s]).
+    pub fn take_impulses(&mut self) -> Vec<(usize, Vec3)> {
+        std::mem::take(&mut self.impulses)
     }
 
     /// Applies the velocity jumps of the event at the current time through the mass matrix:
@@ -466,8 +627,8 @@ impl Simulator {
         let elastic = elastic_energy(&self.model, x);
         let gravitational = self.model.gravitational_energy(x);
         let e = &self.frame_y[6 * self.system.n..];
-        let [dissipated, drag_dissipated, external_work, prescribed_work, constraint_work] =
-            [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED, AUDIT_CONSTRAINT].map(|k| e[k]);
+        let [dissipated, drag_dissipated, external_work, prescribed_work, constraint_work, contact_dissipated] =
+            [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED, AUDIT_CONSTRAINT, AUDIT_CONTACT].map(|k| e[k]);
         EnergyAudit {
             time: self.frame_time,
             kinetic,
@@ -478,7 +639,11 @@ impl Simulator {
             external_work,
             prescribed_work,
             constraint_work,
-            total: kinetic + elastic + gravitational + dissipated + drag_dissipated - external_work - prescribed_work - constraint_work,
+            contact_dissipated,
+            total: kinetic + elastic + gravitational + dissipated + drag_dissipated + contact_dissipated
+                - external_work
+                - prescribed_work
+                - constraint_work,
         }
     }
 
@@ -491,7 +656,8 @@ impl Simulator {
         let reactions = reactions(&self.model, self.frame_time, &x, &v, ws)
             .map_err(|e| GelatinaError::IntegrationFailed { time: self.frame_time, reason: describe(e, "the frame") })?;
         let set = &self.model.constraints;
-        Ok(FrameConstraints { reactions, forces: set.primary_forces(&ws.constraints), drift: set.drift(&ws.constraints) })
+        let contacts = ws.contact.contacts.iter().zip(&ws.contact.force).map(|(c, f)| (c.vertex, *f)).collect();
+        Ok(FrameConstraints { reactions, forces: set.primary_forces(&ws.constraints), drift: set.drift(&ws.constraints), contacts })
     }
 
     /// Reaction forces [N] at the frame, in the order of `Model::reaction_vertices` (pinned

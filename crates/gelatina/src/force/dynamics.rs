@@ -10,6 +10,7 @@
 
 use super::external::CallbackFailed;
 use super::tet_loop::tet_forces;
+use crate::collision::ContactWorkspace;
 use crate::constraint::{ConstraintWorkspace, Kinematics};
 use crate::mass::MassSolveWorkspace;
 use crate::model::Model;
@@ -50,6 +51,8 @@ pub struct Powers {
     pub prescribed: f64,
     /// Power of the constraint forces (zero for ideal constraints without drift).
     pub constraint: f64,
+    /// Power of the contact forces (≤ 0 but for drift corrections).
+    pub contact: f64,
 }
 
 /// Scratch of the force and mass-solve evaluation; one per integrator.
@@ -60,6 +63,8 @@ pub struct DynamicsWorkspace {
     pub mass: MassSolveWorkspace,
     /// Constraint rows and multipliers of the last evaluation.
     pub constraints: ConstraintWorkspace,
+    /// The contacts in force and their last forces.
+    pub contact: ContactWorkspace,
     /// Positions and velocities with the prescribed vertices' set from their paths.
     x: Vec<Vec3>,
     v: Vec<Vec3>,
@@ -79,6 +84,7 @@ impl DynamicsWorkspace {
             force: vec![Vec3::zeros(); n],
             mass: model.mass_solver.workspace(),
             constraints: model.constraints.workspace(&model.mass_solver),
+            contact: ContactWorkspace::default(),
             x: sized(prescribed),
             v: sized(prescribed),
             rhs: sized(prescribed),
@@ -153,6 +159,11 @@ fn accelerate(
         model.mass_solver.solve(&ws.rhs, a, &mut ws.mass);
         model.for_each_prescribed(t, t_ref, |p, k| a[p] = k.a);
     }
+    if !ws.contact.contacts.is_empty() {
+        // Contacts before the bilateral constraints, so that joints stay exact; the coupling of
+        // the two is left to the next evaluation.
+        powers.contact = ws.contact.resting_forces(&model.planes, x, v, &model.mass_solver, &mut ws.mass, a);
+    }
     if !model.constraints.is_empty() {
         powers.constraint = model
             .constraints
@@ -162,7 +173,8 @@ fn accelerate(
     if !model.prescribed_vertices.is_empty() {
         powers.prescribed = model.prescribed_vertices.iter().map(|&p| reaction(model, p, a, ws).dot(&v[p])).sum();
     }
-    let finite = |p: &Powers| [p.viscous_dissipation, p.drag, p.external, p.prescribed, p.constraint].iter().all(|c| c.is_finite());
+    let finite =
+        |p: &Powers| [p.viscous_dissipation, p.drag, p.external, p.prescribed, p.constraint, p.contact].iter().all(|c| c.is_finite());
     if !finite(&powers) || a.iter().any(|ai| !(ai.x.is_finite() && ai.y.is_finite() && ai.z.is_finite())) {
         return Err(StageFailure::NonFinite);
     }

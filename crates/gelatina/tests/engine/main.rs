@@ -5,6 +5,7 @@ mod common;
 
 mod conservation;
 mod constraints;
+mod contact;
 mod elastic_forces;
 mod integrator_order;
 mod inversion_rejection;

@@ -1,0 +1,48 @@
+//! Static plane colliders (the ground, walls, inclines).
+
+use crate::Vec3;
+
+/// How two surfaces in contact interact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactMaterial {
+    /// Static friction coefficient μ_s: a contact sticks while |f_t| ≤ μ_s f_n.
+    pub static_friction: f64,
+    /// Kinetic friction coefficient μ_k: a sliding contact feels μ_k f_n against its slip.
+    pub kinetic_friction: f64,
+    /// Coefficient of restitution e in [0, 1]: normal speed after an impact is e times before.
+    pub restitution: f64,
+}
+
+impl ContactMaterial {
+    /// Combines a collider's material with a body's (when the body has one): friction by the
+    /// geometric mean, restitution by the larger (as Box2D and most engines do).
+    pub fn combine(self, other: Option<ContactMaterial>) -> ContactMaterial {
+        match other {
+            None => self,
+            Some(o) => ContactMaterial {
+                static_friction: (self.static_friction * o.static_friction).sqrt(),
+                kinetic_friction: (self.kinetic_friction * o.kinetic_friction).sqrt(),
+                restitution: self.restitution.max(o.restitution),
+            },
+        }
+    }
+}
+
+/// An infinite static plane; bodies stay on the side its normal points to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlaneCollider {
+    /// A point of the plane [m].
+    pub point: Vec3,
+    /// Unit normal, pointing to the free side.
+    pub normal: Vec3,
+    /// Contact behaviour.
+    pub material: ContactMaterial,
+}
+
+impl PlaneCollider {
+    /// Signed distance of `x` from the plane [m] (positive on the free side).
+    #[inline]
+    pub fn gap(&self, x: Vec3) -> f64 {
+        self.normal.dot(&(x - self.point))
+    }
+}
