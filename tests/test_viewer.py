@@ -83,3 +83,25 @@ def test_energy_colouring_maps_vertex_means_on_a_log_ramp() -> None:
     assert frame0.dtype == np.uint8 and frame0.shape == (5, 3)
     np.testing.assert_array_equal(c.colours(1), np.tile(ENERGY_RAMP[-1], (5, 1)).astype(np.uint8))
     assert "J/m³" in c.legend()
+
+
+def test_viewer_plays_recordings_with_contacts_constraints_and_prescribed_vertices(tmp_path: Path) -> None:
+    from gelatina.viewer.server import serve
+
+    scene = gel.Scene()
+    material = gel.Material(young=1e6, poisson=0.3, shear_viscosity=200.0)
+    a = scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2), cells=(2, 2, 2)), material, name="a", position=(0, 0, 0.15))
+    b = scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2), cells=(2, 2, 2)), material, name="b", position=(0.2, 0, 0.15))
+    scene.joint(a, gel.select.nearest((0.1, 0.1, 0.25)), b)
+    scene.prescribe(a, gel.select.nearest((-0.1, 0.1, 0.25)), [(0.0, (0, 0, 0)), (0.5, (0, 0, 0.05))])
+    scene.add_plane()
+    rec = scene.simulate(0.5, 30, output=tmp_path / "rec.h5")
+    assert any(len(rec.contact_forces(k)[0]) for k in range(rec.frame_count))
+    server, player, stop = serve(gel.load(tmp_path / "rec.h5"), port=free_port())
+    try:
+        player.playing = True
+        time.sleep(0.6)
+        assert player.frame > 0
+    finally:
+        stop.set()
+        server.stop()

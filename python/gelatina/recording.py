@@ -16,8 +16,11 @@ forces in N):
   ``/frames/energy_density`` (F,k) float32 strain energy density of
   each tet [J/m³] (optional), ``/frames/steps``, ``/frames/rejected`` (F,) cumulative counts,
   ``/frames/step_size`` (F,) last accepted step
+- ``/contacts/{frame_end (F,), vertex (N,), force (N,3)}``: the contacts in force at each frame
+  (rows frame_end[k−1]:frame_end[k]); ``/impulses/{frame_end, vertex, impulse}`` likewise for the
+  impact impulses since the frame before [N·s]
 - ``/energy/{kinetic,elastic,gravitational,dissipated,drag_dissipated,external_work,prescribed_work,
-  constraint_work,total}`` (F,)
+  constraint_work,contact_dissipated,total}`` (F,)
 - ``/status`` (1,): 0 while running, 1 when the run finished; ``/summary`` attributes once it finished.
 
 The file is written in HDF5's single-writer/multiple-reader mode and flushed after every frame, so
@@ -56,10 +59,9 @@ ENERGY_KEYS = (
     "external_work",
     "prescribed_work",
     "constraint_work",
+    "contact_dissipated",
     "total",
 )
-#: Energy keys that version 1 files lack (read as zeros).
-ENERGY_KEYS_SINCE_2 = ("drag_dissipated", "external_work", "prescribed_work", "constraint_work")
 #: Denominator floor for the relative audit drift [J], so a body at rest does not divide by zero.
 ENERGY_SCALE_FLOOR = 1e-300
 
@@ -67,8 +69,8 @@ ENERGY_SCALE_FLOOR = 1e-300
 @dataclass(frozen=True)
 class EnergyAudit:
     """Per-frame energies [J], each (F,). The balance ``total = kinetic + elastic + gravitational
-    + dissipated + drag_dissipated − external_work − prescribed_work − constraint_work`` stays
-    constant up to the integration error."""
+    + dissipated + drag_dissipated + contact_dissipated − external_work − prescribed_work −
+    constraint_work`` stays constant up to the integration error."""
 
     kinetic: NDArray[np.float64]
     elastic: NDArray[np.float64]
@@ -83,6 +85,8 @@ class EnergyAudit:
     prescribed_work: NDArray[np.float64]
     #: Done by constraint forces (drift corrections, soft constraints).
     constraint_work: NDArray[np.float64]
+    #: Taken by contacts: impacts and friction.
+    contact_dissipated: NDArray[np.float64]
     total: NDArray[np.float64]
 
     @property
@@ -143,6 +147,8 @@ class Recording:
         constraint_vertices: NDArray[np.int64] | None = None,
         constraint_forces: NDArray[np.float64] | None = None,
         constraint_drift: NDArray[np.float64] | None = None,
+        contacts: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None = None,
+        impulses: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None = None,
         frame_steps: NDArray[np.int64],
         frame_rejected: NDArray[np.int64],
         frame_step_size: NDArray[np.float64],
@@ -176,6 +182,9 @@ class Recording:
         self.constraint_forces = constraint_forces if constraint_forces is not None else np.zeros((frames, c, 3))
         #: Violation |h| of each constraint per frame [m], (F, c).
         self.constraint_drift = constraint_drift if constraint_drift is not None else np.zeros((frames, c))
+        empty = (np.zeros(frames, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)))
+        self._contacts = contacts if contacts is not None else empty
+        self._impulses = impulses if impulses is not None else empty
         self.energy = energy
         self.frame_steps = frame_steps
         self.frame_rejected = frame_rejected
@@ -194,6 +203,24 @@ class Recording:
     @property
     def scene_text(self) -> str:
         return str(self.attrs.get("scene", ""))
+
+    @staticmethod
+    def _ragged(
+        data: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]], frame: int
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        end, vertices, values = data
+        stop = int(end[frame])
+        start = int(end[frame - 1]) if frame > 0 else 0
+        return vertices[start:stop], values[start:stop]
+
+    def contact_forces(self, frame: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """The contacts in force at `frame`: vertices (c,) and the force each takes from its
+        collider (c, 3) [N]."""
+        return self._ragged(self._contacts, frame)
+
+    def contact_impulses(self, frame: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """Impact impulses since the frame before: vertices (i,) and impulses (i, 3) [N·s]."""
+        return self._ragged(self._impulses, frame)
 
     def body_positions(self, name: str) -> NDArray[np.float64]:
         """Positions of one body's vertices, (F, n_body, 3)."""
@@ -266,7 +293,8 @@ def load(path: str | Path) -> Recording:
             for name in ("positions", "steps"):
                 count = min(count, int(frames[name].shape[0]))
             energy = f["energy"]
-            stored = [k for k in ENERGY_KEYS if version >= 2 or k not in ENERGY_KEYS_SINCE_2]
+            # Keys a file from an earlier version lacks read as zeros.
+            stored = [k for k in ENERGY_KEYS if k in energy]
             count = min(count, *(int(energy[k].shape[0]) for k in stored))
             constraints = f.get("constraints")
             names = (
@@ -306,6 +334,8 @@ def load(path: str | Path) -> Recording:
                 constraint_vertices=constraints["vertex"][()] if constraints else None,
                 constraint_forces=frames["constraint_forces"][:count] if "constraint_forces" in frames else None,
                 constraint_drift=frames["constraint_drift"][:count] if "constraint_drift" in frames else None,
+                contacts=_read_ragged(f, "contacts", "force", count),
+                impulses=_read_ragged(f, "impulses", "impulse", count),
                 frame_steps=frames["steps"][:count],
                 frame_rejected=frames["rejected"][:count],
                 frame_step_size=frames["step_size"][:count],
@@ -314,6 +344,17 @@ def load(path: str | Path) -> Recording:
             )
         except KeyError as e:
             raise RecordingError(f"{p}: the recording is truncated or damaged: missing {e}") from e
+
+
+def _read_ragged(
+    f: h5py.File, group: str, values: str, count: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None:
+    if group not in f:
+        return None
+    g = f[group]
+    end = g["frame_end"][:count]
+    rows = int(end[-1]) if end.size else 0
+    return end, g["vertex"][:rows], g[values][:rows]
 
 
 def _plain(v: Any) -> Any:
@@ -402,6 +443,16 @@ class RecordingWriter:
         energy = f.create_group("energy")
         for key in ENERGY_KEYS:
             series(energy, key, (), np.float64)
+        # Per-frame lists of varying length: contact forces and impact impulses, with the row count
+        # after each frame.
+        self._ragged: dict[str, tuple[h5py.Dataset, h5py.Dataset, h5py.Dataset]] = {}
+        for group, values in (("contacts", "force"), ("impulses", "impulse")):
+            g = f.create_group(group)
+            self._ragged[group] = (
+                g.create_dataset("frame_end", shape=(0,), maxshape=(None,), chunks=(256,), dtype=np.int64),
+                g.create_dataset("vertex", shape=(0,), maxshape=(None,), chunks=(256,), dtype=np.int64),
+                g.create_dataset(values, shape=(0, 3), maxshape=(None, 3), chunks=(256, 3), dtype=np.float64),
+            )
         # The time goes last in every frame: its length is the count of complete frames.
         series(frames, "time", (), np.float64)
         f.create_dataset("status", data=np.zeros(1, dtype=np.int8))
@@ -416,6 +467,16 @@ class RecordingWriter:
                 continue
             ds.resize(k + 1, axis=0)
             ds[k] = values[name]
+        for group, (end, vertex, value) in self._ragged.items():
+            vs, xs = values.get(group, (np.zeros(0, np.int64), np.zeros((0, 3))))
+            rows = vertex.shape[0]
+            vertex.resize(rows + len(vs), axis=0)
+            value.resize(rows + len(vs), axis=0)
+            if len(vs):
+                vertex[rows:] = vs
+                value[rows:] = xs
+            end.resize(k + 1, axis=0)
+            end[k] = rows + len(vs)
         t = self._series["frames/time"]
         t.resize(k + 1, axis=0)
         t[k] = values["frames/time"]

@@ -61,6 +61,11 @@ class Body:
     velocity: tuple[float, float, float]
     angular_velocity: tuple[float, float, float]
     pinned: list[int] = field(default_factory=list)
+    #: Whether the body collides with colliders.
+    collide: bool = True
+    #: The body's own friction and restitution (None: each collider's own).
+    friction: float | None = None
+    restitution: float | None = None
 
 
 def _vec3(value: ArrayLike, what: str) -> tuple[float, float, float]:
@@ -101,6 +106,13 @@ def _keyframes(keys: Sequence[tuple[float, ArrayLike]], what: str) -> list[tuple
                 f"{what}: keyframe times must increase strictly; keyframe {k} has t = {t} after {out[k - 1][0]}"
             )
     return out
+
+
+def _restitution(value: float, what: str) -> float:
+    e = _scalar(value, f"{what}: restitution")
+    if e > 1.0:
+        raise GelatinaError(f"{what}: restitution = {value!r} is invalid: use a number between 0 and 1")
+    return e
 
 
 def _interpolation(value: str, what: str) -> str:
@@ -144,6 +156,8 @@ class Scene:
         self.impulses: list[tuple[list[int], tuple[float, float, float], float]] = []
         self.springs: list[tuple[int, list[tuple[float, list[float]]], str, float, float]] = []
         self.force_callbacks: list[ForceCallback] = []
+        #: Plane colliders: (point, unit normal, (static friction, kinetic friction, restitution)).
+        self.planes: list[tuple[list[float], list[float], tuple[float, float, float]]] = []
         #: Drift stabilization of hard constraints: (ω [rad/s], ζ).
         self.baumgarte = (BAUMGARTE_FREQUENCY, BAUMGARTE_DAMPING_RATIO)
         #: The TOML text this scene came from, stored in recordings.
@@ -161,12 +175,18 @@ class Scene:
         rotation: ArrayLike | None = None,
         velocity: ArrayLike = (0.0, 0.0, 0.0),
         angular_velocity: ArrayLike = (0.0, 0.0, 0.0),
+        friction: float | None = None,
+        restitution: float | None = None,
+        collide: bool = True,
     ) -> Body:
         """Adds a body.
 
         The mesh is rotated about its own origin (Euler angles in degrees about x, y, z, or a
         3×3 matrix), then translated by ``position`` [m]. ``velocity`` [m/s] and
         ``angular_velocity`` [rad/s, about the body's centre of mass] set the initial motion.
+        ``friction`` and ``restitution`` are the body's own contact coefficients (combined with
+        each collider's: friction by geometric mean, restitution by the larger; by default the
+        collider's are used); ``collide=False`` lets it pass through colliders.
         """
         if not isinstance(mesh, TetMesh):
             raise GelatinaError(f"add_body needs a gelatina.mesh.TetMesh; got {type(mesh).__name__}")
@@ -184,6 +204,9 @@ class Scene:
             material,
             _vec3(velocity, "velocity"),
             _vec3(angular_velocity, "angular_velocity"),
+            collide=bool(collide),
+            friction=None if friction is None else _scalar(friction, f"body '{name}': friction"),
+            restitution=None if restitution is None else _restitution(restitution, f"body '{name}'"),
         )
         self.bodies.append(body)
         return body
@@ -528,6 +551,30 @@ class Scene:
             )
         )
 
+    def add_plane(
+        self,
+        point: ArrayLike = (0.0, 0.0, 0.0),
+        normal: ArrayLike = (0.0, 0.0, 1.0),
+        *,
+        friction: float = 0.5,
+        static_friction: float | None = None,
+        restitution: float = 0.0,
+    ) -> int:
+        """Adds an infinite static plane through ``point`` [m]; bodies stay on the side
+        ``normal`` points to. ``friction`` is the kinetic Coulomb coefficient (``static_friction``
+        defaults to it), ``restitution`` the coefficient of restitution in [0, 1]. Returns its
+        index."""
+        k = len(self.planes)
+        p, n = _vec3(point, f"plane {k}: point"), np.asarray(_vec3(normal, f"plane {k}: normal"))
+        if not np.linalg.norm(n) > 0:
+            raise GelatinaError(f"plane {k}: the normal must be a non-zero vector")
+        mu = _scalar(friction, f"plane {k}: friction")
+        mu_s = mu if static_friction is None else _scalar(static_friction, f"plane {k}: static_friction")
+        self.planes.append(
+            (list(p), (n / np.linalg.norm(n)).tolist(), (mu_s, mu, _restitution(restitution, f"plane {k}")))
+        )
+        return k
+
     def add_force_callback(self, fn: ForceCallback) -> None:
         """Adds forces computed by ``fn(t, x, v) -> (n, 3)`` [N] for all n vertices of the scene
         (global order), called at every evaluation of the equations of motion — the slow path
@@ -568,6 +615,8 @@ class Scene:
                 "callbacks": list(self.force_callbacks),
                 "baumgarte": self.baumgarte,
             },
+            self.planes,
+            [(b.index, b.collide, b.friction, b.restitution) for b in self.bodies],
         )
         return Model(core)
 

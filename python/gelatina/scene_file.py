@@ -156,6 +156,9 @@ BODY_KEYS: dict[str, tuple[Check, str]] = {
     "velocity": (_VEC3, "initial velocity [m/s]"),
     "angular_velocity": (_VEC3, "initial angular velocity [rad/s]"),
     "pin": (lambda v, w: _vertices(v, w), "vertices held fixed"),
+    "friction": (_number(0), "the body's friction coefficient (combined with each collider's)"),
+    "restitution": (_number(0, 1), "the body's coefficient of restitution"),
+    "collide": (lambda v, w: _bool(v, w), "whether the body collides"),
 }
 MESH_KEYS: dict[str, dict[str, tuple[Check, str]]] = {
     "torus": {
@@ -309,6 +312,13 @@ SPRING_KEYS: dict[str, tuple[Check, str]] = {
     "damping": (_number(0), "damping [N·s/m]"),
     "interpolation": _INTERPOLATION,
 }
+PLANE_KEYS: dict[str, tuple[Check, str]] = {
+    "point": (_VEC3, "a point of the plane [m]"),
+    "normal": (_VEC3, "normal, pointing to the free side"),
+    "friction": (_number(0), "kinetic friction coefficient"),
+    "static_friction": (_number(0), "static friction coefficient (default: friction)"),
+    "restitution": (_number(0, 1), "coefficient of restitution"),
+}
 CONSTRAINTS_KEYS: dict[str, tuple[Check, str]] = {
     "stabilization_frequency": (_number(0), "Baumgarte ω [rad/s]"),
     "stabilization_damping": (_number(0), "Baumgarte ζ"),
@@ -354,6 +364,7 @@ def parse_scene(text: str, path: Path) -> Scene:
         "forces",
         "springs",
         "constraints",
+        "planes",
     }
     for key in data:
         if key not in top:
@@ -406,6 +417,9 @@ def parse_scene(text: str, path: Path) -> Scene:
                 rotation=opts.get("rotation"),
                 velocity=opts.get("velocity", (0.0, 0.0, 0.0)),
                 angular_velocity=opts.get("angular_velocity", (0.0, 0.0, 0.0)),
+                friction=opts.get("friction"),
+                restitution=opts.get("restitution"),
+                collide=opts.get("collide", True),
             )
             if opts.get("pin"):
                 scene.pin(body, opts["pin"])
@@ -569,6 +583,20 @@ def _interactions(ctx: _Context, data: dict[str, Any], scene: Scene) -> None:
                     damping=o.get("damping", 0.0),
                     anchor_keyframes=o.get("anchor_keyframes"),
                     interpolation=o.get("interpolation", "linear"),
+                ),
+            )
+        )
+    for where, o in _entries(ctx, data, "planes", PLANE_KEYS):
+        steps.append(
+            (
+                where,
+                partial(
+                    scene.add_plane,
+                    o.get("point", (0.0, 0.0, 0.0)),
+                    o.get("normal", (0.0, 0.0, 1.0)),
+                    friction=o.get("friction", 0.5),
+                    static_friction=o.get("static_friction"),
+                    restitution=o.get("restitution", 0.0),
                 ),
             )
         )

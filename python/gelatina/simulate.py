@@ -103,7 +103,11 @@ def run(
                 reactions, constraint_forces, constraint_drift = sim.constraints()
             else:
                 reactions, constraint_forces, constraint_drift = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
-            frame: dict[str, Any] = {
+            frame: dict[str, Any] = {}
+            if model._core.plane_count:
+                frame["contacts"] = sim.contacts()
+                frame["impulses"] = sim.impulses()
+            frame |= {
                 "frames/time": float(t),
                 "frames/positions": sim.positions(),
                 "frames/reactions": reactions,
@@ -177,12 +181,26 @@ def run(
         constraint_vertices=np.asarray(constraint_vertices, dtype=np.int64),
         constraint_forces=np.stack(series["frames/constraint_forces"]),
         constraint_drift=np.stack(series["frames/constraint_drift"]),
+        contacts=_ragged(series.get("contacts"), len(times)),
+        impulses=_ragged(series.get("impulses"), len(times)),
         frame_steps=np.asarray(series["frames/steps"], dtype=np.int64),
         frame_rejected=np.asarray(series["frames/rejected"], dtype=np.int64),
         frame_step_size=np.asarray(series["frames/step_size"]),
         stats=summary,
         complete=True,
     )
+
+
+def _ragged(
+    frames: list[tuple[list[int], np.ndarray]] | None, count: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Per-frame (vertices, values) lists as (row count after each frame, vertices, values)."""
+    if frames is None:
+        return None
+    end = np.cumsum([len(v) for v, _ in frames]).astype(np.int64)
+    vertices = np.concatenate([np.asarray(v, np.int64) for v, _ in frames]) if count else np.zeros(0, np.int64)
+    values = np.concatenate([np.asarray(x).reshape(-1, 3) for _, x in frames]) if count else np.zeros((0, 3))
+    return end, vertices, values
 
 
 def _body(b: tuple[str, int, int, int, int]) -> Any:

@@ -2,6 +2,7 @@
 
 use std::sync::Arc;
 
+use gelatina::collision::{BodyContact, ContactMaterial};
 use gelatina::force::{elastic_energy, reactions, tet_forces, DynamicsWorkspace};
 use gelatina::mass::{MassKind, MassSolveMethod};
 use gelatina::{ModelBuilder, Vec3};
@@ -14,6 +15,10 @@ use crate::interactions::{add_to_builder, ConstraintSpec, LoadSpec, Prescription
 use crate::material::Material;
 use crate::mesh::{index_array, mesh_from_arrays, vec3_array};
 
+/// A plane collider: point [m], normal, (static friction, kinetic friction, restitution).
+type PlaneSpec = ([f64; 3], [f64; 3], (f64, f64, f64));
+/// A body's contact settings: body index, whether it collides, its own friction and restitution.
+type BodyContactSpec = (usize, bool, Option<f64>, Option<f64>);
 /// One body as given to the model: name, vertices (n,3), tets (k,4), material, velocity,
 /// angular velocity.
 type BodySpec<'py> = (String, PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>, Material, [f64; 3], [f64; 3]);
@@ -38,7 +43,7 @@ pub fn read_positions(a: &PyReadonlyArray2<'_, f64>, n: usize, what: &str) -> Py
 #[pymethods]
 impl Model {
     #[new]
-    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto", prescriptions=vec![], constraints=vec![], loads=None))]
+    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto", prescriptions=vec![], constraints=vec![], loads=None, planes=vec![], body_contacts=vec![]))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -50,6 +55,8 @@ impl Model {
         prescriptions: Vec<PrescriptionSpec>,
         constraints: Vec<ConstraintSpec>,
         loads: Option<LoadSpec>,
+        planes: Vec<PlaneSpec>,
+        body_contacts: Vec<BodyContactSpec>,
     ) -> PyResult<Self> {
         let mut builder = ModelBuilder::new(gravity);
         builder.mass_kind(match mass {
@@ -76,6 +83,12 @@ impl Model {
         }
         for (body, vertices) in &pins {
             builder.pin(*body, vertices).map_err(to_py)?;
+        }
+        for (point, normal, (static_friction, kinetic_friction, restitution)) in planes {
+            builder.add_plane(point, normal, ContactMaterial { static_friction, kinetic_friction, restitution }).map_err(to_py)?;
+        }
+        for (body, collides, friction, restitution) in body_contacts {
+            builder.set_contact(body, collides, BodyContact { friction, restitution }).map_err(to_py)?;
         }
         let loads = loads.unwrap_or_default();
         let callbacks = add_to_builder(&mut builder, &rest, &prescriptions, &constraints, &loads)?;
@@ -141,6 +154,12 @@ impl Model {
     #[getter]
     fn constraint_vertices(&self) -> Vec<usize> {
         self.inner.constraints.constraints.iter().map(|c| c.kind.primary_vertex()).collect()
+    }
+
+    /// Number of plane colliders.
+    #[getter]
+    fn plane_count(&self) -> usize {
+        self.inner.planes.len()
     }
 
     /// Times at which velocities jump (impulses, keys of linear paths) [s].

@@ -136,6 +136,21 @@ impl Simulator {
         Ok((vec3_array(py, &c.reactions), vec3_array(py, &c.forces), c.drift.into_pyarray(py)))
     }
 
+    /// Contacts in force at the frame: vertices (c,) and the force each takes from its collider
+    /// (c,3) [N].
+    fn contacts<'py>(&mut self, py: Python<'py>) -> PyResult<(Vec<usize>, Bound<'py, PyArray2<f64>>)> {
+        let c = self.inner.frame_constraints().map_err(|e| self.error(py, e))?;
+        let forces: Vec<gelatina::Vec3> = c.contacts.iter().map(|(_, f)| *f).collect();
+        Ok((c.contacts.iter().map(|(v, _)| *v).collect(), vec3_array(py, &forces)))
+    }
+
+    /// Impact impulses since the last call: vertices (i,) and impulses (i,3) [N·s].
+    fn impulses<'py>(&mut self, py: Python<'py>) -> (Vec<usize>, Bound<'py, PyArray2<f64>>) {
+        let taken = self.inner.take_impulses();
+        let j: Vec<gelatina::Vec3> = taken.iter().map(|(_, j)| *j).collect();
+        (taken.iter().map(|(v, _)| *v).collect(), vec3_array(py, &j))
+    }
+
     /// Energy audit at the frame [J]: kinetic, elastic, gravitational, dissipated, total.
     fn audit<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let a = py.detach(|| self.inner.audit());
@@ -149,6 +164,7 @@ impl Simulator {
         d.set_item("external_work", a.external_work)?;
         d.set_item("prescribed_work", a.prescribed_work)?;
         d.set_item("constraint_work", a.constraint_work)?;
+        d.set_item("contact_dissipated", a.contact_dissipated)?;
         d.set_item("total", a.total)?;
         Ok(d)
     }

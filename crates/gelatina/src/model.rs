@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use crate::collision::{ContactMaterial, PlaneCollider};
+use crate::collision::{BodyContact, ContactMaterial, PlaneCollider};
 use crate::constraint::{Baumgarte, Constraint, ConstraintKind, ConstraintSet, Keyframes, Kinematics, Motion, Prescription};
 use crate::error::{GelatinaError, Result};
 use crate::force::{Drag, ForceCallback, Impulse, Loads, PointForce, Spring, TetColoring, PARALLEL_MIN_TETS};
@@ -40,8 +40,8 @@ pub struct Body {
     pub angular_velocity: Vec3,
     /// Whether the body collides (with colliders).
     pub collides: bool,
-    /// The body's own contact material, combined with each collider's; None uses the collider's.
-    pub contact: Option<ContactMaterial>,
+    /// The body's own contact coefficients, combined with each collider's.
+    pub contact: BodyContact,
 }
 
 /// Everything constant during a run. Built by [`ModelBuilder::finalize`]; read-only after.
@@ -257,7 +257,7 @@ impl ModelBuilder {
             velocity: Vec3::zeros(),
             angular_velocity: Vec3::zeros(),
             collides: true,
-            contact: None,
+            contact: BodyContact::default(),
         };
         self.bodies.push((body, mesh, material));
         Ok(self.bodies.len() - 1)
@@ -362,13 +362,16 @@ impl ModelBuilder {
     }
 
     /// Sets whether a body collides and its own contact material.
-    pub fn set_contact(&mut self, body: usize, collides: bool, material: Option<ContactMaterial>) -> Result<()> {
+    pub fn set_contact(&mut self, body: usize, collides: bool, contact: BodyContact) -> Result<()> {
         let b = self.body_mut(body)?;
-        if let Some(m) = &material {
-            check_material(m, &format!("body '{}'", b.name))?;
-        }
+        let probe = ContactMaterial {
+            static_friction: contact.friction.unwrap_or(0.0),
+            kinetic_friction: contact.friction.unwrap_or(0.0),
+            restitution: contact.restitution.unwrap_or(0.0),
+        };
+        check_material(&probe, &format!("body '{}'", b.name))?;
         b.collides = collides;
-        b.contact = material;
+        b.contact = contact;
         Ok(())
     }
 

@@ -13,7 +13,7 @@
 
 use std::sync::Arc;
 
-use crate::collision::{Contact, RESTING_SPEED};
+use crate::collision::{Contact, APPROACH_SPEED};
 use crate::error::{GelatinaError, Result};
 use crate::force::{acceleration, elastic_energy, reactions, DynamicsWorkspace, StageFailure, PARALLEL_MIN_TETS};
 use crate::integrator::{
@@ -410,10 +410,10 @@ impl Simulator {
             }
         }
         self.flagged = None;
-        // A touching vertex that approaches fast needs an impulse, not only a contact force
-        // (which would stop it only over the stabilization time, deep inside).
+        // A touching vertex that approaches needs an impulse, not only a contact force (which
+        // would stop it only over the stabilization time, inside the collider).
         let v: &[Vec3] = bytemuck::cast_slice(&self.y[3 * n..6 * n]);
-        if self.next_contacts.iter().any(|c| model.planes[c.plane].normal.dot(&v[c.vertex]) < -RESTING_SPEED) {
+        if self.next_contacts.iter().any(|c| model.planes[c.plane].normal.dot(&v[c.vertex]) < -APPROACH_SPEED) {
             self.pending_impact = true;
         }
         let ws = &mut self.system.ws;

@@ -28,6 +28,8 @@ PIN_MARKER_FRACTION = 0.01
 POINT_FRACTION = 0.012
 #: Colour of constrained and prescribed vertices (they move, so they are points updated per frame).
 CONSTRAINT_COLOUR = (46, 204, 113)
+#: Colour of the contact markers (vertices touching a collider at the frame).
+CONTACT_COLOUR = (255, 215, 0)
 #: Colour of the bodies while the energy colouring is shown (the points carry the colour).
 NEUTRAL_COLOUR = (200, 200, 200)
 
@@ -85,6 +87,19 @@ def serve(
         if moving.size
         else None
     )
+    has_contacts = any(len(recording.contact_forces(k)[0]) for k in range(recording.frame_count))
+    contact_points = (
+        server.scene.add_point_cloud(
+            "/contacts",
+            recording.positions[0, :1].astype(np.float32),
+            CONTACT_COLOUR,
+            point_size=1.5 * POINT_FRACTION * extent,
+            point_shape="circle",
+            visible=False,
+        )
+        if has_contacts
+        else None
+    )
     surface_vertices = np.concatenate([s.vertices for s in surfaces])
     colouring = (
         EnergyColouring(recording.tets, surface_vertices, recording.energy_density)
@@ -114,6 +129,11 @@ def serve(
                 mesh.vertices = p[frame]
             if markers is not None:
                 markers.points = recording.positions[frame, moving].astype(np.float32)
+            if contact_points is not None:
+                touching = recording.contact_forces(frame)[0]
+                contact_points.visible = len(touching) > 0
+                if len(touching):
+                    contact_points.points = recording.positions[frame, touching].astype(np.float32)
             if energy_points is not None and colouring is not None:
                 energy_points.points = recording.positions[frame, surface_vertices].astype(np.float32)
                 energy_points.colors = colouring.colours(frame)

@@ -27,7 +27,11 @@ pub const PGS_SWEEPS: usize = 40;
 const PGS_TOLERANCE: f64 = 1e-10;
 /// Normal approach speed [m/s] below which an impact is perfectly inelastic: slow contacts come
 /// to rest instead of bouncing forever with ever smaller bounces (Zeno).
-pub const RESTING_SPEED: f64 = 1e-2;
+pub const RESTING_SPEED: f64 = 0.1;
+/// A touching vertex approaching its collider faster than this [m/s] gets an impulse (inelastic
+/// below [`RESTING_SPEED`]): contact forces alone would stop it only over the stabilization
+/// time, about a millimetre deep at 0.1 m/s.
+pub const APPROACH_SPEED: f64 = 1e-3;
 /// Slip speed [m/s] below which a closed contact is sticking (static friction).
 pub const STICK_SPEED: f64 = 1e-4;
 /// Rate [1/s] at which a sticking contact's slip is driven to zero.

@@ -13,17 +13,25 @@ pub struct ContactMaterial {
     pub restitution: f64,
 }
 
+/// A body's own contact coefficients; each one left out takes the collider's.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BodyContact {
+    /// Friction coefficient (static and kinetic alike).
+    pub friction: Option<f64>,
+    /// Coefficient of restitution.
+    pub restitution: Option<f64>,
+}
+
 impl ContactMaterial {
-    /// Combines a collider's material with a body's (when the body has one): friction by the
-    /// geometric mean, restitution by the larger (as Box2D and most engines do).
-    pub fn combine(self, other: Option<ContactMaterial>) -> ContactMaterial {
-        match other {
-            None => self,
-            Some(o) => ContactMaterial {
-                static_friction: (self.static_friction * o.static_friction).sqrt(),
-                kinetic_friction: (self.kinetic_friction * o.kinetic_friction).sqrt(),
-                restitution: self.restitution.max(o.restitution),
-            },
+    /// Combines a collider's material with a body's: friction by the geometric mean,
+    /// restitution by the larger (as Box2D and most engines do); what the body leaves out is the
+    /// collider's.
+    pub fn combine(self, body: BodyContact) -> ContactMaterial {
+        let mix = |mu: f64| body.friction.map_or(mu, |b| (mu * b).sqrt());
+        ContactMaterial {
+            static_friction: mix(self.static_friction),
+            kinetic_friction: mix(self.kinetic_friction),
+            restitution: body.restitution.map_or(self.restitution, |e| e.max(self.restitution)),
         }
     }
 }

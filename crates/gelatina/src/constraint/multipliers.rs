@@ -70,6 +70,8 @@ pub struct ConstraintWorkspace {
     pub rows: Vec<Row>,
     /// Multiplier of each row at the last evaluation [N].
     pub lambda: Vec<f64>,
+    /// Multipliers of a first correction pass, when there are two (with contacts).
+    pub first_pass: Vec<f64>,
     s: Vec<f64>,
     r: Vec<f64>,
     g: Vec<Vec3>,
@@ -174,6 +176,7 @@ impl ConstraintSet {
         ConstraintWorkspace {
             rows: vec![Row::default(); self.row_count()],
             lambda: vec![0.0; self.row_count()],
+            first_pass: vec![0.0; self.row_count()],
             s: vec![0.0; m * m],
             r: vec![0.0; m],
             g: vec![Vec3::zeros(); vectors],
@@ -190,20 +193,23 @@ impl ConstraintSet {
     }
 
     /// Evaluates the rows at (x, v) and adds the soft constraints' spring forces `Jᵀ(−h/α)` [N]
-    /// to `force`.
-    pub fn add_soft_forces(&self, x: &[Vec3], v: &[Vec3], ws: &mut ConstraintWorkspace, force: &mut [Vec3]) {
+    /// to `force`; returns their power [W].
+    pub fn add_soft_forces(&self, x: &[Vec3], v: &[Vec3], ws: &mut ConstraintWorkspace, force: &mut [Vec3]) -> f64 {
         self.evaluate_rows(x, v, &mut ws.rows);
+        let mut power = 0.0;
         for (c, w) in self.constraints.iter().zip(self.row_start.windows(2)) {
             if c.compliance > 0.0 {
                 for r in w[0]..w[1] {
                     let lambda = -ws.rows[r].h / c.compliance;
                     ws.lambda[r] = lambda;
+                    power += lambda * ws.rows[r].apply(v);
                     for (i, coeff) in ws.rows[r].terms() {
                         force[*i] += coeff * lambda;
                     }
                 }
             }
         }
+        power
     }
 
     /// `S_kl = Σ c_k·c_l (M_ff⁻¹)_{vu}` over the free terms of hard rows k and l.
@@ -266,8 +272,8 @@ impl ConstraintSet {
 
     /// Corrects the unconstrained accelerations `a` (pinned and prescribed ones already set) so
     /// that the hard constraints hold with Baumgarte stabilization. Rows must have been evaluated
-    /// at (x, v) by [`Self::add_soft_forces`]. Returns the power of all constraint forces [W],
-    /// or None when the constraints are singular in this configuration.
+    /// at (x, v) by [`Self::add_soft_forces`]. Returns the power of the hard constraints'
+    /// forces [W], or None when the constraints are singular in this configuration.
     pub fn correct_accelerations(&self, v: &[Vec3], solver: &MassSolver, ws: &mut ConstraintWorkspace, a: &mut [Vec3]) -> Option<f64> {
         let Baumgarte { frequency: omega, damping_ratio: zeta } = self.baumgarte;
         for (k, &row) in self.hard_rows.iter().enumerate() {
@@ -278,7 +284,7 @@ impl ConstraintSet {
         if !self.hard_rows.is_empty() && !self.solve_and_apply(solver, ws, a) {
             return None;
         }
-        Some(ws.rows.iter().zip(&ws.lambda).map(|(r, l)| l * r.apply(v)).sum())
+        Some(self.hard_rows.iter().map(|&row| ws.lambda[row] * ws.rows[row].apply(v)).sum())
     }
 
     /// Projects velocities onto the hard constraints' tangent space: `v += M_ff⁻¹ J_fᵀ μ` with
@@ -292,6 +298,11 @@ impl ConstraintSet {
             ws.r[k] = -ws.rows[row].apply(v);
         }
         self.solve_and_apply(solver, ws, v)
+    }
+
+    /// Rows of the hard constraints.
+    pub fn hard_rows(&self) -> &[usize] {
+        &self.hard_rows
     }
 
     /// Force [N] each constraint exerts on its primary vertex, from the multipliers of the last

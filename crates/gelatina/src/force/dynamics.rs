@@ -143,7 +143,7 @@ fn accelerate(
         (powers.drag, powers.external) = (p.drag, p.other);
     }
     if !model.constraints.is_empty() {
-        model.constraints.add_soft_forces(x, v, &mut ws.constraints, &mut ws.force);
+        powers.constraint = model.constraints.add_soft_forces(x, v, &mut ws.constraints, &mut ws.force);
     }
     if model.prescribed_vertices.is_empty() {
         model.mass_solver.solve(&ws.force, a, &mut ws.mass);
@@ -159,16 +159,26 @@ fn accelerate(
         model.mass_solver.solve(&ws.rhs, a, &mut ws.mass);
         model.for_each_prescribed(t, t_ref, |p, k| a[p] = k.a);
     }
-    if !ws.contact.contacts.is_empty() {
-        // Contacts before the bilateral constraints, so that joints stay exact; the coupling of
-        // the two is left to the next evaluation.
-        powers.contact = ws.contact.resting_forces(&model.planes, x, v, &model.mass_solver, &mut ws.mass, a);
-    }
     if !model.constraints.is_empty() {
-        powers.constraint = model
+        powers.constraint += model
             .constraints
             .correct_accelerations(v, &model.mass_solver, &mut ws.constraints, a)
             .ok_or(StageFailure::SingularConstraints)?;
+    }
+    if !ws.contact.contacts.is_empty() {
+        // Contacts see the constrained accelerations; a second constraint pass then restores the
+        // joints exactly (with contacts, the two are coupled by this splitting, not solved as one
+        // complementarity problem).
+        powers.contact = ws.contact.resting_forces(&model.planes, x, v, &model.mass_solver, &mut ws.mass, a);
+        if !model.constraints.is_empty() {
+            let cws = &mut ws.constraints;
+            cws.first_pass.copy_from_slice(&cws.lambda);
+            powers.constraint +=
+                model.constraints.correct_accelerations(v, &model.mass_solver, cws, a).ok_or(StageFailure::SingularConstraints)?;
+            for &row in model.constraints.hard_rows() {
+                cws.lambda[row] += cws.first_pass[row];
+            }
+        }
     }
     if !model.prescribed_vertices.is_empty() {
         powers.prescribed = model.prescribed_vertices.iter().map(|&p| reaction(model, p, a, ws).dot(&v[p])).sum();

@@ -55,7 +55,8 @@ fn impacts_never_add_energy_and_more_restitution_bounces_higher() {
         let a = sim.audit();
         assert!(a.contact_dissipated >= -1e-5 * energies[0].abs(), "e = {e}: contacts added energy: {a:?}");
         assert!(!sim.take_impulses().is_empty(), "e = {e}: no impulse recorded");
-        assert!(heights.iter().all(|&h| h > -1e-4), "e = {e}: it went through the floor");
+        let deepest = heights.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!(deepest > -1e-4, "e = {e}: it went through the floor ({deepest:e} m)");
         let impact = heights.iter().position(|&h| h < 1e-3).expect("it lands");
         apexes.push(heights[impact..].iter().cloned().fold(f64::NEG_INFINITY, f64::max));
     }

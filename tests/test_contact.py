@@ -1,0 +1,100 @@
+"""Contact with static planes through the Python API, scene files and recordings: a dropped cube
+lands and rests with the floor carrying its weight, friction on an incline (the example), the
+paper's torus on the floor, contact output in the recording, and bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gelatina as gel
+from conftest import EXAMPLES
+
+G = 9.81
+#: Penetration allowed at any frame [m]: vertices meet the floor at their impact time, and the
+#: dense output of a step between contact events can dip below it by a few micrometres.
+PENETRATION = 1e-4
+
+
+def cube_on_floor(restitution: float, **body: object) -> gel.Scene:
+    scene = gel.Scene()
+    material = gel.Material(young=1e6, poisson=0.3, shear_viscosity=200.0)
+    scene.add_body(
+        gel.mesh.box(size=(0.2, 0.2, 0.2), cells=(2, 2, 2)), material, name="cube", position=(0, 0, 0.4), **body
+    )  # type: ignore[arg-type]
+    scene.add_plane((0, 0, 0), (0, 0, 1), friction=0.5, restitution=restitution)
+    return scene
+
+
+def test_a_dropped_cube_lands_rests_and_the_floor_carries_its_weight(tmp_path: Path) -> None:
+    rec = cube_on_floor(0.0).simulate(2.0, 30, output=tmp_path / "drop.h5")
+    assert rec.positions[..., 2].min() > -PENETRATION
+    assert np.abs(rec.velocities[-1]).max() < 1e-2
+    vertices, forces = rec.contact_forces(rec.frame_count - 1)
+    weight = 0.2**3 * 1000 * G
+    assert len(vertices) >= 4
+    np.testing.assert_allclose(forces.sum(axis=0), [0, 0, weight], atol=1e-3 * weight)
+    # The impact's impulses are recorded with the first frame after it (the fall takes
+    # sqrt(2 h / g) = 0.247 s), pushing up, and the energy they took.
+    impulses = [rec.contact_impulses(k) for k in range(rec.frame_count)]
+    landing = next(k for k, (v, _) in enumerate(impulses) if len(v))
+    assert rec.times[landing - 1] < np.sqrt(2 * 0.3 / G) <= rec.times[landing]
+    assert impulses[landing][1][:, 2].min() >= 0
+    e = rec.energy
+    assert e.contact_dissipated[-1] > 0 and e.relative_drift < 1e-4
+    back = gel.load(tmp_path / "drop.h5")
+    np.testing.assert_array_equal(back.contact_forces(rec.frame_count - 1)[1], forces)
+    np.testing.assert_array_equal(back.contact_impulses(landing)[1], impulses[landing][1])
+
+
+def test_a_body_that_does_not_collide_falls_through() -> None:
+    rec = cube_on_floor(0.0, collide=False).simulate(0.5, 10)
+    assert rec.positions[-1, :, 2].max() < 0
+
+
+def test_incline_example_sticks_below_tan_theta_and_slides_with_the_analytic_acceleration_above() -> None:
+    scene = gel.Scene.from_toml(EXAMPLES / "incline.toml")
+    rec = scene.simulate(1.0, 30)
+    theta = np.arctan(0.6)
+    down = np.array([np.cos(theta), 0.0, -np.sin(theta)])
+    slid = {
+        n: float((rec.body_positions(n).mean(axis=1)[-1] - rec.body_positions(n).mean(axis=1)[0]) @ down)
+        for n in ("sticky", "slippery")
+    }
+    expected = 0.5 * G * (np.sin(theta) - 0.4 * np.cos(theta)) * 1.0**2
+    # Sticking: only the block's elastic sag, about ρ g L² / E = 1e-4 m.
+    assert abs(slid["sticky"]) < 5e-4
+    assert abs(slid["slippery"] - expected) < 0.02 * expected
+
+
+def test_the_paper_torus_lands_on_the_floor_bounces_and_settles(tmp_path: Path) -> None:
+    scene = gel.Scene.from_toml(EXAMPLES / "torus_floor.toml")
+    rec = scene.simulate(3.0, 30, output=tmp_path / "torus.h5")
+    z = rec.positions[..., 2]
+    centre = rec.positions.mean(axis=1)[:, 2]
+    assert z.min() > -PENETRATION
+    landed = int(np.argmax(z.min(axis=1) < 1e-3))
+    assert landed > 0
+    # It bounces: after landing the centre rises again…
+    assert centre[landed:].min() < centre[landed:][np.argmin(centre[landed:]) :].max() - 0.02
+    # …and settles: in the last second its centre stays within 1 cm.
+    assert np.ptp(centre[-30:]) < 0.01
+    assert rec.energy.relative_drift < 1e-4
+
+
+def test_bad_contact_input_is_rejected() -> None:
+    scene = gel.Scene()
+    scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2)), gel.Material(young=1e5, poisson=0.3), name="cube")
+    scene.add_plane((0, 0, 0), (0, 0, 1))
+    with pytest.raises(
+        gel.GelatinaError, match=r"body 'cube' starts intersecting plane 0: its vertex \d+ is 1.000e-1 m inside"
+    ):
+        scene.build()
+    with pytest.raises(gel.GelatinaError, match="restitution"):
+        scene.add_plane((0, 0, 0), (0, 0, 1), restitution=1.5)
+    with pytest.raises(gel.GelatinaError, match="normal must be a non-zero vector"):
+        scene.add_plane((0, 0, 0), (0, 0, 0))
+    with pytest.raises(gel.GelatinaError, match="friction"):
+        scene.add_body(gel.mesh.box(), gel.Material(young=1e5, poisson=0.3), friction=-1.0)
