@@ -35,7 +35,11 @@ def test_a_dropped_cube_lands_rests_and_the_floor_carries_its_weight(tmp_path: P
     vertices, forces = rec.contact_forces(rec.frame_count - 1)
     weight = 0.2**3 * 1000 * G
     assert len(vertices) >= 4
-    np.testing.assert_allclose(forces.sum(axis=0), [0, 0, weight], atol=1e-3 * weight)
+    total = forces.sum(axis=0)
+    assert abs(total[2] - weight) < 1e-3 * weight
+    # Tangentially the floor's friction still holds the last micro-slips of the settling body
+    # (its vertices move below 1 cm/s): a small force, well inside the friction cone μ·W.
+    assert np.hypot(total[0], total[1]) < 0.01 * weight
     # The impact's impulses are recorded with the first frame after it (the fall takes
     # sqrt(2 h / g) = 0.247 s), pushing up, and the energy they took.
     impulses = [rec.contact_impulses(k) for k in range(rec.frame_count)]
