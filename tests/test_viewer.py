@@ -104,4 +104,5 @@ def test_viewer_plays_recordings_with_contacts_constraints_and_prescribed_vertic
         assert player.frame > 0
     finally:
         stop.set()
+        time.sleep(0.1)  # let the playback thread see the stop before the server closes
         server.stop()
