@@ -186,13 +186,7 @@ impl ContactWorkspace {
                 -slip * (c.material.kinetic_friction * f_n / speed)
             } else {
                 // The force that would bring the slip to rest at STICK_RATE, within the cone.
-                let wanted = -(a_t + slip * STICK_RATE) / w_kk;
-                let limit = c.material.static_friction * f_n;
-                if wanted.norm() > limit {
-                    wanted * (limit / wanted.norm())
-                } else {
-                    wanted
-                }
+                within_cone(-(a_t + slip * STICK_RATE) / w_kk, c.material.static_friction * f_n)
             }
         };
         self.pgs(&contacts, &target, &tangential, planes);
@@ -218,17 +212,19 @@ impl ContactWorkspace {
             // Approaching contacts leave at e times their speed; the others must not approach.
             (-e * vn).max(0.0)
         };
-        let tangential = |k: usize, v_t: Vec3, j_n: f64, w_kk: f64| {
-            let wanted = -v_t / w_kk;
-            let limit = contacts[k].material.kinetic_friction * j_n;
-            if wanted.norm() > limit {
-                wanted * (limit / wanted.norm())
-            } else {
-                wanted
-            }
-        };
+        let tangential = |k: usize, v_t: Vec3, j_n: f64, w_kk: f64| within_cone(-v_t / w_kk, contacts[k].material.kinetic_friction * j_n);
         self.pgs(&contacts, &target, &tangential, planes);
         self.contacts = contacts;
         self.apply(solver, mass_ws, v);
+    }
+}
+
+/// The tangential force (or impulse) `wanted`, shortened to the Coulomb limit `limit` if longer.
+fn within_cone(wanted: Vec3, limit: f64) -> Vec3 {
+    let norm = wanted.norm();
+    if norm > limit {
+        wanted * (limit / norm)
+    } else {
+        wanted
     }
 }
