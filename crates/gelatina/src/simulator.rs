@@ -13,7 +13,7 @@
 
 use std::sync::Arc;
 
-use crate::collision::{Contact, APPROACH_SPEED};
+use crate::collision::{Contact, ContactSource, PlaneCollider, APPROACH_SPEED};
 use crate::error::{GelatinaError, Result};
 use crate::force::{acceleration, elastic_energy, reactions, DynamicsWorkspace, StageFailure, PARALLEL_MIN_TETS};
 use crate::integrator::{
@@ -174,8 +174,8 @@ pub struct Simulator {
     event_dv: Vec<Vec3>,
     /// A step was cut short at a new contact: its impulses are due when the next step starts.
     pending_impact: bool,
-    /// (vertex, plane) of the contact that cut the last step short.
-    flagged: Option<(usize, usize)>,
+    /// (vertex, collider) of the contact that cut the last step short.
+    flagged: Option<(usize, ContactSource)>,
     next_contacts: Vec<Contact>,
     in_contact: Vec<bool>,
     /// Impact impulses since the last frame was read: (vertex, impulse [N·s]).
@@ -403,9 +403,10 @@ impl Simulator {
         self.next_contacts.clear();
         for &(vertex, body) in &model.collision_vertices {
             for (plane, p) in model.planes.iter().enumerate() {
-                if p.gap(x[vertex]) <= model.contact_gap || self.flagged == Some((vertex, plane)) {
+                let source = ContactSource::Plane(plane);
+                if p.gap(x[vertex]) <= model.contact_gap || self.flagged == Some((vertex, source)) {
                     let material = p.material.combine(model.bodies[body].contact);
-                    self.next_contacts.push(Contact { vertex, plane, material });
+                    self.next_contacts.push(Contact { vertex, source, surface: PlaneCollider { material, ..*p } });
                 }
             }
         }
@@ -413,12 +414,12 @@ impl Simulator {
         // A touching vertex that approaches needs an impulse, not only a contact force (which
         // would stop it only over the stabilization time, inside the collider).
         let v: &[Vec3] = bytemuck::cast_slice(&self.y[3 * n..6 * n]);
-        if self.next_contacts.iter().any(|c| model.planes[c.plane].normal.dot(&v[c.vertex]) < -APPROACH_SPEED) {
+        if self.next_contacts.iter().any(|c| c.surface.normal.dot(&v[c.vertex]) < -APPROACH_SPEED) {
             self.pending_impact = true;
         }
         let ws = &mut self.system.ws;
         let same = ws.contact.contacts.len() == self.next_contacts.len()
-            && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.vertex == b.vertex && a.plane == b.plane);
+            && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.same_pair(b));
         if same && !self.pending_impact {
             return Ok(());
         }
@@ -436,7 +437,7 @@ impl Simulator {
             let before = model.mass.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
             let (x, v) = self.y[..6 * n].split_at_mut(3 * n);
             let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
-            ws.contact.impact_impulses(&model.planes, &model.mass_solver, &mut ws.mass, v);
+            ws.contact.impact_impulses(&model.mass_solver, &mut ws.mass, v);
             for (c, j) in ws.contact.contacts.iter().zip(&ws.contact.force) {
                 if *j != Vec3::zeros() {
                     self.impulses.push((c.vertex, *j));
@@ -468,7 +469,7 @@ impl Simulator {
         let (model, n) = (self.model.clone(), self.system.n);
         let x0: &[Vec3] = bytemuck::cast_slice(&self.y_prev[..3 * n]);
         let x1: &[Vec3] = bytemuck::cast_slice(&self.y[..3 * n]);
-        let mut earliest: Option<(f64, usize, usize)> = None;
+        let mut earliest: Option<(f64, usize, ContactSource)> = None;
         for &(vertex, _) in &model.collision_vertices {
             if self.in_contact[vertex] {
                 continue;
@@ -478,16 +479,16 @@ impl Simulator {
                 if g1 < 0.0 && g0 > 0.0 {
                     let s = g0 / (g0 - g1);
                     if earliest.is_none_or(|(e, _, _)| s < e) {
-                        earliest = Some((s, vertex, plane));
+                        earliest = Some((s, vertex, ContactSource::Plane(plane)));
                     }
                 }
             }
         }
-        let Some((s, vertex, plane)) = earliest else { return Ok(()) };
+        let Some((s, vertex, source)) = earliest else { return Ok(()) };
         let h = self.t - self.t_prev;
         let t_c = self.t_prev + s * h;
         if t_c <= self.t_prev {
-            self.flagged = Some((vertex, plane));
+            self.flagged = Some((vertex, source));
             self.pending_impact = true;
             return Ok(());
         }
@@ -500,7 +501,7 @@ impl Simulator {
         self.stats.rhs_evaluations += 1;
         self.t = t_c;
         self.stats.last_step = t_c - self.t_prev;
-        self.flagged = Some((vertex, plane));
+        self.flagged = Some((vertex, source));
         self.pending_impact = true;
         Ok(())
     }

@@ -16,7 +16,7 @@
 
 use std::collections::HashMap;
 
-use super::plane::{ContactMaterial, PlaneCollider};
+use super::plane::PlaneCollider;
 use crate::mass::{MassSolveWorkspace, MassSolver};
 use crate::Vec3;
 
@@ -41,15 +41,37 @@ pub const CONTACT_FREQUENCY: f64 = 50.0;
 /// See [`CONTACT_FREQUENCY`].
 pub const CONTACT_DAMPING_RATIO: f64 = 1.0;
 
-/// A free surface vertex touching a plane.
+/// What a contact touches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContactSource {
+    /// A plane collider (its index).
+    Plane(usize),
+    /// A face of a triangle-mesh obstacle.
+    Obstacle {
+        /// The obstacle's index.
+        obstacle: usize,
+        /// The face's index.
+        face: usize,
+    },
+}
+
+/// A free surface vertex touching a collider, with the collider's tangent plane there (fixed
+/// for the step: the plane itself, or the obstacle face's plane at the nearest point).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Contact {
     /// Global vertex index.
     pub vertex: usize,
-    /// Index of the plane collider.
-    pub plane: usize,
-    /// Combined contact material.
-    pub material: ContactMaterial,
+    /// What it touches.
+    pub source: ContactSource,
+    /// The tangent plane and the combined contact material.
+    pub surface: PlaneCollider,
+}
+
+impl Contact {
+    /// Whether two contacts are the same pair.
+    pub fn same_pair(&self, other: &Contact) -> bool {
+        self.vertex == other.vertex && self.source == other.source
+    }
 }
 
 /// Scratch of the contact solves, and the cached columns of the inverse mass.
@@ -110,18 +132,12 @@ impl ContactWorkspace {
     /// acceleration) of contact k's vertex without contact forces; `target_n(k)` the least normal
     /// component allowed; `tangential(k, value)` returns the tangential force that the contact
     /// takes given its tangential value without it and its normal force.
-    fn pgs(
-        &mut self,
-        contacts: &[Contact],
-        target_n: &dyn Fn(usize) -> f64,
-        tangential: &dyn Fn(usize, Vec3, f64, f64) -> Vec3,
-        planes: &[PlaneCollider],
-    ) {
+    fn pgs(&mut self, contacts: &[Contact], target_n: &dyn Fn(usize) -> f64, tangential: &dyn Fn(usize, Vec3, f64, f64) -> Vec3) {
         let m = contacts.len();
         for _ in 0..PGS_SWEEPS {
             let (mut change, mut largest) = (0.0f64, 0.0f64);
             for (k, c) in contacts.iter().enumerate() {
-                let n = planes[c.plane].normal;
+                let n = c.surface.normal;
                 let w_kk = self.w[k * m + k];
                 let value = self.base[k] + self.coupled(m, k);
                 let f_n = ((target_n(k) - n.dot(&value)) / w_kk).max(0.0);
@@ -153,15 +169,7 @@ impl ContactWorkspace {
 
     /// Contact forces on the closed contacts at state (x, v) with accelerations `a` (every other
     /// force included); adds their effect to `a` and returns their power [W].
-    pub fn resting_forces(
-        &mut self,
-        planes: &[PlaneCollider],
-        x: &[Vec3],
-        v: &[Vec3],
-        solver: &MassSolver,
-        mass_ws: &mut MassSolveWorkspace,
-        a: &mut [Vec3],
-    ) -> f64 {
+    pub fn resting_forces(&mut self, x: &[Vec3], v: &[Vec3], solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, a: &mut [Vec3]) -> f64 {
         if self.contacts.is_empty() {
             return 0.0;
         }
@@ -173,23 +181,22 @@ impl ContactWorkspace {
         let contacts = std::mem::take(&mut self.contacts);
         let target = |k: usize| {
             let c = contacts[k];
-            let plane = &planes[c.plane];
-            let (g, g_dot) = (plane.gap(x[c.vertex]), plane.normal.dot(&v[c.vertex]));
+            let (g, g_dot) = (c.surface.gap(x[c.vertex]), c.surface.normal.dot(&v[c.vertex]));
             -2.0 * zeta * omega * g_dot - omega * omega * g
         };
         let tangential = |k: usize, a_t: Vec3, f_n: f64, w_kk: f64| {
             let c = contacts[k];
-            let n = planes[c.plane].normal;
+            let n = c.surface.normal;
             let slip = v[c.vertex] - n * n.dot(&v[c.vertex]);
             let speed = slip.norm();
             if speed > STICK_SPEED {
-                -slip * (c.material.kinetic_friction * f_n / speed)
+                -slip * (c.surface.material.kinetic_friction * f_n / speed)
             } else {
                 // The force that would bring the slip to rest at STICK_RATE, within the cone.
-                within_cone(-(a_t + slip * STICK_RATE) / w_kk, c.material.static_friction * f_n)
+                within_cone(-(a_t + slip * STICK_RATE) / w_kk, c.surface.material.static_friction * f_n)
             }
         };
-        self.pgs(&contacts, &target, &tangential, planes);
+        self.pgs(&contacts, &target, &tangential);
         self.contacts = contacts;
         self.apply(solver, mass_ws, a);
         self.contacts.iter().zip(&self.force).map(|(c, f)| f.dot(&v[c.vertex])).sum()
@@ -197,7 +204,7 @@ impl ContactWorkspace {
 
     /// Impact impulses on the closed contacts at velocities `v`, applied to `v` (the caller
     /// accounts for the kinetic energy they remove). Contacts that separate get no impulse.
-    pub fn impact_impulses(&mut self, planes: &[PlaneCollider], solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, v: &mut [Vec3]) {
+    pub fn impact_impulses(&mut self, solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, v: &mut [Vec3]) {
         if self.contacts.is_empty() {
             return;
         }
@@ -205,15 +212,16 @@ impl ContactWorkspace {
             *b = v[c.vertex];
         }
         let contacts = std::mem::take(&mut self.contacts);
-        let before: Vec<f64> = contacts.iter().map(|c| planes[c.plane].normal.dot(&v[c.vertex])).collect();
+        let before: Vec<f64> = contacts.iter().map(|c| c.surface.normal.dot(&v[c.vertex])).collect();
         let target = |k: usize| {
             let vn = before[k];
-            let e = if -vn > RESTING_SPEED { contacts[k].material.restitution } else { 0.0 };
+            let e = if -vn > RESTING_SPEED { contacts[k].surface.material.restitution } else { 0.0 };
             // Approaching contacts leave at e times their speed; the others must not approach.
             (-e * vn).max(0.0)
         };
-        let tangential = |k: usize, v_t: Vec3, j_n: f64, w_kk: f64| within_cone(-v_t / w_kk, contacts[k].material.kinetic_friction * j_n);
-        self.pgs(&contacts, &target, &tangential, planes);
+        let tangential =
+            |k: usize, v_t: Vec3, j_n: f64, w_kk: f64| within_cone(-v_t / w_kk, contacts[k].surface.material.kinetic_friction * j_n);
+        self.pgs(&contacts, &target, &tangential);
         self.contacts = contacts;
         self.apply(solver, mass_ws, v);
     }

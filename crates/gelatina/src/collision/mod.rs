@@ -7,6 +7,6 @@ mod distance;
 mod plane;
 
 pub use ccd::{ccd, ccd_counted, CcdOptions, PairKind, MAX_ITERATIONS, ROUNDING_FLOOR};
-pub use contact::{Contact, ContactWorkspace, APPROACH_SPEED, PGS_SWEEPS, RESTING_SPEED, STICK_SPEED};
+pub use contact::{Contact, ContactSource, ContactWorkspace, APPROACH_SPEED, PGS_SWEEPS, RESTING_SPEED, STICK_SPEED};
 pub use distance::{point_segment_sq, point_triangle_sq, segment_segment_sq};
 pub use plane::{BodyContact, ContactMaterial, PlaneCollider};

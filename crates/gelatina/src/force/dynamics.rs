@@ -169,7 +169,7 @@ fn accelerate(
         // Contacts see the constrained accelerations; a second constraint pass then restores the
         // joints exactly (with contacts, the two are coupled by this splitting, not solved as one
         // complementarity problem).
-        powers.contact = ws.contact.resting_forces(&model.planes, x, v, &model.mass_solver, &mut ws.mass, a);
+        powers.contact = ws.contact.resting_forces(x, v, &model.mass_solver, &mut ws.mass, a);
         if !model.constraints.is_empty() {
             let cws = &mut ws.constraints;
             cws.first_pass.copy_from_slice(&cws.lambda);
