@@ -102,3 +102,61 @@ def test_bad_contact_input_is_rejected() -> None:
         scene.add_plane((0, 0, 0), (0, 0, 0))
     with pytest.raises(gel.GelatinaError, match="friction"):
         scene.add_body(gel.mesh.box(), gel.Material(young=1e5, poisson=0.3), friction=-1.0)
+
+
+def test_a_triangle_mesh_obstacle_from_a_file_holds_a_cube_like_the_floor(tmp_path: Path) -> None:
+    obj = tmp_path / "floor.obj"
+    obj.write_text("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3\nf 1 3 4\n")
+    scene = gel.Scene()
+    material = gel.Material(young=1e6, poisson=0.3, shear_viscosity=500.0)
+    scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2), cells=(2, 2, 2)), material, name="cube", position=(0, 0, 0.4))
+    scene.add_obstacle(obj, friction=0.5)
+    rec = scene.simulate(2.0, 30)
+    assert rec.positions[..., 2].min() > -PENETRATION
+    _, forces = rec.contact_forces(rec.frame_count - 1)
+    assert abs(forces.sum(axis=0)[2] - 0.2**3 * 1000 * G) < 1e-3 * 0.2**3 * 1000 * G
+
+
+def test_a_block_slides_down_a_mesh_ramp_with_the_analytic_acceleration() -> None:
+    theta, mu, t = np.arctan(0.6), 0.4, 0.5
+    s, c = np.sin(theta), np.cos(theta)
+    r = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])  # about y: the ramp's normal is r·z
+    ramp = np.array([[-2, -1, 0], [2, -1, 0], [2, 1, 0], [-2, 1, 0]], float) @ r.T
+    scene = gel.Scene()
+    material = gel.Material(young=1e6, poisson=0.3, shear_viscosity=200.0)
+    mesh = gel.mesh.box(size=(0.1, 0.1, 0.1), cells=(2, 2, 2))
+    scene.add_body(mesh, material, name="block", rotation=r, position=r @ (0, 0, 0.05))
+    scene.add_obstacle((ramp, [[0, 1, 2], [0, 2, 3]]), friction=mu)
+    rec = scene.simulate(t, 30)
+    down = np.array([c, 0.0, -s])
+    centre = rec.positions.mean(axis=1)
+    expected = 0.5 * G * (s - mu * c) * t**2
+    assert abs((centre[-1] - centre[0]) @ down - expected) < 0.02 * expected
+
+
+def test_bad_obstacles_are_reported(tmp_path: Path) -> None:
+    scene = gel.Scene()
+    with pytest.raises(gel.GelatinaError, match="obstacle 0: no such file"):
+        scene.add_obstacle(tmp_path / "missing.obj")
+    with pytest.raises(gel.GelatinaError, match=r"obstacle 0: needs vertices \(n, 3\)"):
+        scene.add_obstacle((np.zeros((3, 2)), [[0, 1, 2]]))
+    scene.add_body(gel.mesh.box(), gel.Material(young=1e5, poisson=0.3), position=(0, 0, 2))
+    scene.add_obstacle((np.zeros((3, 3)), [[0, 1, 5]]))
+    with pytest.raises(gel.GelatinaError, match="obstacle 0: face 0 refers to a vertex beyond its 3 vertices"):
+        scene.build()
+
+
+def test_scene_files_take_planes_and_obstacles(tmp_path: Path) -> None:
+    (tmp_path / "floor.obj").write_text("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3\nf 1 3 4\n")
+    text = (
+        (EXAMPLES / "drop.toml")
+        .read_text()
+        .replace("[[planes]]", '[[obstacles]]\nfile = "floor.obj"\nfriction = 0.5\n\n[[planes]]')
+    )
+    path = tmp_path / "scene.toml"
+    path.write_text(text.replace("normal = [0.0, 0.0, 1.0]", "normal = [0.0, 0.0, 1.0]\nbounce = 1"))
+    with pytest.raises(gel.SceneError, match=r"scene.toml:\d+: planes\[0\]\.bounce: unknown key"):
+        gel.Scene.from_toml(path)
+    path.write_text(text)
+    scene = gel.Scene.from_toml(path)
+    assert len(scene.obstacles) == 1 and len(scene.planes) == 1 and scene.planes[0][2] == (0.5, 0.5, 0.5)

@@ -63,6 +63,7 @@ class Model:
         loads: dict[str, Any] | None = None,
         planes: list[tuple[list[float], list[float], tuple[float, float, float]]] = ...,
         body_contacts: list[tuple[int, bool, float | None, float | None]] = ...,
+        obstacles: list[tuple[F64, I64, tuple[float, float, float]]] = ...,
     ) -> None: ...
     @property
     def plane_count(self) -> int: ...

@@ -108,6 +108,24 @@ def _keyframes(keys: Sequence[tuple[float, ArrayLike]], what: str) -> list[tuple
     return out
 
 
+def _read_triangles(path: Path, what: str) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The triangles of a surface mesh file, with meshio."""
+    import meshio
+
+    if not path.is_file():
+        raise GelatinaError(f"{what}: no such file {path}")
+    try:
+        m = meshio.read(path)
+    except Exception as e:  # meshio raises many kinds for unreadable files
+        raise GelatinaError(f"{what}: {path}: cannot read a surface mesh ({e})") from None
+    triangles = [c.data for c in m.cells if c.type == "triangle"]
+    if not triangles:
+        raise GelatinaError(
+            f"{what}: {path} has no triangles (cell types: {', '.join(c.type for c in m.cells) or 'none'})"
+        )
+    return np.asarray(m.points[:, :3], dtype=np.float64), np.concatenate(triangles).astype(np.int64)
+
+
 def _restitution(value: float, what: str) -> float:
     e = _scalar(value, f"{what}: restitution")
     if e > 1.0:
@@ -156,6 +174,8 @@ class Scene:
         self.impulses: list[tuple[list[int], tuple[float, float, float], float]] = []
         self.springs: list[tuple[int, list[tuple[float, list[float]]], str, float, float]] = []
         self.force_callbacks: list[ForceCallback] = []
+        #: Triangle-mesh obstacles: (vertices (n, 3), triangles (m, 3), (μ_s, μ_k, e)).
+        self.obstacles: list[tuple[NDArray[np.float64], NDArray[np.int64], tuple[float, float, float]]] = []
         #: Plane colliders: (point, unit normal, (static friction, kinetic friction, restitution)).
         self.planes: list[tuple[list[float], list[float], tuple[float, float, float]]] = []
         #: Drift stabilization of hard constraints: (ω [rad/s], ζ).
@@ -575,6 +595,40 @@ class Scene:
         )
         return k
 
+    def add_obstacle(
+        self,
+        mesh: str | Path | tuple[ArrayLike, ArrayLike],
+        *,
+        position: ArrayLike = (0.0, 0.0, 0.0),
+        rotation: ArrayLike | None = None,
+        scale: float = 1.0,
+        friction: float = 0.5,
+        static_friction: float | None = None,
+        restitution: float = 0.0,
+    ) -> int:
+        """Adds a fixed triangle mesh that bodies collide with: a file meshio reads (.obj, .ply,
+        .stl, …) or (vertices (n, 3), triangles (m, 3)); scaled, rotated (Euler degrees, as
+        add_body) and moved. Its triangles' normals (right-hand rule) must point to the free
+        side. Body vertices collide with its faces (continuous detection); body edges against its
+        edges are not detected yet. Returns its index."""
+        k = len(self.obstacles)
+        what = f"obstacle {k}"
+        if isinstance(mesh, str | Path):
+            vertices, faces = _read_triangles(Path(mesh), what)
+        else:
+            try:
+                vertices, faces = np.asarray(mesh[0], dtype=np.float64), np.asarray(mesh[1], dtype=np.int64)
+            except (TypeError, ValueError, IndexError):
+                raise GelatinaError(f"{what}: give a mesh file or (vertices (n, 3), triangles (m, 3))") from None
+        if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3 or not len(faces):
+            raise GelatinaError(f"{what}: needs vertices (n, 3) and at least one triangle (m, 3)")
+        s = _scalar(scale, f"{what}: scale")
+        placed = (vertices * s) @ rotation_matrix(rotation).T + np.asarray(_vec3(position, f"{what}: position"))
+        mu = _scalar(friction, f"{what}: friction")
+        mu_s = mu if static_friction is None else _scalar(static_friction, f"{what}: static_friction")
+        self.obstacles.append((placed, faces, (mu_s, mu, _restitution(restitution, what))))
+        return k
+
     def add_force_callback(self, fn: ForceCallback) -> None:
         """Adds forces computed by ``fn(t, x, v) -> (n, 3)`` [N] for all n vertices of the scene
         (global order), called at every evaluation of the equations of motion — the slow path
@@ -617,6 +671,7 @@ class Scene:
             },
             self.planes,
             [(b.index, b.collide, b.friction, b.restitution) for b in self.bodies],
+            self.obstacles,
         )
         return Model(core)
 

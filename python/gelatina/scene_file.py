@@ -319,6 +319,15 @@ PLANE_KEYS: dict[str, tuple[Check, str]] = {
     "static_friction": (_number(0), "static friction coefficient (default: friction)"),
     "restitution": (_number(0, 1), "coefficient of restitution"),
 }
+OBSTACLE_KEYS: dict[str, tuple[Check, str]] = {
+    "file": (_string, "surface mesh file (.obj, .ply, .stl, …), relative to the scene file"),
+    "position": (_VEC3, "translation [m]"),
+    "rotation": (_VEC3, "Euler angles in degrees about x, y, z"),
+    "scale": (_number(0, lo_open=True), "uniform scale factor"),
+    "friction": (_number(0), "kinetic friction coefficient"),
+    "static_friction": (_number(0), "static friction coefficient (default: friction)"),
+    "restitution": (_number(0, 1), "coefficient of restitution"),
+}
 CONSTRAINTS_KEYS: dict[str, tuple[Check, str]] = {
     "stabilization_frequency": (_number(0), "Baumgarte ω [rad/s]"),
     "stabilization_damping": (_number(0), "Baumgarte ζ"),
@@ -365,6 +374,7 @@ def parse_scene(text: str, path: Path) -> Scene:
         "springs",
         "constraints",
         "planes",
+        "obstacles",
     }
     for key in data:
         if key not in top:
@@ -594,6 +604,23 @@ def _interactions(ctx: _Context, data: dict[str, Any], scene: Scene) -> None:
                     scene.add_plane,
                     o.get("point", (0.0, 0.0, 0.0)),
                     o.get("normal", (0.0, 0.0, 1.0)),
+                    friction=o.get("friction", 0.5),
+                    static_friction=o.get("static_friction"),
+                    restitution=o.get("restitution", 0.0),
+                ),
+            )
+        )
+    for where, o in _entries(ctx, data, "obstacles", OBSTACLE_KEYS):
+        _require(ctx, where, o, "file")
+        steps.append(
+            (
+                where,
+                partial(
+                    scene.add_obstacle,
+                    ctx.path.parent / o["file"],
+                    position=o.get("position", (0.0, 0.0, 0.0)),
+                    rotation=o.get("rotation"),
+                    scale=o.get("scale", 1.0),
                     friction=o.get("friction", 0.5),
                     static_friction=o.get("static_friction"),
                     restitution=o.get("restitution", 0.0),

@@ -17,6 +17,9 @@ use crate::mesh::{index_array, mesh_from_arrays, vec3_array};
 
 /// A plane collider: point [m], normal, (static friction, kinetic friction, restitution).
 type PlaneSpec = ([f64; 3], [f64; 3], (f64, f64, f64));
+/// A triangle-mesh obstacle: vertices (n,3) [m], triangles (m,3), (static friction, kinetic
+/// friction, restitution).
+type ObstacleSpec<'py> = (PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>, (f64, f64, f64));
 /// A body's contact settings: body index, whether it collides, its own friction and restitution.
 type BodyContactSpec = (usize, bool, Option<f64>, Option<f64>);
 /// One body as given to the model: name, vertices (n,3), tets (k,4), material, velocity,
@@ -43,7 +46,7 @@ pub fn read_positions(a: &PyReadonlyArray2<'_, f64>, n: usize, what: &str) -> Py
 #[pymethods]
 impl Model {
     #[new]
-    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto", prescriptions=vec![], constraints=vec![], loads=None, planes=vec![], body_contacts=vec![]))]
+    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto", prescriptions=vec![], constraints=vec![], loads=None, planes=vec![], body_contacts=vec![], obstacles=vec![]))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -57,6 +60,7 @@ impl Model {
         loads: Option<LoadSpec>,
         planes: Vec<PlaneSpec>,
         body_contacts: Vec<BodyContactSpec>,
+        obstacles: Vec<ObstacleSpec<'_>>,
     ) -> PyResult<Self> {
         let mut builder = ModelBuilder::new(gravity);
         builder.mass_kind(match mass {
@@ -86,6 +90,24 @@ impl Model {
         }
         for (point, normal, (static_friction, kinetic_friction, restitution)) in planes {
             builder.add_plane(point, normal, ContactMaterial { static_friction, kinetic_friction, restitution }).map_err(to_py)?;
+        }
+        for (vertices, faces, (static_friction, kinetic_friction, restitution)) in &obstacles {
+            let v = vertices.as_array();
+            let f = faces.as_array();
+            if v.ncols() != 3 || f.ncols() != 3 {
+                return Err(GelatinaError::new_err("an obstacle needs vertices of shape (n, 3) and triangles of shape (m, 3)"));
+            }
+            let verts: Vec<Vec3> = v.rows().into_iter().map(|r| Vec3::new(r[0], r[1], r[2])).collect();
+            let mut tris = Vec::with_capacity(f.nrows());
+            for (k, r) in f.rows().into_iter().enumerate() {
+                if r.iter().any(|&i| i < 0) {
+                    return Err(GelatinaError::new_err(format!("obstacle triangle {k} has a negative vertex index")));
+                }
+                tris.push([r[0] as usize, r[1] as usize, r[2] as usize]);
+            }
+            let material =
+                ContactMaterial { static_friction: *static_friction, kinetic_friction: *kinetic_friction, restitution: *restitution };
+            builder.add_obstacle(verts, tris, material).map_err(to_py)?;
         }
         for (body, collides, friction, restitution) in body_contacts {
             builder.set_contact(body, collides, BodyContact { friction, restitution }).map_err(to_py)?;
@@ -156,10 +178,10 @@ impl Model {
         self.inner.constraints.constraints.iter().map(|c| c.kind.primary_vertex()).collect()
     }
 
-    /// Number of plane colliders.
+    /// Number of colliders (planes and obstacles).
     #[getter]
     fn plane_count(&self) -> usize {
-        self.inner.planes.len()
+        self.inner.planes.len() + self.inner.obstacles.len()
     }
 
     /// Times at which velocities jump (impulses, keys of linear paths) [s].

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use crate::collision::{BodyContact, ContactMaterial, PlaneCollider};
+use crate::collision::{BodyContact, ContactMaterial, Obstacle, PlaneCollider};
 use crate::constraint::{Baumgarte, Constraint, ConstraintKind, ConstraintSet, Keyframes, Kinematics, Motion, Prescription};
 use crate::error::{GelatinaError, Result};
 use crate::force::{Drag, ForceCallback, Impulse, Loads, PointForce, Spring, TetColoring, PARALLEL_MIN_TETS};
@@ -91,10 +91,15 @@ pub struct Model {
     pub event_times: Vec<f64>,
     /// Static plane colliders.
     pub planes: Vec<PlaneCollider>,
+    /// Static triangle-mesh obstacles.
+    pub obstacles: Vec<Obstacle>,
     /// Free surface vertices of colliding bodies, with their body's index.
     pub collision_vertices: Vec<(usize, usize)>,
     /// Contacts closer than this count as touching [m] (a fraction of the model's size).
     pub contact_gap: f64,
+    /// A vertex this far behind an obstacle face (it went in between contact events) is still a
+    /// contact of that face, and pushed back out [m].
+    pub capture_depth: f64,
 }
 
 impl Model {
@@ -199,11 +204,15 @@ pub struct ModelBuilder {
     baumgarte: Baumgarte,
     loads: Loads,
     planes: Vec<PlaneCollider>,
+    obstacles: Vec<Obstacle>,
 }
 
 /// Surface vertices within this fraction of the model's size of a collider count as touching
 /// it: far above rounding, far below anything visible.
 pub const CONTACT_GAP_RELATIVE: f64 = 1e-6;
+/// Vertices behind an obstacle face by up to this fraction of the model's size are pushed back
+/// out (deeper ones are taken to be on the far side of a thin obstacle).
+pub const CAPTURE_DEPTH_RELATIVE: f64 = 1e-2;
 /// A vertex deeper than this fraction of the model's size inside a collider at the start is an
 /// error (the scene is set up intersecting).
 const INITIAL_PENETRATION_RELATIVE: f64 = 1e-6;
@@ -226,6 +235,7 @@ impl ModelBuilder {
             baumgarte: Baumgarte::default(),
             loads: Loads::default(),
             planes: Vec::new(),
+            obstacles: Vec::new(),
         }
     }
 
@@ -358,6 +368,23 @@ impl ModelBuilder {
         }
         check_material(&material, &format!("plane {k}"))?;
         self.planes.push(PlaneCollider { point: p, normal: n.normalize(), material });
+        Ok(self)
+    }
+
+    /// Adds a static triangle-mesh obstacle (outward normals towards the free side).
+    pub fn add_obstacle(&mut self, vertices: Vec<Vec3>, faces: Vec<[usize; 3]>, material: ContactMaterial) -> Result<&mut Self> {
+        let k = self.obstacles.len();
+        if let Some(i) = vertices.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+            return Err(GelatinaError::Model(format!("obstacle {k}: vertex {i} has a non-finite coordinate")));
+        }
+        if let Some(f) = faces.iter().position(|f| f.iter().any(|&i| i >= vertices.len())) {
+            return Err(GelatinaError::Model(format!("obstacle {k}: face {f} refers to a vertex beyond its {} vertices", vertices.len())));
+        }
+        if faces.is_empty() {
+            return Err(GelatinaError::Model(format!("obstacle {k} has no triangles")));
+        }
+        check_material(&material, &format!("obstacle {k}"))?;
+        self.obstacles.push(Obstacle::new(vertices, faces, material));
         Ok(self)
     }
 
@@ -646,8 +673,10 @@ impl ModelBuilder {
             surface_faces,
             event_times,
             planes: self.planes.clone(),
+            obstacles: self.obstacles.clone(),
             collision_vertices,
             contact_gap: CONTACT_GAP_RELATIVE * extent,
+            capture_depth: CAPTURE_DEPTH_RELATIVE * extent,
         })
     }
 }

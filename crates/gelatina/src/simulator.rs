@@ -13,7 +13,7 @@
 
 use std::sync::Arc;
 
-use crate::collision::{Contact, ContactSource, PlaneCollider, APPROACH_SPEED};
+use crate::collision::{ccd, Aabb, CcdOptions, Contact, ContactSource, PairKind, PlaneCollider, APPROACH_SPEED};
 use crate::error::{GelatinaError, Result};
 use crate::force::{acceleration, elastic_energy, reactions, DynamicsWorkspace, StageFailure, PARALLEL_MIN_TETS};
 use crate::integrator::{
@@ -320,7 +320,7 @@ impl Simulator {
     }
 
     fn step(&mut self) -> Result<()> {
-        if !self.model.planes.is_empty() {
+        if self.has_colliders() {
             self.update_contacts()?;
         }
         while self.model.event_times.get(self.next_event).is_some_and(|&e| e <= self.t) {
@@ -360,7 +360,7 @@ impl Simulator {
                     self.t_prev = self.t;
                     self.t = if lands_on_stop { barrier } else { self.t + h };
                     place_prescribed(&self.model, self.system.n, self.t, self.t_prev, &mut self.y);
-                    if !self.model.planes.is_empty() {
+                    if self.has_colliders() {
                         self.stop_at_new_contact()?;
                     }
                     self.stats.steps += 1;
@@ -394,6 +394,10 @@ impl Simulator {
         }
     }
 
+    fn has_colliders(&self) -> bool {
+        !(self.model.planes.is_empty() && self.model.obstacles.is_empty())
+    }
+
     /// The contacts in force for the next step: colliding surface vertices within the contact gap
     /// of a plane (or inside it), and the one that cut the last step short. When the set changes,
     /// or impacts are due, the derivative is evaluated again (a step of zero length).
@@ -408,6 +412,28 @@ impl Simulator {
                     let material = p.material.combine(model.bodies[body].contact);
                     self.next_contacts.push(Contact { vertex, source, surface: PlaneCollider { material, ..*p } });
                 }
+            }
+            for (k, obstacle) in model.obstacles.iter().enumerate() {
+                let flagged = match self.flagged {
+                    Some((v, ContactSource::Obstacle { obstacle: o, face })) if v == vertex && o == k => Some(face),
+                    _ => None,
+                };
+                let reach = model.contact_gap.max(model.capture_depth);
+                let Some(face) = flagged.or_else(|| obstacle.nearest_face(x[vertex], reach).map(|(f, _)| f)) else {
+                    continue;
+                };
+                // The face's plane is the tangent plane for the step. A vertex in front of it is a
+                // contact within the contact gap; one behind it (it went in between contact
+                // events) within the capture depth, to be pushed back out.
+                let [a, b, c] = obstacle.corners(face);
+                let normal = (b - a).cross(&(c - a)).normalize();
+                let gap = normal.dot(&(x[vertex] - a));
+                if flagged.is_none() && !(gap <= model.contact_gap && gap >= -model.capture_depth) {
+                    continue;
+                }
+                let material = obstacle.material.combine(model.bodies[body].contact);
+                let source = ContactSource::Obstacle { obstacle: k, face };
+                self.next_contacts.push(Contact { vertex, source, surface: PlaneCollider { point: a, normal, material } });
             }
         }
         self.flagged = None;
@@ -482,6 +508,28 @@ impl Simulator {
                         earliest = Some((s, vertex, ContactSource::Plane(plane)));
                     }
                 }
+            }
+        }
+        // Obstacle faces: continuous detection of the vertex moving over the step against each
+        // face near its path, approaching from the front.
+        let options = CcdOptions::default();
+        for &(vertex, _) in &model.collision_vertices {
+            if self.in_contact[vertex] {
+                continue;
+            }
+            let path = Aabb::around(&[x0[vertex], x1[vertex]], model.contact_gap);
+            for (k, obstacle) in model.obstacles.iter().enumerate() {
+                obstacle.for_each_near(&path, |face| {
+                    let [a, b, c] = obstacle.corners(face);
+                    if (b - a).cross(&(c - a)).dot(&(x0[vertex] - a)) <= 0.0 {
+                        return;
+                    }
+                    if let Some(s) = ccd(PairKind::VertexFace, &[x0[vertex], a, b, c], &[x1[vertex], a, b, c], &options) {
+                        if earliest.is_none_or(|(e, _, _)| s < e) {
+                            earliest = Some((s, vertex, ContactSource::Obstacle { obstacle: k, face }));
+                        }
+                    }
+                });
             }
         }
         let Some((s, vertex, source)) = earliest else { return Ok(()) };

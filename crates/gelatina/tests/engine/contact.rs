@@ -111,3 +111,25 @@ fn friction_holds_below_tan_theta_equals_mu_and_slides_with_the_analytic_acceler
     let slid = slide(theta, mu, t);
     assert!((slid - expected).abs() < 0.02 * expected, "slid {slid} m, expected {expected} m");
 }
+
+#[test]
+fn a_cube_rests_on_a_triangle_mesh_floor_as_on_a_plane() {
+    let mut b = ModelBuilder::new([0.0, 0.0, -G]);
+    let material = Material::liesenfeld_stolfi_from_young(1e6, 0.3, 1000.0).unwrap().with_viscosity(500.0, 0.0).unwrap();
+    b.add_body("cube", cube(0.2, Vec3::new(0.0, 0.0, 0.4)), material).unwrap();
+    let corners = vec![Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0)];
+    let contact = ContactMaterial { static_friction: 0.5, kinetic_friction: 0.5, restitution: 0.0 };
+    b.add_obstacle(corners, vec![[0, 1, 2], [0, 2, 3]], contact).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    let (mut sim, heights, _) = drop(&model, 2.0, 50.0);
+    let deepest = heights.iter().cloned().fold(f64::INFINITY, f64::min);
+    if std::env::var("GEL_DEBUG").is_ok() {
+        eprintln!("{:?}", heights.iter().map(|h| format!("{h:.2e}")).collect::<Vec<_>>());
+    }
+    assert!(deepest > -1e-4, "went through the mesh floor ({deepest:e} m)");
+    assert!(heights.last().unwrap().abs() < 1e-4, "resting at z = {}", heights.last().unwrap());
+    let c = sim.frame_constraints().unwrap();
+    let total: Vec3 = c.contacts.iter().map(|(_, f)| f).sum();
+    let weight = model.mass.total() * G;
+    assert!((total.z - weight).abs() < 1e-3 * weight, "floor force {total:?}, weight {weight}");
+}
