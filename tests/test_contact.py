@@ -160,3 +160,16 @@ def test_scene_files_take_planes_and_obstacles(tmp_path: Path) -> None:
     path.write_text(text)
     scene = gel.Scene.from_toml(path)
     assert len(scene.obstacles) == 1 and len(scene.planes) == 1 and scene.planes[0][2] == (0.5, 0.5, 0.5)
+
+
+def test_a_body_starting_inside_an_obstacle_is_reported() -> None:
+    scene = gel.Scene()
+    floor = (np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float), [[0, 1, 2], [0, 2, 3]])
+    scene.add_body(
+        gel.mesh.box(size=(0.2, 0.2, 0.2)), gel.Material(young=1e5, poisson=0.3), name="cube", position=(0, 0, 0.095)
+    )
+    scene.add_obstacle(floor)
+    with pytest.raises(
+        gel.GelatinaError, match=r"body 'cube' starts intersecting obstacle 0: its vertex \d+ is 5.000e-3 m behind face"
+    ):
+        scene.build()

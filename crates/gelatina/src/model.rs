@@ -213,6 +213,9 @@ pub const CONTACT_GAP_RELATIVE: f64 = 1e-6;
 /// Vertices behind an obstacle face by up to this fraction of the model's size are pushed back
 /// out (deeper ones are taken to be on the far side of a thin obstacle).
 pub const CAPTURE_DEPTH_RELATIVE: f64 = 1e-2;
+/// At the start, a vertex is checked against the obstacle faces within this fraction of the
+/// model's size (it is behind the nearest one: the body starts inside).
+const INITIAL_SEARCH_RELATIVE: f64 = 0.1;
 /// A vertex deeper than this fraction of the model's size inside a collider at the start is an
 /// error (the scene is set up intersecting).
 const INITIAL_PENETRATION_RELATIVE: f64 = 1e-6;
@@ -646,6 +649,21 @@ impl ModelBuilder {
                     return Err(GelatinaError::Model(format!(
                         "body '{body}' starts intersecting plane {k}: its vertex {local} is {depth:.3e} m inside; \
                          move the body (or the plane) so that they start apart"
+                    )));
+                }
+            }
+        }
+        for (k, obstacle) in self.obstacles.iter().enumerate() {
+            for &(g, _) in &collision_vertices {
+                let x = vertex_rest_x[g];
+                let Some((face, _)) = obstacle.nearest_face(x, INITIAL_SEARCH_RELATIVE * extent) else { continue };
+                let [a, b, c] = obstacle.corners(face);
+                let depth = -(b - a).cross(&(c - a)).normalize().dot(&(x - a));
+                if depth > INITIAL_PENETRATION_RELATIVE * extent {
+                    let (body, local) = self.locate(g);
+                    return Err(GelatinaError::Model(format!(
+                        "body '{body}' starts intersecting obstacle {k}: its vertex {local} is {depth:.3e} m behind face {face}; \
+                         move the body (or the obstacle) so that they start apart"
                     )));
                 }
             }
