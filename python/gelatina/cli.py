@@ -175,6 +175,7 @@ def _info(args: argparse.Namespace) -> int:
                 ("work of external forces", e.external_work),
                 ("work of prescribed motion", e.prescribed_work),
                 ("work of constraint forces", e.constraint_work),
+                ("taken by contacts", e.contact_dissipated),
             )
             if np.any(series != 0)
         ]
