@@ -556,19 +556,28 @@ impl Simulator {
 
     /// The dense-output state at time `target` inside the last step, into `scratch_y`.
     fn hermite_into(&mut self, target: f64) {
+        let mut out = std::mem::take(&mut self.scratch_y);
+        self.dense_output(target, &mut out);
+        self.scratch_y = out;
+    }
+
+    /// The state at `target` in [t_prev, t] from the last step's ends: the quintic Hermite of
+    /// (x, v, a) (x' = v is the v block of y, x'' = a the v block of f), cubic Hermite for the
+    /// audit integrals, prescribed vertices on their paths.
+    fn dense_output(&self, target: f64, out: &mut [f64]) {
         let h = self.t - self.t_prev;
         let s = (target - self.t_prev) / h;
         let n3 = 3 * self.system.n;
         let (y0, y1, f0, f1) = (&self.y_prev, &self.y, &self.f_prev, &self.f);
         for m in 0..n3 {
             let (x, v) = hermite_quintic(s, h, [y0[m], y1[m]], [y0[n3 + m], y1[n3 + m]], [f0[n3 + m], f1[n3 + m]]);
-            self.scratch_y[m] = x;
-            self.scratch_y[n3 + m] = v;
+            out[m] = x;
+            out[n3 + m] = v;
         }
         for d in 2 * n3..2 * n3 + AUDIT_COMPONENTS {
-            self.scratch_y[d] = hermite_cubic(s, h, [y0[d], y1[d]], [f0[d], f1[d]]);
+            out[d] = hermite_cubic(s, h, [y0[d], y1[d]], [f0[d], f1[d]]);
         }
-        place_prescribed(&self.model, self.system.n, target, self.t_prev, &mut self.scratch_y);
+        place_prescribed(&self.model, self.system.n, target, self.t_prev, out);
     }
 
     /// Impact impulses applied since the last call: (vertex, impulse [N·s]).
@@ -634,19 +643,9 @@ impl Simulator {
             self.frame_y.copy_from_slice(&self.y);
             return;
         }
-        let s = (target - self.t_prev) / h;
-        let n3 = 3 * self.system.n;
-        let (y0, y1, f0, f1) = (&self.y_prev, &self.y, &self.f_prev, &self.f);
-        for m in 0..n3 {
-            // x' = v (the v block of y), x'' = a (the v block of f).
-            let (x, v) = hermite_quintic(s, h, [y0[m], y1[m]], [y0[n3 + m], y1[n3 + m]], [f0[n3 + m], f1[n3 + m]]);
-            self.frame_y[m] = x;
-            self.frame_y[n3 + m] = v;
-        }
-        for d in 2 * n3..2 * n3 + AUDIT_COMPONENTS {
-            self.frame_y[d] = hermite_cubic(s, h, [y0[d], y1[d]], [f0[d], f1[d]]);
-        }
-        place_prescribed(&self.model, self.system.n, target, self.t_prev, &mut self.frame_y);
+        let mut out = std::mem::take(&mut self.frame_y);
+        self.dense_output(target, &mut out);
+        self.frame_y = out;
     }
 
     /// Time of the current frame [s].
