@@ -133,6 +133,30 @@ def _restitution(value: float, what: str) -> float:
     return e
 
 
+def _constant_or_keyframes(
+    value: ArrayLike | None,
+    keyframes: Sequence[tuple[float, ArrayLike]] | None,
+    what: str,
+    value_name: str,
+    keys_name: str,
+) -> list[tuple[float, list[float]]]:
+    """Exactly one of a constant 3-vector and keyframes, as keyframes (a constant is one key)."""
+    if (value is None) == (keyframes is None):
+        raise GelatinaError(f"{what}: give either {value_name}=(x, y, z) or {keys_name}=[(t, (x, y, z)), ...]")
+    if keyframes is not None:
+        return _keyframes(keyframes, f"{what}: {keys_name}")
+    return [(0.0, list(_vec3(value, f"{what}: {value_name}")))]  # type: ignore[arg-type]
+
+
+def _coefficients(
+    friction: float, static_friction: float | None, restitution: float, what: str
+) -> tuple[float, float, float]:
+    """A collider's (static friction, kinetic friction, restitution); static defaults to kinetic."""
+    mu = _scalar(friction, f"{what}: friction")
+    mu_s = mu if static_friction is None else _scalar(static_friction, f"{what}: static_friction")
+    return (mu_s, mu, _restitution(restitution, what))
+
+
 def _interpolation(value: str, what: str) -> str:
     if value not in INTERPOLATIONS:
         raise GelatinaError(f"{what}: interpolation = {value!r} is invalid: use 'linear' or 'smooth'")
@@ -529,13 +553,7 @@ class Scene:
                 raise GelatinaError(f"{what}: an impulse needs force=(Jx, Jy, Jz) [N·s] and no keyframes")
             self.impulses.append((g, _vec3(force, f"{what}: impulse"), _scalar(impulse_at, f"{what}: impulse_at")))
             return
-        if (force is None) == (keyframes is None):
-            raise GelatinaError(f"{what}: give either force=(fx, fy, fz) or keyframes=[(t, (fx, fy, fz)), ...]")
-        keys = (
-            _keyframes(keyframes, f"{what}: keyframes")
-            if keyframes is not None
-            else [(0.0, list(_vec3(force, f"{what}: force")))]  # type: ignore[arg-type]
-        )
+        keys = _constant_or_keyframes(force, keyframes, what, "force", "keyframes")
         self.point_forces.append((g, keys, _interpolation(interpolation, what)))
 
     def add_spring(
@@ -554,13 +572,7 @@ class Scene:
         b = self._body(body)
         what = f"spring {len(self.springs)}"
         v = self._vertex(b, vertex, f"{what}: vertex")
-        if (anchor is None) == (anchor_keyframes is None):
-            raise GelatinaError(f"{what}: give either anchor=(x, y, z) or anchor_keyframes=[(t, (x, y, z)), ...]")
-        keys = (
-            _keyframes(anchor_keyframes, f"{what}: anchor_keyframes")
-            if anchor_keyframes is not None
-            else [(0.0, list(_vec3(anchor, f"{what}: anchor")))]  # type: ignore[arg-type]
-        )
+        keys = _constant_or_keyframes(anchor, anchor_keyframes, what, "anchor", "anchor_keyframes")
         self.springs.append(
             (
                 self._global(b, v)[0],
@@ -588,11 +600,8 @@ class Scene:
         p, n = _vec3(point, f"plane {k}: point"), np.asarray(_vec3(normal, f"plane {k}: normal"))
         if not np.linalg.norm(n) > 0:
             raise GelatinaError(f"plane {k}: the normal must be a non-zero vector")
-        mu = _scalar(friction, f"plane {k}: friction")
-        mu_s = mu if static_friction is None else _scalar(static_friction, f"plane {k}: static_friction")
-        self.planes.append(
-            (list(p), (n / np.linalg.norm(n)).tolist(), (mu_s, mu, _restitution(restitution, f"plane {k}")))
-        )
+        coefficients = _coefficients(friction, static_friction, restitution, f"plane {k}")
+        self.planes.append((list(p), (n / np.linalg.norm(n)).tolist(), coefficients))
         return k
 
     def add_obstacle(
@@ -624,9 +633,7 @@ class Scene:
             raise GelatinaError(f"{what}: needs vertices (n, 3) and at least one triangle (m, 3)")
         s = _scalar(scale, f"{what}: scale")
         placed = (vertices * s) @ rotation_matrix(rotation).T + np.asarray(_vec3(position, f"{what}: position"))
-        mu = _scalar(friction, f"{what}: friction")
-        mu_s = mu if static_friction is None else _scalar(static_friction, f"{what}: static_friction")
-        self.obstacles.append((placed, faces, (mu_s, mu, _restitution(restitution, what))))
+        self.obstacles.append((placed, faces, _coefficients(friction, static_friction, restitution, what)))
         return k
 
     def add_force_callback(self, fn: ForceCallback) -> None:
