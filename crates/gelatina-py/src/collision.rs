@@ -3,7 +3,7 @@
 use gelatina::collision::{ccd, CcdOptions, PairKind};
 use gelatina::Vec3;
 use numpy::ndarray::Array1;
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray3};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 
 use crate::errors::GelatinaError;
@@ -73,5 +73,37 @@ pub fn ccd_batch<'py>(
 /// Registers the functions.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(ccd_batch, m)?)?;
-    m.add_function(wrap_pyfunction!(bench_ccd, m)?)
+    m.add_function(wrap_pyfunction!(bench_ccd, m)?)?;
+    m.add_function(wrap_pyfunction!(intersecting_triangles, m)?)
+}
+
+/// Pairs (i, j), i < j, of triangles (m, 3) over `points` (n, 3) that intersect (exact
+/// predicates; touching counts), skipping pairs that share a vertex. `groups` (m,) names each
+/// triangle's surface; with `between_groups_only`, triangles of one group are not checked
+/// against each other.
+#[pyfunction]
+#[pyo3(signature = (points, triangles, groups, between_groups_only=false))]
+pub fn intersecting_triangles<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    triangles: PyReadonlyArray2<'py, i64>,
+    groups: Vec<usize>,
+    between_groups_only: bool,
+) -> PyResult<Vec<(usize, usize)>> {
+    let (p, t) = (points.as_array(), triangles.as_array());
+    if p.ncols() != 3 || t.ncols() != 3 {
+        return Err(GelatinaError::new_err(format!("points must be (n, 3) and triangles (m, 3); got {:?} and {:?}", p.shape(), t.shape())));
+    }
+    if groups.len() != t.nrows() {
+        return Err(GelatinaError::new_err(format!("groups has {} entries for {} triangles", groups.len(), t.nrows())));
+    }
+    let x: Vec<Vec3> = p.rows().into_iter().map(|r| Vec3::new(r[0], r[1], r[2])).collect();
+    let mut faces = Vec::with_capacity(t.nrows());
+    for (k, r) in t.rows().into_iter().enumerate() {
+        if r.iter().any(|&i| i < 0 || i as usize >= x.len()) {
+            return Err(GelatinaError::new_err(format!("triangle {k} has a vertex index outside 0..{}", x.len())));
+        }
+        faces.push([r[0] as usize, r[1] as usize, r[2] as usize]);
+    }
+    Ok(py.detach(|| gelatina::collision::intersecting_triangles(&x, &faces, &groups, |g, h| !between_groups_only || g != h)))
 }

@@ -46,7 +46,7 @@ pub fn read_positions(a: &PyReadonlyArray2<'_, f64>, n: usize, what: &str) -> Py
 #[pymethods]
 impl Model {
     #[new]
-    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto", prescriptions=vec![], constraints=vec![], loads=None, planes=vec![], body_contacts=vec![], obstacles=vec![]))]
+    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto", prescriptions=vec![], constraints=vec![], loads=None, planes=vec![], body_contacts=vec![], obstacles=vec![], no_collisions=vec![]))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -61,6 +61,7 @@ impl Model {
         planes: Vec<PlaneSpec>,
         body_contacts: Vec<BodyContactSpec>,
         obstacles: Vec<ObstacleSpec<'_>>,
+        no_collisions: Vec<(usize, usize)>,
     ) -> PyResult<Self> {
         let mut builder = ModelBuilder::new(gravity);
         builder.mass_kind(match mass {
@@ -111,6 +112,9 @@ impl Model {
         }
         for (body, collides, friction, restitution) in body_contacts {
             builder.set_contact(body, collides, BodyContact { friction, restitution }).map_err(to_py)?;
+        }
+        for (a, b) in no_collisions {
+            builder.disable_collision(a, b).map_err(to_py)?;
         }
         let loads = loads.unwrap_or_default();
         let callbacks = add_to_builder(&mut builder, &rest, &prescriptions, &constraints, &loads)?;

@@ -181,6 +181,7 @@ impl Simulator {
         d.set_item("last_step", s.last_step)?;
         d.set_item("min_step", if s.steps > 0 { s.min_step } else { f64::NAN })?;
         d.set_item("max_step", s.max_step)?;
+        d.set_item("collision_seconds", s.collision_seconds)?;
         Ok(d)
     }
 }

@@ -2,7 +2,9 @@
 
 use std::sync::Arc;
 
-use crate::collision::{BodyContact, ContactMaterial, Obstacle, PlaneCollider};
+use crate::collision::{
+    intersecting_triangles, BodyContact, CollisionSurface, CollisionSurfaces, ContactMaterial, Obstacle, PlaneCollider,
+};
 use crate::constraint::{Baumgarte, Constraint, ConstraintKind, ConstraintSet, Keyframes, Kinematics, Motion, Prescription};
 use crate::error::{GelatinaError, Result};
 use crate::force::{Drag, ForceCallback, Impulse, Loads, PointForce, Spring, TetColoring, PARALLEL_MIN_TETS};
@@ -100,6 +102,11 @@ pub struct Model {
     /// A vertex this far behind an obstacle face (it went in between contact events) is still a
     /// contact of that face, and pushed back out [m].
     pub capture_depth: f64,
+    /// Surfaces of colliding bodies and the pairs of them (or one with itself) that collide.
+    pub collision_surfaces: CollisionSurfaces,
+    /// Separation [m] that surfaces keep between them (between bodies and within one): contacts
+    /// hold their gaps at this distance, and continuous detection stops motion at half of it.
+    pub thickness: f64,
 }
 
 impl Model {
@@ -205,7 +212,13 @@ pub struct ModelBuilder {
     loads: Loads,
     planes: Vec<PlaneCollider>,
     obstacles: Vec<Obstacle>,
+    /// Body pairs (a ≤ b) that do not collide with each other; (a, a): no self-collision.
+    no_collision: Vec<(usize, usize)>,
 }
+
+/// Surfaces (between bodies or within one) keep this fraction of the model's size between
+/// them: room for the error of the dense output between detections, still invisible.
+pub const THICKNESS_RELATIVE: f64 = 1e-4;
 
 /// Surface vertices within this fraction of the model's size of a collider count as touching
 /// it: far above rounding, far below anything visible.
@@ -239,6 +252,7 @@ impl ModelBuilder {
             loads: Loads::default(),
             planes: Vec::new(),
             obstacles: Vec::new(),
+            no_collision: Vec::new(),
         }
     }
 
@@ -389,6 +403,14 @@ impl ModelBuilder {
         check_material(&material, &format!("obstacle {k}"))?;
         self.obstacles.push(Obstacle::new(vertices, faces, material));
         Ok(self)
+    }
+
+    /// Switches collisions off between bodies a and b (a = b: the body's self-collision).
+    pub fn disable_collision(&mut self, a: usize, b: usize) -> Result<()> {
+        self.body_mut(a)?;
+        self.body_mut(b)?;
+        self.no_collision.push((a.min(b), a.max(b)));
+        Ok(())
     }
 
     /// Sets whether a body collides and its own contact material.
@@ -668,6 +690,8 @@ impl ModelBuilder {
                 }
             }
         }
+        let collision_surfaces = self.collision_surfaces(&surface_faces, &vertex_eliminated);
+        self.check_surfaces_apart(&collision_surfaces, &vertex_rest_x)?;
         Ok(Model {
             vertex_rest_x,
             tet_vertices,
@@ -695,6 +719,98 @@ impl ModelBuilder {
             collision_vertices,
             contact_gap: CONTACT_GAP_RELATIVE * extent,
             capture_depth: CAPTURE_DEPTH_RELATIVE * extent,
+            collision_surfaces,
+            thickness: THICKNESS_RELATIVE * extent,
         })
+    }
+
+    /// The surfaces of colliding bodies and which of their pairs collide. A body whose surface
+    /// is wholly pinned or prescribed is kept (others hit it) but never paired with itself.
+    fn collision_surfaces(&self, surface_faces: &[[u32; 3]], eliminated: &[bool]) -> CollisionSurfaces {
+        let mut surfaces = Vec::new();
+        for (bi, (body, mesh, _)) in self.bodies.iter().enumerate() {
+            if !body.collides {
+                continue;
+            }
+            let range = body.vertex_start..body.vertex_start + body.vertex_count;
+            let faces: Vec<[usize; 3]> = surface_faces.iter().map(|f| f.map(|i| i as usize)).filter(|f| range.contains(&f[0])).collect();
+            let tets = mesh.tet_vertices.iter().map(|t| t.map(|i| i + body.vertex_start));
+            surfaces.push(CollisionSurface::new(bi, faces).with_tets(tets));
+        }
+        // Bodies held together by a joint, attachment or distance touch there by design: they do
+        // not collide with each other (as in most engines), so contacts do not fight the joint.
+        let body_of = |v: usize| self.bodies.iter().position(|(b, _, _)| (b.vertex_start..b.vertex_start + b.vertex_count).contains(&v));
+        let mut joined = Vec::new();
+        for c in &self.constraints {
+            let (a, b) = match c.kind {
+                ConstraintKind::Joint { a, b } | ConstraintKind::Distance { a, b, .. } => (a, b),
+                ConstraintKind::Attach { vertex, host, .. } => (vertex, host[0]),
+                ConstraintKind::Plane { .. } | ConstraintKind::Line { .. } => continue,
+            };
+            if let (Some(a), Some(b)) = (body_of(a), body_of(b)) {
+                if a != b {
+                    joined.push((a.min(b), a.max(b)));
+                }
+            }
+        }
+        let mut pairs = Vec::new();
+        let moves = |s: &CollisionSurface| s.faces.iter().flatten().any(|&i| !eliminated[i]);
+        for (s, a) in surfaces.iter().enumerate() {
+            for (t, b) in surfaces.iter().enumerate().skip(s) {
+                let off = self.no_collision.contains(&(a.body, b.body)) || joined.contains(&(a.body, b.body));
+                if !off && (moves(a) || moves(b)) && (s != t || moves(a)) {
+                    pairs.push((s, t));
+                }
+            }
+        }
+        // Obstacles' surfaces, their vertices numbered after the model's: their vertices and
+        // edges against the moving bodies' faces and edges.
+        let bodies = surfaces.len();
+        let (mut fixed_points, mut fixed_owner) = (Vec::new(), Vec::new());
+        for (k, obstacle) in self.obstacles.iter().enumerate() {
+            let base = eliminated.len() + fixed_points.len();
+            fixed_points.extend_from_slice(&obstacle.vertices);
+            fixed_owner.extend(std::iter::repeat_n(k, obstacle.vertices.len()));
+            let t = surfaces.len();
+            let faces = obstacle.faces.iter().map(|f| f.map(|i| i + base - eliminated.len())).collect();
+            let mut surface = CollisionSurface::fixed(k, faces, &fixed_points);
+            surface.renumber(eliminated.len());
+            surfaces.push(surface);
+            pairs.extend((0..bodies).filter(|&s| moves(&surfaces[s])).map(|s| (s, t)));
+        }
+        CollisionSurfaces { surfaces, pairs, fixed_points, fixed_owner }
+    }
+
+    /// Rejects surfaces that start intersecting each other (or themselves), naming the bodies
+    /// and the triangles.
+    fn check_surfaces_apart(&self, surfaces: &CollisionSurfaces, x: &[Vec3]) -> Result<()> {
+        if surfaces.pairs.iter().all(|&(_, t)| surfaces.surfaces[t].fixed) {
+            return Ok(());
+        }
+        let (mut faces, mut group) = (Vec::new(), Vec::new());
+        // Bodies against bodies (obstacles are checked vertex by vertex, above).
+        for (s, surface) in surfaces.surfaces.iter().enumerate().filter(|(_, s)| !s.fixed) {
+            faces.extend_from_slice(&surface.faces);
+            group.extend(std::iter::repeat_n(s, surface.faces.len()));
+        }
+        let hits = intersecting_triangles(x, &faces, &group, |g, h| surfaces.pairs.contains(&(g, h)));
+        let Some(&(i, j)) = hits.first() else { return Ok(()) };
+        let describe = |k: usize| {
+            let (body, _) = self.locate(faces[k][0]);
+            let start = self.bodies[surfaces.surfaces[group[k]].body].0.vertex_start;
+            (body, faces[k].map(|v| v - start))
+        };
+        let ((body_i, tri_i), (body_j, tri_j)) = (describe(i), describe(j));
+        let what = if group[i] == group[j] {
+            format!("body '{body_i}' starts intersecting itself")
+        } else {
+            format!("bodies '{body_i}' and '{body_j}' start intersecting")
+        };
+        Err(GelatinaError::Model(format!(
+            "{what}: its surface triangle {tri_i:?} crosses {}triangle {tri_j:?} ({} intersecting triangle pairs in all); \
+             move the bodies apart, or switch their collisions off",
+            if group[i] == group[j] { String::new() } else { format!("'{body_j}' surface ") },
+            hits.len()
+        )))
     }
 }

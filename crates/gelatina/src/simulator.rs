@@ -13,7 +13,7 @@
 
 use std::sync::Arc;
 
-use crate::collision::{ccd, Aabb, CcdOptions, Contact, ContactSource, PairKind, PlaneCollider, APPROACH_SPEED};
+use crate::collision::{Contact, Detector};
 use crate::error::{GelatinaError, Result};
 use crate::force::{acceleration, elastic_energy, reactions, DynamicsWorkspace, StageFailure, PARALLEL_MIN_TETS};
 use crate::integrator::{
@@ -100,6 +100,8 @@ pub struct StepStats {
     pub min_step: f64,
     /// Largest accepted step [s].
     pub max_step: f64,
+    /// Wall time spent on collisions [s]: detection, impacts and contact forces.
+    pub collision_seconds: f64,
 }
 
 impl StepStats {
@@ -147,7 +149,8 @@ pub struct FrameConstraints {
     pub forces: Vec<Vec3>,
     /// Violation |h| [m] of each constraint.
     pub drift: Vec<f64>,
-    /// (vertex, force [N]) of each contact in force at the frame.
+    /// (vertex, force [N]) on each vertex that contacts in force push at the frame (a contact
+    /// between surfaces acts on the vertices of both primitives, weighted).
     pub contacts: Vec<(usize, Vec3)>,
 }
 
@@ -174,10 +177,9 @@ pub struct Simulator {
     event_dv: Vec<Vec3>,
     /// A step was cut short at a new contact: its impulses are due when the next step starts.
     pending_impact: bool,
-    /// (vertex, collider) of the contact that cut the last step short.
-    flagged: Option<(usize, ContactSource)>,
+    /// Contact detection (None without anything to collide with).
+    detector: Option<Detector>,
     next_contacts: Vec<Contact>,
-    in_contact: Vec<bool>,
     /// Impact impulses since the last frame was read: (vertex, impulse [N·s]).
     impulses: Vec<(usize, Vec3)>,
     scratch_y: Vec<f64>,
@@ -252,9 +254,8 @@ impl Simulator {
             event_force: vec![Vec3::zeros(); n],
             event_dv: vec![Vec3::zeros(); n],
             pending_impact: false,
-            flagged: None,
+            detector: Detector::active(&model).then(|| Detector::new(&model, &state.x)),
             next_contacts: Vec::new(),
-            in_contact: vec![false; n],
             impulses: Vec::new(),
             scratch_y: vec![0.0; 6 * n + AUDIT_COMPONENTS],
             model,
@@ -278,7 +279,7 @@ impl Simulator {
 
     /// Counters so far.
     pub fn stats(&self) -> StepStats {
-        self.stats
+        StepStats { collision_seconds: self.stats.collision_seconds + self.system.ws.contact_seconds, ..self.stats }
     }
 
     /// Time reached by the integrator [s] (at or past the last frame).
@@ -320,8 +321,11 @@ impl Simulator {
     }
 
     fn step(&mut self) -> Result<()> {
-        if self.has_colliders() {
+        if self.detector.is_some() {
+            // The contact forces of the evaluation inside are timed by the force loop itself.
+            let (start, solved) = (std::time::Instant::now(), self.system.ws.contact_seconds);
             self.update_contacts()?;
+            self.stats.collision_seconds += start.elapsed().as_secs_f64() - (self.system.ws.contact_seconds - solved);
         }
         while self.model.event_times.get(self.next_event).is_some_and(|&e| e <= self.t) {
             self.apply_event()?;
@@ -360,8 +364,10 @@ impl Simulator {
                     self.t_prev = self.t;
                     self.t = if lands_on_stop { barrier } else { self.t + h };
                     place_prescribed(&self.model, self.system.n, self.t, self.t_prev, &mut self.y);
-                    if self.has_colliders() {
+                    if self.detector.is_some() {
+                        let (start, solved) = (std::time::Instant::now(), self.system.ws.contact_seconds);
                         self.stop_at_new_contact()?;
+                        self.stats.collision_seconds += start.elapsed().as_secs_f64() - (self.system.ws.contact_seconds - solved);
                     }
                     self.stats.steps += 1;
                     self.stats.last_step = h;
@@ -394,86 +400,45 @@ impl Simulator {
         }
     }
 
-    fn has_colliders(&self) -> bool {
-        !(self.model.planes.is_empty() && self.model.obstacles.is_empty())
-    }
-
-    /// The contacts in force for the next step: colliding surface vertices within the contact gap
-    /// of a plane (or inside it), and the one that cut the last step short. When the set changes,
-    /// or impacts are due, the derivative is evaluated again (a step of zero length).
+    /// The contacts in force for the next step (see [`Detector::contacts`]). When the set
+    /// changes, or impacts are due, the derivative is evaluated again (a step of zero length).
     fn update_contacts(&mut self) -> Result<()> {
         let (model, n) = (self.model.clone(), self.system.n);
         let x: &[Vec3] = bytemuck::cast_slice(&self.y[..3 * n]);
-        self.next_contacts.clear();
-        for &(vertex, body) in &model.collision_vertices {
-            for (plane, p) in model.planes.iter().enumerate() {
-                let source = ContactSource::Plane(plane);
-                if p.gap(x[vertex]) <= model.contact_gap || self.flagged == Some((vertex, source)) {
-                    let material = p.material.combine(model.bodies[body].contact);
-                    self.next_contacts.push(Contact { vertex, source, surface: PlaneCollider { material, ..*p } });
-                }
-            }
-            for (k, obstacle) in model.obstacles.iter().enumerate() {
-                let flagged = match self.flagged {
-                    Some((v, ContactSource::Obstacle { obstacle: o, face })) if v == vertex && o == k => Some(face),
-                    _ => None,
-                };
-                let reach = model.contact_gap.max(model.capture_depth);
-                let Some(face) = flagged.or_else(|| obstacle.nearest_face(x[vertex], reach).map(|(f, _)| f)) else {
-                    continue;
-                };
-                // The face's plane is the tangent plane for the step. A vertex in front of it is a
-                // contact within the contact gap; one behind it (it went in between contact
-                // events) within the capture depth, to be pushed back out.
-                let [a, b, c] = obstacle.corners(face);
-                let normal = (b - a).cross(&(c - a)).normalize();
-                let gap = normal.dot(&(x[vertex] - a));
-                if flagged.is_none() && !(gap <= model.contact_gap && gap >= -model.capture_depth) {
-                    continue;
-                }
-                let material = obstacle.material.combine(model.bodies[body].contact);
-                let source = ContactSource::Obstacle { obstacle: k, face };
-                self.next_contacts.push(Contact { vertex, source, surface: PlaneCollider { point: a, normal, material } });
-            }
-        }
-        self.flagged = None;
+        let detector = self.detector.as_mut().expect("update_contacts runs with a detector");
+        detector.contacts(&model, x, &mut self.next_contacts);
         // A touching vertex that approaches needs an impulse, not only a contact force (which
         // would stop it only over the stabilization time, inside the collider).
         let v: &[Vec3] = bytemuck::cast_slice(&self.y[3 * n..6 * n]);
-        if self.next_contacts.iter().any(|c| c.surface.normal.dot(&v[c.vertex]) < -APPROACH_SPEED) {
+        if self.next_contacts.iter().any(|c| c.impacting(x, v)) {
             self.pending_impact = true;
         }
         let ws = &mut self.system.ws;
+        // The same pairs with (nearly) the same normals and weights keep their factorized
+        // Delassus block and the derivative already evaluated.
         let same = ws.contact.contacts.len() == self.next_contacts.len()
-            && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.same_pair(b));
-        if same && !self.pending_impact {
-            return Ok(());
-        }
+            && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.same_pair(b) && a.nearly_same_geometry(b));
         if !same {
-            for c in &ws.contact.contacts {
-                self.in_contact[c.vertex] = false;
-            }
             ws.contact.set_contacts(&self.next_contacts, &model.mass_solver, &mut ws.mass, n);
-            for c in &self.next_contacts {
-                self.in_contact[c.vertex] = true;
-            }
         }
-        if self.pending_impact {
-            self.pending_impact = false;
+        let impact = std::mem::take(&mut self.pending_impact);
+        if impact {
             let before = model.mass.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
             let (x, v) = self.y[..6 * n].split_at_mut(3 * n);
             let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
-            ws.contact.impact_impulses(&model.mass_solver, &mut ws.mass, v);
-            for (c, j) in ws.contact.contacts.iter().zip(&ws.contact.force) {
-                if *j != Vec3::zeros() {
-                    self.impulses.push((c.vertex, *j));
-                }
-            }
+            ws.contact.impact_impulses(x, &model.mass_solver, &mut ws.mass, v);
+            ws.contact.nodal_forces(&mut self.impulses);
             if !model.constraints.project_velocities(x, &model.mass_solver, &mut ws.constraints, v) {
                 return Err(GelatinaError::IntegrationFailed { time: self.t, reason: "the constraints are singular at an impact".into() });
             }
             let after = model.mass.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
             self.y[6 * n + AUDIT_CONTACT] += before - after;
+        }
+        // Whether each contact sticks or slides is decided here, for the whole step, so that the
+        // friction force is smooth within a step.
+        let friction_changed = ws.contact.classify_friction(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
+        if same && !impact && !friction_changed {
+            return Ok(());
         }
         let t = self.t;
         self.system.t_ref = t;
@@ -487,56 +452,21 @@ impl Simulator {
         Ok(())
     }
 
-    /// After an accepted step: if a colliding vertex that was not touching crossed a plane
-    /// (its gap, linear over the step, changes sign), the step ends at the earliest crossing,
-    /// with the state there from dense output; the impact is applied when the next step starts.
-    /// The step-size controller keeps its proposal: contacts do not reset it.
+    /// After an accepted step: if a contact not in force started during it (a vertex crossed a
+    /// plane, or continuous detection found a hit against an obstacle face or between surfaces,
+    /// with linear motion over the step), the step ends at the earliest one, with the state there
+    /// from dense output; the impact is applied when the next step starts. The step-size
+    /// controller keeps its proposal: contacts do not reset it.
     fn stop_at_new_contact(&mut self) -> Result<()> {
         let (model, n) = (self.model.clone(), self.system.n);
         let x0: &[Vec3] = bytemuck::cast_slice(&self.y_prev[..3 * n]);
         let x1: &[Vec3] = bytemuck::cast_slice(&self.y[..3 * n]);
-        let mut earliest: Option<(f64, usize, ContactSource)> = None;
-        for &(vertex, _) in &model.collision_vertices {
-            if self.in_contact[vertex] {
-                continue;
-            }
-            for (plane, p) in model.planes.iter().enumerate() {
-                let (g0, g1) = (p.gap(x0[vertex]), p.gap(x1[vertex]));
-                if g1 < 0.0 && g0 > 0.0 {
-                    let s = g0 / (g0 - g1);
-                    if earliest.is_none_or(|(e, _, _)| s < e) {
-                        earliest = Some((s, vertex, ContactSource::Plane(plane)));
-                    }
-                }
-            }
-        }
-        // Obstacle faces: continuous detection of the vertex moving over the step against each
-        // face near its path, approaching from the front.
-        let options = CcdOptions::default();
-        for &(vertex, _) in &model.collision_vertices {
-            if self.in_contact[vertex] {
-                continue;
-            }
-            let path = Aabb::around(&[x0[vertex], x1[vertex]], model.contact_gap);
-            for (k, obstacle) in model.obstacles.iter().enumerate() {
-                obstacle.for_each_near(&path, |face| {
-                    let [a, b, c] = obstacle.corners(face);
-                    if (b - a).cross(&(c - a)).dot(&(x0[vertex] - a)) <= 0.0 {
-                        return;
-                    }
-                    if let Some(s) = ccd(PairKind::VertexFace, &[x0[vertex], a, b, c], &[x1[vertex], a, b, c], &options) {
-                        if earliest.is_none_or(|(e, _, _)| s < e) {
-                            earliest = Some((s, vertex, ContactSource::Obstacle { obstacle: k, face }));
-                        }
-                    }
-                });
-            }
-        }
-        let Some((s, vertex, source)) = earliest else { return Ok(()) };
+        let detector = self.detector.as_mut().expect("stop_at_new_contact runs with a detector");
+        let Some((s, flag)) = detector.earliest_new_contact(&model, x0, x1) else { return Ok(()) };
+        detector.flagged = Some(flag);
         let h = self.t - self.t_prev;
         let t_c = self.t_prev + s * h;
         if t_c <= self.t_prev {
-            self.flagged = Some((vertex, source));
             self.pending_impact = true;
             return Ok(());
         }
@@ -549,7 +479,6 @@ impl Simulator {
         self.stats.rhs_evaluations += 1;
         self.t = t_c;
         self.stats.last_step = t_c - self.t_prev;
-        self.flagged = Some((vertex, source));
         self.pending_impact = true;
         Ok(())
     }
@@ -704,7 +633,8 @@ impl Simulator {
         let reactions = reactions(&self.model, self.frame_time, &x, &v, ws)
             .map_err(|e| GelatinaError::IntegrationFailed { time: self.frame_time, reason: describe(e, "the frame") })?;
         let set = &self.model.constraints;
-        let contacts = ws.contact.contacts.iter().zip(&ws.contact.force).map(|(c, f)| (c.vertex, *f)).collect();
+        let mut contacts = Vec::new();
+        ws.contact.nodal_forces(&mut contacts);
         Ok(FrameConstraints { reactions, forces: set.primary_forces(&ws.constraints), drift: set.drift(&ws.constraints), contacts })
     }
 

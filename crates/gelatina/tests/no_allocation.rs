@@ -52,8 +52,14 @@ fn allocations_while_stepping(model: Arc<gelatina::Model>, kind: IntegratorKind)
 fn stepping_allocates_nothing() {
     // One test function, so that no other test allocates while we count.
     for kind in [IntegratorKind::Rkf45, IntegratorKind::Dopri5] {
-        // Small model: sequential loop, Cholesky mass solve.
-        let small = common::hanging_torus(common::torus_material().with_viscosity(1.0, 1.0).unwrap());
+        // Small model: sequential loop, Cholesky mass solve; self-collision on, so that contact
+        // detection (refits, broad phase, CCD) runs at every step.
+        let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+        let material = common::torus_material().with_viscosity(1.0, 1.0).unwrap();
+        let body = b.add_body("torus", gelatina::mesh::torus(&gelatina::mesh::TorusParams::default()).unwrap(), material).unwrap();
+        b.pin(body, &[0]).unwrap();
+        let small = Arc::new(b.finalize().unwrap());
+        assert!(!small.collision_surfaces.pairs.is_empty());
         assert_eq!(allocations_while_stepping(small, kind), 0, "{kind:?}, torus");
     }
     // Every kind of constraint and external force, with events (a linear path, an impulse).

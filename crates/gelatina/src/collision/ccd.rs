@@ -39,7 +39,7 @@ impl Default for CcdOptions {
 }
 
 /// Which pair of primitives a query is about.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PairKind {
     /// Points: vertex, then the face's three corners.
     VertexFace,

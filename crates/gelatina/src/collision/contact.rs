@@ -1,22 +1,26 @@
-//! Contact response against static colliders (DESIGN §9): impulses through the mass matrix at
-//! impacts, and unilateral constraint forces with Coulomb friction while contacts stay closed.
+//! Contact response (DESIGN §9): impulses through the mass matrix at impacts, and unilateral
+//! constraint forces with Coulomb friction while contacts stay closed.
 //!
-//! A contact is a free surface vertex i on a plane (normal n). The mass is scalar per
-//! coordinate, so a force f on vertex i changes the acceleration of vertex j by `W_ji f` with
-//! `W = M_ff⁻¹`: the Delassus operator of the contacts is the block of W among their vertices
-//! (each column computed once by a mass solve and cached). Both levels are solved together for
-//! all contacts by projected Gauss–Seidel, a small complementarity problem:
+//! A contact is a point of a body surface against a static collider (one vertex, weight 1), or
+//! a vertex–face or edge–edge pair between two surfaces: its relative position is
+//! `u = Σ w_i x_i` (the vertex minus the face point at barycentrics (α, β, γ), or the points at
+//! (s, t) of two edges: Σ w_i = 0, so contact forces conserve momentum) and its gap
+//! `g = n·u − offset` along the normal n, both fixed for the step. A force f at the contact acts
+//! as `w_i f` on each of its vertices. The mass is scalar per coordinate, so with `W = M_ff⁻¹`
+//! the Delassus operator between contacts k and l is the scalar `D_kl = Σ_ij w_ki w_lj W_ij`
+//! (columns of W computed once per vertex by a mass solve, and cached). Both levels are solved
+//! together for all contacts by projected Gauss–Seidel, a small complementarity problem:
 //!
-//! - impacts (velocities): `j_n ≥ 0`, `v_n⁺ ≥ −e v_n⁻` (e = 0 below `RESTING_SPEED`), tangential
-//!   impulse towards zero slip within `μ_k j_n`; then `Δv = M⁻¹ Σ j`;
-//! - closed contacts (accelerations): `f_n ≥ 0`, `a_n + 2ζω ġ + ω² g ≥ 0` (drift stabilized as for
-//!   bilateral constraints), complementary; sliding contacts feel `μ_k f_n` against their slip,
-//!   sticking ones a tangential force within `μ_s f_n` that drives the slip to zero; then
-//!   `Δa = M⁻¹ Σ f`. A contact that would pull gets `f_n = 0`: it is released.
+//! - impacts (velocities): `j_n ≥ 0`, `u̇_n⁺ ≥ −e u̇_n⁻` (e = 0 below `RESTING_SPEED`), tangential
+//!   impulse towards zero slip within `μ_k j_n`; then `Δv = M⁻¹ Gᵀ j`;
+//! - closed contacts (accelerations): `f_n ≥ 0`, `ü_n + 2ζω ġ + ω² g ≥ 0` (drift stabilized as
+//!   for bilateral constraints), complementary; sliding contacts feel `μ_k f_n` against their
+//!   slip, sticking ones a tangential force within `μ_s f_n` that drives the slip to zero; then
+//!   `Δa = M⁻¹ Gᵀ f`. A contact that would pull gets `f_n = 0`: it is released.
 
 use std::collections::HashMap;
 
-use super::plane::PlaneCollider;
+use super::plane::ContactMaterial;
 use crate::mass::{MassSolveWorkspace, MassSolver};
 use crate::Vec3;
 
@@ -24,7 +28,7 @@ use crate::Vec3;
 pub const PGS_SWEEPS: usize = 40;
 /// A sweep whose largest change of force (or impulse) is below this fraction of the largest
 /// value ends the iteration early.
-const PGS_TOLERANCE: f64 = 1e-10;
+const PGS_TOLERANCE: f64 = 1e-7;
 /// Normal approach speed [m/s] below which an impact is perfectly inelastic: slow contacts come
 /// to rest instead of bouncing forever with ever smaller bounces (Zeno).
 pub const RESTING_SPEED: f64 = 0.1;
@@ -32,10 +36,16 @@ pub const RESTING_SPEED: f64 = 0.1;
 /// below [`RESTING_SPEED`]): contact forces alone would stop it only over the stabilization
 /// time, about a millimetre deep at 0.1 m/s.
 pub const APPROACH_SPEED: f64 = 1e-3;
-/// Slip speed [m/s] below which a closed contact is sticking (static friction).
+/// Slip speed [m/s] below which a sliding contact starts sticking (static friction).
 pub const STICK_SPEED: f64 = 1e-4;
+/// Slip speed [m/s] above which a sticking contact starts sliding (its static friction could not
+/// hold it): ten times [`STICK_SPEED`], so that contacts do not flip at every step.
+pub const SLIP_SPEED: f64 = 1e-3;
 /// Rate [1/s] at which a sticking contact's slip is driven to zero.
 pub const STICK_RATE: f64 = 50.0;
+/// A contact between surfaces takes its new normal and weights when they moved by more than
+/// this (a unit normal's change, a weight's change) since they were last set.
+pub const GEOMETRY_REFRESH: f64 = 1e-6;
 /// Drift stabilization of closed contacts: ω [rad/s] and ζ, as `Baumgarte::default`.
 pub const CONTACT_FREQUENCY: f64 = 50.0;
 /// See [`CONTACT_FREQUENCY`].
@@ -53,24 +63,85 @@ pub enum ContactSource {
         /// The face's index.
         face: usize,
     },
+    /// A surface vertex (first) against a surface face (the other three), between bodies or
+    /// within one.
+    VertexFace,
+    /// Two surface edges (the first two vertices, then the other two).
+    EdgeEdge,
 }
 
-/// A free surface vertex touching a collider, with the collider's tangent plane there (fixed
-/// for the step: the plane itself, or the obstacle face's plane at the nearest point).
+/// A contact, with its normal and weights fixed for the step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Contact {
-    /// Global vertex index.
-    pub vertex: usize,
+    /// Global vertex indices (a static collider's contact repeats its one vertex).
+    pub vertices: [usize; 4],
+    /// Weight of each vertex in the relative position (zero for the repeats).
+    pub weights: [f64; 4],
+    /// Unit normal, pointing to where the first primitive may go.
+    pub normal: Vec3,
+    /// The gap is `normal·u − offset` [m].
+    pub offset: f64,
+    /// At or below this gap [m] the contact touches: impacts and contact forces act on it.
+    /// Above it (within reach, not touching yet) nothing does; continuous detection watches it.
+    pub touch: f64,
+    /// The combined contact material.
+    pub material: ContactMaterial,
     /// What it touches.
     pub source: ContactSource,
-    /// The tangent plane and the combined contact material.
-    pub surface: PlaneCollider,
 }
 
 impl Contact {
+    /// A vertex against a static collider's tangent plane (through `point`, unit `normal`).
+    pub fn static_collider(
+        vertex: usize,
+        point: Vec3,
+        normal: Vec3,
+        touch: f64,
+        material: ContactMaterial,
+        source: ContactSource,
+    ) -> Contact {
+        Contact { vertices: [vertex; 4], weights: [1.0, 0.0, 0.0, 0.0], normal, offset: normal.dot(&point), touch, material, source }
+    }
+
+    /// Whether the contact touches at positions `x` and approaches at velocities `v` faster
+    /// than [`APPROACH_SPEED`]: an impact is due.
+    pub fn impacting(&self, x: &[Vec3], v: &[Vec3]) -> bool {
+        self.gap(x) <= self.touch && self.normal.dot(&self.relative(v)) < -APPROACH_SPEED
+    }
+
     /// Whether two contacts are the same pair.
     pub fn same_pair(&self, other: &Contact) -> bool {
-        self.vertex == other.vertex && self.source == other.source
+        self.vertices == other.vertices && self.source == other.source
+    }
+
+    /// Whether `other` (the same pair) has a normal and weights close enough to this one's that
+    /// the contact may keep them for another step.
+    pub fn nearly_same_geometry(&self, other: &Contact) -> bool {
+        (self.normal - other.normal).norm() <= GEOMETRY_REFRESH
+            && self.weights.iter().zip(&other.weights).all(|(a, b)| (a - b).abs() <= GEOMETRY_REFRESH)
+    }
+
+    /// `Σ w_i values_i`: the relative position (or velocity, acceleration).
+    #[inline]
+    pub fn relative(&self, values: &[Vec3]) -> Vec3 {
+        let mut u = Vec3::zeros();
+        for (&i, &w) in self.vertices.iter().zip(&self.weights) {
+            if w != 0.0 {
+                u += values[i] * w;
+            }
+        }
+        u
+    }
+
+    /// Signed gap [m] at positions `x`.
+    #[inline]
+    pub fn gap(&self, x: &[Vec3]) -> f64 {
+        self.normal.dot(&self.relative(x)) - self.offset
+    }
+
+    /// The vertices with non-zero weight, with their weights.
+    pub fn terms(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.vertices.iter().zip(&self.weights).filter(|(_, &w)| w != 0.0).map(|(&i, &w)| (i, w))
     }
 }
 
@@ -81,8 +152,22 @@ pub struct ContactWorkspace {
     pub contacts: Vec<Contact>,
     /// Force (or, after an impact, impulse) of each contact from the last solve [N or N·s].
     pub force: Vec<Vec3>,
+    /// Whether each contact sticks (static friction) for the current step.
+    sticking: Vec<bool>,
+    /// The slip direction of each sliding contact, fixed for the current step.
+    slip_direction: Vec<Vec3>,
     columns: HashMap<usize, Vec<f64>>,
-    w: Vec<f64>,
+    /// The Delassus operator by rows, its non-zeros only (contacts on different bodies do not
+    /// couple: the inverse mass has no entries between bodies): (column, D_kl).
+    coupling_start: Vec<usize>,
+    coupling: Vec<(usize, f64)>,
+    /// D_kk.
+    diag: Vec<f64>,
+    /// Scratch of a solve: the least normal value of each contact, and its current value.
+    target: Vec<f64>,
+    values: Vec<Vec3>,
+    /// `force` holds impulses (the last solve was an impact): no warm start for forces.
+    holds_impulses: bool,
     scatter: Vec<Vec3>,
     response: Vec<Vec3>,
     base: Vec<Vec3>,
@@ -96,54 +181,80 @@ impl ContactWorkspace {
         self.contacts.extend_from_slice(contacts);
         self.force.resize(contacts.len(), Vec3::zeros());
         self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
+        self.sticking.clear();
+        self.sticking.resize(contacts.len(), false);
+        self.slip_direction.resize(contacts.len(), Vec3::zeros());
         if self.scatter.len() != n {
             self.scatter = vec![Vec3::zeros(); n];
             self.response = vec![Vec3::zeros(); n];
         }
-        for c in contacts {
-            if !self.columns.contains_key(&c.vertex) {
-                self.scatter[c.vertex] = Vec3::new(1.0, 0.0, 0.0);
+        for &vertex in contacts.iter().flat_map(|c| &c.vertices) {
+            if let std::collections::hash_map::Entry::Vacant(entry) = self.columns.entry(vertex) {
+                self.scatter[vertex] = Vec3::new(1.0, 0.0, 0.0);
                 solver.solve(&self.scatter, &mut self.response, mass_ws);
-                self.scatter[c.vertex] = Vec3::zeros();
-                self.columns.insert(c.vertex, self.response.iter().map(|r| r.x).collect());
+                self.scatter[vertex] = Vec3::zeros();
+                entry.insert(self.response.iter().map(|r| r.x).collect());
             }
         }
         let m = contacts.len();
-        self.w.resize(m * m, 0.0);
+        self.coupling_start.clear();
+        self.coupling.clear();
+        self.diag.clear();
         for (k, ck) in contacts.iter().enumerate() {
-            let column = &self.columns[&ck.vertex];
+            self.coupling_start.push(self.coupling.len());
             for (l, cl) in contacts.iter().enumerate() {
-                self.w[k * m + l] = column[cl.vertex];
+                let mut d = 0.0;
+                for (j, w_j) in cl.terms() {
+                    let column = &self.columns[&j];
+                    d += w_j * ck.terms().map(|(i, w_i)| w_i * column[i]).sum::<f64>();
+                }
+                if d != 0.0 {
+                    self.coupling.push((l, d));
+                }
+                if k == l {
+                    self.diag.push(d);
+                }
             }
         }
+        self.coupling_start.push(self.coupling.len());
         self.base.resize(m, Vec3::zeros());
+        self.target.resize(m, 0.0);
     }
 
-    /// `Σ_{l≠k} W_kl f_l`: what the other `m − 1` contacts' forces do at contact k.
-    fn coupled(&self, m: usize, k: usize) -> Vec3 {
-        let mut sum = Vec3::zeros();
-        for l in (0..m).filter(|&l| l != k) {
-            sum += self.force[l] * self.w[k * m + l];
-        }
-        sum
-    }
-
-    /// Projected Gauss–Seidel on the current contacts. `base[k]` is the velocity (or
-    /// acceleration) of contact k's vertex without contact forces; `target_n(k)` the least normal
-    /// component allowed; `tangential(k, value)` returns the tangential force that the contact
-    /// takes given its tangential value without it and its normal force.
-    fn pgs(&mut self, contacts: &[Contact], target_n: &dyn Fn(usize) -> f64, tangential: &dyn Fn(usize, Vec3, f64, f64) -> Vec3) {
+    /// Projected Gauss–Seidel on the current contacts, warm-started from the last forces.
+    /// `base[k]` is the relative velocity (or acceleration) of contact k without contact
+    /// forces, `target[k]` the least normal component allowed; `tangential(k, value_t, f_n,
+    /// D_kk)` returns the tangential force that the contact takes given its tangential value
+    /// without it and its normal force. The contacts' values are kept up to date as each force
+    /// changes (one sparse row of D per update).
+    fn pgs(&mut self, contacts: &[Contact], tangential: impl Fn(usize, Vec3, f64, f64) -> Vec3) {
         let m = contacts.len();
+        self.values.clear();
+        self.values.extend_from_slice(&self.base[..m]);
+        for l in 0..m {
+            let f = self.force[l];
+            if f != Vec3::zeros() {
+                for &(k, d) in &self.coupling[self.coupling_start[l]..self.coupling_start[l + 1]] {
+                    self.values[k] += f * d;
+                }
+            }
+        }
         for _ in 0..PGS_SWEEPS {
             let (mut change, mut largest) = (0.0f64, 0.0f64);
             for (k, c) in contacts.iter().enumerate() {
-                let n = c.surface.normal;
-                let w_kk = self.w[k * m + k];
-                let value = self.base[k] + self.coupled(m, k);
-                let f_n = ((target_n(k) - n.dot(&value)) / w_kk).max(0.0);
+                let n = c.normal;
+                let w_kk = self.diag[k];
+                let value = self.values[k] - self.force[k] * w_kk;
+                let f_n = ((self.target[k] - n.dot(&value)) / w_kk).max(0.0);
                 let value_t = value - n * n.dot(&value);
                 let f = n * f_n + tangential(k, value_t, f_n, w_kk);
-                change = change.max((f - self.force[k]).norm());
+                let delta = f - self.force[k];
+                if delta != Vec3::zeros() {
+                    for &(l, d) in &self.coupling[self.coupling_start[k]..self.coupling_start[k + 1]] {
+                        self.values[l] += delta * d;
+                    }
+                }
+                change = change.max(delta.norm());
                 largest = largest.max(f.norm());
                 self.force[k] = f;
             }
@@ -156,15 +267,40 @@ impl ContactWorkspace {
     /// Adds `M⁻¹ Σ f` to `values` (accelerations or velocities).
     fn apply(&mut self, solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, values: &mut [Vec3]) {
         for (c, f) in self.contacts.iter().zip(&self.force) {
-            self.scatter[c.vertex] += f;
+            for (i, w) in c.terms() {
+                self.scatter[i] += f * w;
+            }
         }
         solver.solve(&self.scatter, &mut self.response, mass_ws);
         for (v, r) in values.iter_mut().zip(&self.response) {
             *v += r;
         }
         for c in &self.contacts {
-            self.scatter[c.vertex] = Vec3::zeros();
+            for (i, _) in c.terms() {
+                self.scatter[i] = Vec3::zeros();
+            }
         }
+    }
+
+    /// Decides for each contact whether it sticks or slides during the next step, at velocities
+    /// `v`, and fixes the direction of sliding: both stay the same within a step, so that the
+    /// friction force is smooth there (a slip direction that turns or reverses inside a step
+    /// would make the error estimate reject it over and over). A sliding contact sticks once its
+    /// slip is below [`STICK_SPEED`], a sticking one slides once above [`SLIP_SPEED`]. Returns
+    /// whether any contact changed.
+    pub fn classify_friction(&mut self, v: &[Vec3]) -> bool {
+        let mut changed = false;
+        for ((c, sticking), direction) in self.contacts.iter().zip(&mut self.sticking).zip(&mut self.slip_direction) {
+            let u = c.relative(v);
+            let slip = u - c.normal * c.normal.dot(&u);
+            let speed = slip.norm();
+            let stick = if *sticking { speed <= SLIP_SPEED } else { speed <= STICK_SPEED };
+            let new_direction = if stick { Vec3::zeros() } else { slip / speed };
+            changed |= stick != *sticking || new_direction != *direction;
+            *sticking = stick;
+            *direction = new_direction;
+        }
+        changed
     }
 
     /// Contact forces on the closed contacts at state (x, v) with accelerations `a` (every other
@@ -175,54 +311,88 @@ impl ContactWorkspace {
         }
         let (omega, zeta) = (CONTACT_FREQUENCY, CONTACT_DAMPING_RATIO);
         for (b, c) in self.base.iter_mut().zip(&self.contacts) {
-            *b = a[c.vertex];
+            *b = c.relative(a);
         }
-        // Moved out so that the closures can read them while the solve writes the forces.
+        if std::mem::take(&mut self.holds_impulses) {
+            self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
+        }
+        for (t, c) in self.target.iter_mut().zip(&self.contacts) {
+            // A contact not touching takes no force: holding its gap on the stabilization curve
+            // would push a separating pair apart (positive work) or hold one hovering.
+            let gap = c.gap(x);
+            *t = if gap <= c.touch { -2.0 * zeta * omega * c.normal.dot(&c.relative(v)) - omega * omega * gap } else { f64::NEG_INFINITY };
+        }
+        // Moved out so that the closure can read them while the solve writes the forces.
         let contacts = std::mem::take(&mut self.contacts);
-        let target = |k: usize| {
-            let c = contacts[k];
-            let (g, g_dot) = (c.surface.gap(x[c.vertex]), c.surface.normal.dot(&v[c.vertex]));
-            -2.0 * zeta * omega * g_dot - omega * omega * g
-        };
+        let (sticking, slip_direction) = (std::mem::take(&mut self.sticking), std::mem::take(&mut self.slip_direction));
         let tangential = |k: usize, a_t: Vec3, f_n: f64, w_kk: f64| {
-            let c = contacts[k];
-            let n = c.surface.normal;
-            let slip = v[c.vertex] - n * n.dot(&v[c.vertex]);
-            let speed = slip.norm();
-            if speed > STICK_SPEED {
-                -slip * (c.surface.material.kinetic_friction * f_n / speed)
+            let c = &contacts[k];
+            let (n, u) = (c.normal, c.relative(v));
+            let slip = u - n * n.dot(&u);
+            if !sticking[k] && slip.dot(&slip_direction[k]) > 0.0 {
+                -slip_direction[k] * (c.material.kinetic_friction * f_n)
             } else {
-                // The force that would bring the slip to rest at STICK_RATE, within the cone.
-                within_cone(-(a_t + slip * STICK_RATE) / w_kk, c.surface.material.static_friction * f_n)
+                // Sticking, or a slide that came to rest within the step (kinetic friction
+                // along the step's direction would drive it backwards): the force that brings
+                // the slip to rest at STICK_RATE, within the cone.
+                let limit = if sticking[k] { c.material.static_friction } else { c.material.kinetic_friction };
+                within_cone(-(a_t + slip * STICK_RATE) / w_kk, limit * f_n)
             }
         };
-        self.pgs(&contacts, &target, &tangential);
+        self.pgs(&contacts, tangential);
         self.contacts = contacts;
+        self.sticking = sticking;
+        self.slip_direction = slip_direction;
         self.apply(solver, mass_ws, a);
-        self.contacts.iter().zip(&self.force).map(|(c, f)| f.dot(&v[c.vertex])).sum()
+        self.contacts.iter().zip(&self.force).map(|(c, f)| f.dot(&c.relative(v))).sum()
     }
 
-    /// Impact impulses on the closed contacts at velocities `v`, applied to `v` (the caller
+    /// The force (or impulse) of the last solve on each vertex it acts on, `w_i f` summed over
+    /// the contacts, appended to `out` as (vertex, force).
+    pub fn nodal_forces(&self, out: &mut Vec<(usize, Vec3)>) {
+        let start = out.len();
+        for (c, f) in self.contacts.iter().zip(&self.force) {
+            if *f != Vec3::zeros() {
+                out.extend(c.terms().map(|(i, w)| (i, f * w)));
+            }
+        }
+        out[start..].sort_unstable_by_key(|&(i, _)| i);
+        let mut merged = start;
+        for k in start..out.len() {
+            if merged > start && out[merged - 1].0 == out[k].0 {
+                let f = out[k].1;
+                out[merged - 1].1 += f;
+            } else {
+                out[merged] = out[k];
+                merged += 1;
+            }
+        }
+        out.truncate(merged);
+    }
+
+    /// Impact impulses on the touching contacts at positions `x` and velocities `v`, applied to `v` (the caller
     /// accounts for the kinetic energy they remove). Contacts that separate get no impulse.
-    pub fn impact_impulses(&mut self, solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, v: &mut [Vec3]) {
+    pub fn impact_impulses(&mut self, x: &[Vec3], solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, v: &mut [Vec3]) {
         if self.contacts.is_empty() {
             return;
         }
         for (b, c) in self.base.iter_mut().zip(&self.contacts) {
-            *b = v[c.vertex];
+            *b = c.relative(v);
         }
+        for (t, (c, u)) in self.target.iter_mut().zip(self.contacts.iter().zip(&self.base)) {
+            let vn = c.normal.dot(u);
+            let e = if -vn > RESTING_SPEED { c.material.restitution } else { 0.0 };
+            // Approaching contacts leave at e times their speed; the others must not approach;
+            // those not touching yet take no impulse (continuous detection watches them).
+            *t = if c.gap(x) <= c.touch { (-e * vn).max(0.0) } else { f64::NEG_INFINITY };
+        }
+        // An impact starts from no impulse (the last forces are of another kind).
+        self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
         let contacts = std::mem::take(&mut self.contacts);
-        let before: Vec<f64> = contacts.iter().map(|c| c.surface.normal.dot(&v[c.vertex])).collect();
-        let target = |k: usize| {
-            let vn = before[k];
-            let e = if -vn > RESTING_SPEED { contacts[k].surface.material.restitution } else { 0.0 };
-            // Approaching contacts leave at e times their speed; the others must not approach.
-            (-e * vn).max(0.0)
-        };
-        let tangential =
-            |k: usize, v_t: Vec3, j_n: f64, w_kk: f64| within_cone(-v_t / w_kk, contacts[k].surface.material.kinetic_friction * j_n);
-        self.pgs(&contacts, &target, &tangential);
+        let tangential = |k: usize, v_t: Vec3, j_n: f64, w_kk: f64| within_cone(-v_t / w_kk, contacts[k].material.kinetic_friction * j_n);
+        self.pgs(&contacts, tangential);
         self.contacts = contacts;
+        self.holds_impulses = true;
         self.apply(solver, mass_ws, v);
     }
 }

@@ -1,14 +1,22 @@
 //! Collisions (DESIGN §9): distances and continuous detection between surface primitives,
 //! static plane colliders, and contact response through the mass matrix.
 
+mod bvh;
 mod ccd;
 mod contact;
+mod detector;
 mod distance;
+mod intersection;
 mod obstacle;
 mod plane;
+mod surfaces;
 
+pub use bvh::{Aabb, Bvh};
 pub use ccd::{ccd, ccd_counted, CcdOptions, PairKind, MAX_ITERATIONS, ROUNDING_FLOOR};
 pub use contact::{Contact, ContactSource, ContactWorkspace, APPROACH_SPEED, PGS_SWEEPS, RESTING_SPEED, STICK_SPEED};
-pub use distance::{point_segment_sq, point_triangle_sq, segment_segment_sq};
-pub use obstacle::{Aabb, Obstacle};
-pub use plane::{BodyContact, ContactMaterial, PlaneCollider};
+pub use detector::{Detector, Flag};
+pub use distance::{point_segment_sq, point_triangle, point_triangle_sq, segment_segment, segment_segment_sq};
+pub use intersection::{intersecting_triangles, triangles_intersect};
+pub use obstacle::Obstacle;
+pub use plane::{BodyContact, ContactMaterial, PlaneCollider, DEFAULT_BODY_FRICTION};
+pub use surfaces::{Candidate, CollisionSurface, CollisionSurfaces, SurfaceWorkspace};

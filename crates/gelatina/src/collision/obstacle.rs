@@ -1,55 +1,9 @@
 //! Static triangle-mesh obstacles, with a bounding-volume hierarchy over their faces.
 
+use super::bvh::{Aabb, Bvh};
 use super::distance::point_triangle_sq;
 use super::plane::ContactMaterial;
 use crate::Vec3;
-
-/// Faces per leaf of the hierarchy.
-const LEAF_FACES: usize = 4;
-
-/// An axis-aligned box.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Aabb {
-    /// Lower corner [m].
-    pub lo: Vec3,
-    /// Upper corner [m].
-    pub hi: Vec3,
-}
-
-impl Aabb {
-    /// The box around `points`, grown by `margin` on every side.
-    pub fn around(points: &[Vec3], margin: f64) -> Aabb {
-        let mut b = Aabb { lo: Vec3::repeat(f64::INFINITY), hi: Vec3::repeat(f64::NEG_INFINITY) };
-        for p in points {
-            b.lo = b.lo.inf(p);
-            b.hi = b.hi.sup(p);
-        }
-        Aabb { lo: b.lo - Vec3::repeat(margin), hi: b.hi + Vec3::repeat(margin) }
-    }
-
-    fn union(&self, o: &Aabb) -> Aabb {
-        Aabb { lo: self.lo.inf(&o.lo), hi: self.hi.sup(&o.hi) }
-    }
-
-    /// Whether the boxes overlap (touching counts).
-    pub fn overlaps(&self, o: &Aabb) -> bool {
-        (0..3).all(|k| self.lo[k] <= o.hi[k] && o.lo[k] <= self.hi[k])
-    }
-}
-
-#[derive(Debug, Clone)]
-enum Node {
-    Leaf { bounds: Aabb, faces: Vec<usize> },
-    Inner { bounds: Aabb, children: Box<[Node; 2]> },
-}
-
-impl Node {
-    fn bounds(&self) -> &Aabb {
-        match self {
-            Node::Leaf { bounds, .. } | Node::Inner { bounds, .. } => bounds,
-        }
-    }
-}
 
 /// A fixed triangle mesh that bodies collide with (outward normals point to the free side).
 #[derive(Debug, Clone)]
@@ -60,16 +14,16 @@ pub struct Obstacle {
     pub faces: Vec<[usize; 3]>,
     /// Contact behaviour.
     pub material: ContactMaterial,
-    root: Node,
+    boxes: Vec<Aabb>,
+    bvh: Bvh,
 }
 
 impl Obstacle {
-    /// An obstacle from a triangle mesh (built once: the hierarchy splits faces at the median of
-    /// their centroids along the longest axis).
+    /// An obstacle from a triangle mesh (its faces' hierarchy is built once).
     pub fn new(vertices: Vec<Vec3>, faces: Vec<[usize; 3]>, material: ContactMaterial) -> Obstacle {
         let boxes: Vec<Aabb> = faces.iter().map(|f| Aabb::around(&f.map(|i| vertices[i]), 0.0)).collect();
-        let root = build(&boxes, (0..faces.len()).collect());
-        Obstacle { vertices, faces, material, root }
+        let bvh = Bvh::new(&boxes);
+        Obstacle { vertices, faces, material, boxes, bvh }
     }
 
     /// The corners of a face.
@@ -78,17 +32,8 @@ impl Obstacle {
     }
 
     /// Calls `f(face)` for every face whose box overlaps `query`.
-    pub fn for_each_near(&self, query: &Aabb, mut f: impl FnMut(usize)) {
-        let mut stack = vec![&self.root];
-        while let Some(node) = stack.pop() {
-            if !node.bounds().overlaps(query) {
-                continue;
-            }
-            match node {
-                Node::Leaf { faces, .. } => faces.iter().for_each(|&face| f(face)),
-                Node::Inner { children, .. } => stack.extend(children.iter()),
-            }
-        }
+    pub fn for_each_near(&self, query: &Aabb, f: impl FnMut(usize)) {
+        self.bvh.for_each_overlapping(query, &self.boxes, f);
     }
 
     /// The nearest face within `max_distance` of `p`, with its squared distance.
@@ -103,26 +48,6 @@ impl Obstacle {
         });
         best
     }
-}
-
-fn build(boxes: &[Aabb], mut faces: Vec<usize>) -> Node {
-    let bounds = faces.iter().map(|&f| boxes[f]).reduce(|a, b| a.union(&b)).unwrap_or(Aabb { lo: Vec3::zeros(), hi: Vec3::zeros() });
-    if faces.len() <= LEAF_FACES {
-        return Node::Leaf { bounds, faces };
-    }
-    let extent = bounds.hi - bounds.lo;
-    let axis = if extent.x >= extent.y && extent.x >= extent.z {
-        0
-    } else if extent.y >= extent.z {
-        1
-    } else {
-        2
-    };
-    let centre = |f: usize| boxes[f].lo[axis] + boxes[f].hi[axis];
-    let mid = faces.len() / 2;
-    faces.select_nth_unstable_by(mid, |&a, &b| centre(a).total_cmp(&centre(b)));
-    let right = faces.split_off(mid);
-    Node::Inner { bounds, children: Box::new([build(boxes, faces), build(boxes, right)]) }
 }
 
 #[cfg(test)]

@@ -22,6 +22,24 @@ pub struct BodyContact {
     pub restitution: Option<f64>,
 }
 
+/// Friction between two bodies when neither gives its own (as a plane's default).
+pub const DEFAULT_BODY_FRICTION: f64 = 0.5;
+
+impl BodyContact {
+    /// The material between two bodies: friction by the geometric mean of those given (one
+    /// given is used alone; none, [`DEFAULT_BODY_FRICTION`]), restitution the larger given (none,
+    /// zero).
+    pub fn between(a: BodyContact, b: BodyContact) -> ContactMaterial {
+        let friction = match (a.friction, b.friction) {
+            (Some(fa), Some(fb)) => (fa * fb).sqrt(),
+            (Some(f), None) | (None, Some(f)) => f,
+            (None, None) => DEFAULT_BODY_FRICTION,
+        };
+        let restitution = a.restitution.unwrap_or(0.0).max(b.restitution.unwrap_or(0.0));
+        ContactMaterial { static_friction: friction, kinetic_friction: friction, restitution }
+    }
+}
+
 impl ContactMaterial {
     /// Combines a collider's material with a body's: friction by the geometric mean,
     /// restitution by the larger (as Box2D and most engines do); what the body leaves out is the

@@ -65,6 +65,8 @@ pub struct DynamicsWorkspace {
     pub constraints: ConstraintWorkspace,
     /// The contacts in force and their last forces.
     pub contact: ContactWorkspace,
+    /// Wall time spent solving for contact forces so far [s].
+    pub contact_seconds: f64,
     /// Positions and velocities with the prescribed vertices' set from their paths.
     x: Vec<Vec3>,
     v: Vec<Vec3>,
@@ -85,6 +87,7 @@ impl DynamicsWorkspace {
             mass: model.mass_solver.workspace(),
             constraints: model.constraints.workspace(&model.mass_solver),
             contact: ContactWorkspace::default(),
+            contact_seconds: 0.0,
             x: sized(prescribed),
             v: sized(prescribed),
             rhs: sized(prescribed),
@@ -169,7 +172,9 @@ fn accelerate(
         // Contacts see the constrained accelerations; a second constraint pass then restores the
         // joints exactly (with contacts, the two are coupled by this splitting, not solved as one
         // complementarity problem).
+        let start = std::time::Instant::now();
         powers.contact = ws.contact.resting_forces(x, v, &model.mass_solver, &mut ws.mass, a);
+        ws.contact_seconds += start.elapsed().as_secs_f64();
         if !model.constraints.is_empty() {
             let cws = &mut ws.constraints;
             cws.first_pass.copy_from_slice(&cws.lambda);

@@ -20,5 +20,9 @@ pub fn hanging_torus(material: Material) -> Arc<Model> {
     let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
     let body = b.add_body("torus", torus(&TorusParams::default()).unwrap(), material).unwrap();
     b.pin(body, &[0]).unwrap();
+    // This soft torus, hanging from one vertex, stretches until its two sides meet (after about
+    // 0.9 s); the tests that use it are about the elastic system alone, so it does not collide
+    // with itself.
+    b.disable_collision(body, body).unwrap();
     Arc::new(b.finalize().unwrap())
 }

@@ -3,6 +3,8 @@
 
 mod common;
 
+mod body_contact;
+
 mod conservation;
 mod constraints;
 mod contact;
