@@ -173,3 +173,77 @@ def test_a_body_starting_inside_an_obstacle_is_reported() -> None:
         gel.GelatinaError, match=r"body 'cube' starts intersecting obstacle 0: its vertex \d+ is 5.000e-3 m behind face"
     ):
         scene.build()
+
+
+def surface_groups(rec: gel.Recording) -> np.ndarray:
+    """Body index of each surface triangle of a recording."""
+    faces = rec.surface_faces
+    starts = np.array([b.vertex_start for b in rec.bodies])
+    return np.searchsorted(starts, faces[:, 0], side="right") - 1
+
+
+def test_the_stack_example_never_interpenetrates_and_settles(tmp_path: Path) -> None:
+    scene = gel.Scene.from_toml(EXAMPLES / "stack.toml")
+    s = scene.settings
+    rec = scene.simulate(s["duration"], s["fps"], rtol=s["rtol"], output=tmp_path / "stack.h5")
+    assert rec.complete and rec.frame_count == 91
+    groups = surface_groups(rec)
+    for frame in range(rec.frame_count):
+        hits = gel.collision.intersecting_triangles(rec.positions[frame], rec.surface_faces, groups)
+        assert len(hits) == 0, f"frame {frame}: triangles {hits[:3].tolist()} intersect"
+    # After a second every cube rests a cube's height (L = 0.1 m) above the one below, less the
+    # squeeze of the cubes under it: cube j carries about (4.5 − j) cube weights, shortening by
+    # (4.5 − j) ρ g L² / E (E = 1e6 Pa, ρ = 1000 kg/m³); allowed: twice that, plus 0.2 mm.
+    length, cubes = 0.1, len(rec.bodies)
+    for level, body in enumerate(rec.bodies):
+        sag = sum((cubes - j - 0.5) * 1000 * G * length**2 / 1e6 for j in range(level))
+        bottom = rec.body_positions(body.name)[30:, :, 2].min(axis=1)
+        assert np.all(np.abs(bottom - length * level) < 2 * sag + 2e-4), f"{body.name}: {bottom.min()}..{bottom.max()}"
+    # Settled: over the last second the kinetic energy stays below 1e-3 of what viscosity and
+    # the contacts took from the falls (what is left is a slow sway of the stack, fastest at the
+    # top, under 2 cm/s; the landings were at about 1 m/s).
+    e = rec.energy
+    taken = e.dissipated[-1] + e.contact_dissipated[-1]
+    assert e.kinetic[-30:].max() < 1e-3 * taken, f"kinetic {e.kinetic[-30:].max()} J of {taken} J taken"
+    assert np.linalg.norm(rec.velocities[-30:], axis=2).max() < 2e-2, "the stack is still moving"
+    _, forces = rec.contact_forces(rec.frame_count - 1)
+    # Contacts between the cubes act in equal and opposite pairs: the net contact force is the
+    # floor's, the weight of the stack.
+    weight = 5 * 0.1**3 * 1000 * G
+    assert abs(forces.sum(axis=0)[2] - weight) < 0.05 * weight
+
+
+def test_bodies_starting_intersecting_are_reported_and_filters_switch_collisions_off(tmp_path: Path) -> None:
+    material = gel.Material(young=1e6, poisson=0.3)
+    scene = gel.Scene()
+    scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2)), material, name="a")
+    scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2)), material, name="b", position=(0.1, 0.05, 0.0))
+    with pytest.raises(gel.GelatinaError, match=r"bodies 'a' and 'b' start intersecting: .*triangle"):
+        scene.build()
+    scene.disable_collision("a", "b")
+    scene.build()
+    # The same from a scene file, with a line number for a bad entry.
+    text = (EXAMPLES / "stack.toml").read_text().replace("position = [0.0, 0.0, 0.18]", "position = [0.0, 0.0, 0.1]")
+    path = tmp_path / "overlap.toml"
+    path.write_text(text)
+    with pytest.raises(gel.GelatinaError, match=r"bodies 'cube 0' and 'cube 1' start intersecting"):
+        gel.Scene.from_toml(path).build()
+    path.write_text(text + '\n[[no_collisions]]\nbodies = ["cube 0", "cube 1"]\n')
+    gel.Scene.from_toml(path).build()
+    path.write_text(text + '\n[[no_collisions]]\nbodies = ["cube 0", "cube 1", "cube 2"]\n')
+    with pytest.raises(
+        gel.GelatinaError, match=r"overlap.toml:\d+: no_collisions\[0\].bodies: .*one or two body names"
+    ):
+        gel.Scene.from_toml(path)
+
+
+def test_intersecting_triangles_is_exact_and_skips_neighbours() -> None:
+    points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, -1], [0.2, 0.2, 1], [0.3, 0.25, 1]], float)
+    hits = gel.collision.intersecting_triangles(points, [[0, 1, 2], [3, 4, 5], [0, 3, 4]])
+    assert hits.tolist() == [[0, 1]]
+    lifted = points.copy()
+    lifted[3:, 2] += 1.0
+    lifted[3, 2] = np.nextafter(0.0, 1.0)  # the vertical triangle now starts just above
+    assert len(gel.collision.intersecting_triangles(lifted, [[0, 1, 2], [3, 4, 5]])) == 0
+    with pytest.raises(gel.GelatinaError, match="triangles"):
+        gel.collision.intersecting_triangles(points, [[0, 1]])

@@ -37,6 +37,8 @@ STREAM_MEGABYTES = 64
 
 #: The CCD benchmark's sample queries (../shared/data beside the project).
 CCD_DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "ccd" / "wang2021"
+#: The example scenes of the repository (the stacking benchmark runs examples/stack.toml).
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def _median(f: Callable[[], float], repeats: int) -> float:
@@ -73,6 +75,36 @@ def _ccd_rows(repeats: int) -> list[tuple[str, int, float, int, int]]:
         hit, _ = (ccd_vertex_face if kind == "vertex-face" else ccd_edge_edge)(q)
         rows.append((kind, len(q), len(q) / per_pass, int(np.sum(truth & ~hit)), int(np.sum(~truth & hit))))
     return rows
+
+
+def _stack_row(repeats: int) -> tuple[float, float, float, int, int]:
+    """The stacking example (five cubes on the floor, 3 s): wall time per simulated second, the
+    share of it spent on collisions (detection, impacts, contact forces), steps and rejections."""
+    from gelatina.scene import Scene
+
+    scene = Scene.from_toml(EXAMPLES / "stack.toml")
+    model = scene.build()
+    duration = float(scene.settings["duration"])
+    shares: list[float] = []
+    stats: dict[str, Any] = {}
+
+    def once() -> float:
+        start = time.perf_counter()
+        rec = scene.simulate(
+            duration,
+            float(scene.settings["fps"]),
+            rtol=float(scene.settings["rtol"]),
+            model=model,
+            store_velocities=False,
+            store_energy_density=False,
+        )
+        elapsed = time.perf_counter() - start
+        shares.append(rec.stats["collision_seconds"] / elapsed)
+        stats.update(rec.stats)
+        return elapsed
+
+    wall = _median(once, repeats)
+    return wall / duration, statistics.median(shares), duration, int(stats["steps"]), int(stats["rejected"])
 
 
 def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | None = None) -> dict[str, Any]:
@@ -139,6 +171,7 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
         )
     results["sizes"] = size_rows
     results["ccd"] = _ccd_rows(repeats)
+    results["stack"] = _stack_row(1 if quick else repeats)
     stream_after = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
     results["stream"] = (stream_before, stream_after)
 
@@ -187,6 +220,12 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
         console.print(t)
     else:
         console.print(f"CCD benchmark skipped: no query files under {CCD_DATA}")
+    per_second, share, duration, steps, rejected = results["stack"]
+    t = Table(title=f"stacking: examples/stack.toml, five cubes on the floor for {duration:g} s (median of runs)")
+    for col in ("wall per simulated second [s]", "collision share", "steps", "rejected"):
+        t.add_column(col, justify="right")
+    t.add_row(f"{per_second:.2f}", f"{share:.0%}", str(steps), str(rejected))
+    console.print(t)
     (b1, b2), (a1, a2) = stream_before, stream_after
     console.print(
         f"machine baseline (triad over {STREAM_MEGABYTES} MB arrays): {b1 / 1e9:.1f} / {b2 / 1e9:.1f} GB/s "

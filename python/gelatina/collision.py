@@ -27,7 +27,14 @@ from numpy.typing import ArrayLike, NDArray
 from gelatina import _core
 from gelatina.errors import GelatinaError
 
-__all__ = ["BENCHMARK_KINDS", "ccd_edge_edge", "ccd_vertex_face", "read_benchmark", "read_queries"]
+__all__ = [
+    "BENCHMARK_KINDS",
+    "ccd_edge_edge",
+    "ccd_vertex_face",
+    "intersecting_triangles",
+    "read_benchmark",
+    "read_queries",
+]
 
 #: The benchmark's query kinds, as its folders name them.
 BENCHMARK_KINDS = ("vertex-face", "edge-edge")
@@ -50,6 +57,23 @@ def ccd_vertex_face(q: ArrayLike, *, min_distance: float = 0.0) -> tuple[NDArray
 def ccd_edge_edge(q: ArrayLike, *, min_distance: float = 0.0) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Edge–edge queries (k, 8, 3) → (hit (k,), time of impact in [0, 1] (k,), NaN for no hit)."""
     return _core.ccd_batch("edge-edge", _queries(q), float(min_distance))
+
+
+def intersecting_triangles(
+    points: ArrayLike, triangles: ArrayLike, groups: ArrayLike | None = None, *, between_groups_only: bool = False
+) -> NDArray[np.int64]:
+    """Pairs (i, j), i < j, of ``triangles`` (m, 3) over ``points`` (n, 3) that intersect, by an
+    exact test (Shewchuk's orientation predicates; touching counts as intersecting). Pairs that
+    share a vertex are skipped (neighbours touch by construction). ``groups`` (m,) labels each
+    triangle's surface (for instance its body); with ``between_groups_only`` triangles of one
+    group are not checked against each other. Returns (k, 2)."""
+    p = np.ascontiguousarray(points, dtype=np.float64)
+    t = np.ascontiguousarray(triangles, dtype=np.int64)
+    if p.ndim != 2 or p.shape[1] != 3 or t.ndim != 2 or t.shape[1] != 3:
+        raise GelatinaError(f"points must be (n, 3) and triangles (m, 3); got {p.shape} and {t.shape}")
+    g = [0] * len(t) if groups is None else [int(x) for x in np.asarray(groups).ravel()]
+    pairs = _core.intersecting_triangles(p, t, g, between_groups_only)
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
 
 
 def read_queries(path: str | Path) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:

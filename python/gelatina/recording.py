@@ -214,8 +214,9 @@ class Recording:
         return vertices[start:stop], values[start:stop]
 
     def contact_forces(self, frame: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-        """The contacts in force at `frame`: vertices (c,) and the force each takes from its
-        collider (c, 3) [N]."""
+        """The contact forces at `frame`: vertices (c,) and the force contacts push each with
+        (c, 3) [N] (a vertex on a collider takes the whole contact force; a contact between two
+        surfaces pushes the vertices of both primitives, weighted by where it touches them)."""
         return self._ragged(self._contacts, frame)
 
     def contact_impulses(self, frame: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:

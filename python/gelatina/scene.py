@@ -200,6 +200,8 @@ class Scene:
         self.force_callbacks: list[ForceCallback] = []
         #: Triangle-mesh obstacles: (vertices (n, 3), triangles (m, 3), (μ_s, μ_k, e)).
         self.obstacles: list[tuple[NDArray[np.float64], NDArray[np.int64], tuple[float, float, float]]] = []
+        #: Body pairs (index a ≤ b) that do not collide with each other; (a, a): no self-collision.
+        self.no_collisions: list[tuple[int, int]] = []
         #: Plane colliders: (point, unit normal, (static friction, kinetic friction, restitution)).
         self.planes: list[tuple[list[float], list[float], tuple[float, float, float]]] = []
         #: Drift stabilization of hard constraints: (ω [rad/s], ζ).
@@ -230,7 +232,9 @@ class Scene:
         ``angular_velocity`` [rad/s, about the body's centre of mass] set the initial motion.
         ``friction`` and ``restitution`` are the body's own contact coefficients (combined with
         each collider's: friction by geometric mean, restitution by the larger; by default the
-        collider's are used); ``collide=False`` lets it pass through colliders.
+        collider's are used; between two bodies, the default friction is 0.5 and restitution 0);
+        ``collide=False`` lets it pass through colliders and other bodies. Bodies collide with
+        each other and with themselves (see :meth:`disable_collision`).
         """
         if not isinstance(mesh, TetMesh):
             raise GelatinaError(f"add_body needs a gelatina.mesh.TetMesh; got {type(mesh).__name__}")
@@ -618,8 +622,8 @@ class Scene:
         """Adds a fixed triangle mesh that bodies collide with: a file meshio reads (.obj, .ply,
         .stl, …) or (vertices (n, 3), triangles (m, 3)); scaled, rotated (Euler degrees, as
         add_body) and moved. Its triangles' normals (right-hand rule) must point to the free
-        side. Body vertices collide with its faces (continuous detection); body edges against its
-        edges are not detected yet. Returns its index."""
+        side. Body vertices collide with its faces, and its vertices and edges with the bodies'
+        faces and edges (continuous detection). Returns its index."""
         k = len(self.obstacles)
         what = f"obstacle {k}"
         if isinstance(mesh, str | Path):
@@ -635,6 +639,17 @@ class Scene:
         placed = (vertices * s) @ rotation_matrix(rotation).T + np.asarray(_vec3(position, f"{what}: position"))
         self.obstacles.append((placed, faces, _coefficients(friction, static_friction, restitution, what)))
         return k
+
+    def disable_collision(self, a: Body | str, b: Body | str | None = None) -> None:
+        """Switches off collisions between bodies ``a`` and ``b``, or, with ``b`` left out (or the
+        same body), ``a``'s collisions with itself. Bodies held together by a joint, attachment
+        or distance constraint never collide with each other; ``add_body(collide=False)`` takes
+        a body out of every collision."""
+        ba = self._body(a)
+        bb = ba if b is None else self._body(b)
+        pair = (min(ba.index, bb.index), max(ba.index, bb.index))
+        if pair not in self.no_collisions:
+            self.no_collisions.append(pair)
 
     def add_force_callback(self, fn: ForceCallback) -> None:
         """Adds forces computed by ``fn(t, x, v) -> (n, 3)`` [N] for all n vertices of the scene
@@ -679,6 +694,7 @@ class Scene:
             self.planes,
             [(b.index, b.collide, b.friction, b.restitution) for b in self.bodies],
             self.obstacles,
+            self.no_collisions,
         )
         return Model(core)
 

@@ -226,6 +226,14 @@ def _pair(v: Any, what: str, second: str) -> tuple[list[float], list[float]]:
     return _VEC3(v["point"], what), _VEC3(v[second], what)
 
 
+def _body_names(v: Any, what: str) -> list[str]:
+    if isinstance(v, str):
+        v = [v]
+    if not (isinstance(v, list) and 1 <= len(v) <= 2 and all(isinstance(x, str) for x in v)):
+        raise GelatinaError(f'{what}: expected one or two body names, as ["a", "b"]; got {v!r}')
+    return list(v)
+
+
 def _bool(v: Any, what: str) -> bool:
     if not isinstance(v, bool):
         raise ValueError(f"expected true or false ({what}); got {v!r}")
@@ -328,6 +336,9 @@ OBSTACLE_KEYS: dict[str, tuple[Check, str]] = {
     "static_friction": (_number(0), "static friction coefficient (default: friction)"),
     "restitution": (_number(0, 1), "coefficient of restitution"),
 }
+NO_COLLISION_KEYS: dict[str, tuple[Check, str]] = {
+    "bodies": (_body_names, "one body name (no self-collision) or two (no collision between them)"),
+}
 CONSTRAINTS_KEYS: dict[str, tuple[Check, str]] = {
     "stabilization_frequency": (_number(0), "Baumgarte ω [rad/s]"),
     "stabilization_damping": (_number(0), "Baumgarte ζ"),
@@ -375,6 +386,7 @@ def parse_scene(text: str, path: Path) -> Scene:
         "constraints",
         "planes",
         "obstacles",
+        "no_collisions",
     }
     for key in data:
         if key not in top:
@@ -627,6 +639,9 @@ def _interactions(ctx: _Context, data: dict[str, Any], scene: Scene) -> None:
                 ),
             )
         )
+    for where, o in _entries(ctx, data, "no_collisions", NO_COLLISION_KEYS):
+        _require(ctx, where, o, "bodies")
+        steps.append((where, partial(scene.disable_collision, *o["bodies"])))
     if "constraints" in data:
         c = _table(ctx, data["constraints"], "constraints", CONSTRAINTS_KEYS)
         steps.append(

@@ -145,6 +145,7 @@ def run(
         "rhs_evaluations": int(stats["rhs_evaluations"]),
         "min_step": float(stats["min_step"]),
         "max_step": float(stats["max_step"]),
+        "collision_seconds": float(stats["collision_seconds"]),
         "wall_time": wall,
         "frames": len(times),
     }
