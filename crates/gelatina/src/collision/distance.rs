@@ -123,6 +123,17 @@ pub fn segment_segment(p0: Vec3, p1: Vec3, q0: Vec3, q1: Vec3) -> (f64, f64, f64
 mod tests {
     use super::*;
 
+    /// Points in general position for the distance checks (the last lies in the plane z = 0).
+    const POINTS: [Vec3; 7] = [
+        Vec3::new(0.3, 0.2, 0.9),
+        Vec3::new(-0.5, 0.1, 0.0),
+        Vec3::new(1.2, -0.3, 0.2),
+        Vec3::new(0.1, 1.1, -0.1),
+        Vec3::new(2.0, 2.0, 0.5),
+        Vec3::new(-1.0, -1.0, -1.0),
+        Vec3::new(0.2, 0.3, 0.0),
+    ];
+
     /// Brute force: the minimum over a fine grid of parameters.
     fn sampled<F: Fn(f64, f64) -> f64>(f: F, triangle: bool) -> f64 {
         let n = 400;
@@ -141,14 +152,7 @@ mod tests {
 
     #[test]
     fn distances_match_sampling() {
-        let pts = [
-            Vec3::new(0.3, 0.2, 0.9),
-            Vec3::new(-0.5, 0.1, 0.0),
-            Vec3::new(1.2, -0.3, 0.2),
-            Vec3::new(0.1, 1.1, -0.1),
-            Vec3::new(2.0, 2.0, 0.5),
-            Vec3::new(-1.0, -1.0, -1.0),
-        ];
+        let pts = &POINTS[..6];
         for k in 0..6 {
             let p = pts[k];
             let (a, b, c) = (pts[(k + 1) % 6], pts[(k + 2) % 6], pts[(k + 3) % 6]);
@@ -176,15 +180,7 @@ mod tests {
 
     #[test]
     fn closest_points_are_at_the_distance() {
-        let pts = [
-            Vec3::new(0.3, 0.2, 0.9),
-            Vec3::new(-0.5, 0.1, 0.0),
-            Vec3::new(1.2, -0.3, 0.2),
-            Vec3::new(0.1, 1.1, -0.1),
-            Vec3::new(2.0, 2.0, 0.5),
-            Vec3::new(-1.0, -1.0, -1.0),
-            Vec3::new(0.2, 0.3, 0.0),
-        ];
+        let pts = &POINTS;
         for k in 0..7 {
             let p = pts[k];
             let (a, b, c) = (pts[(k + 1) % 7], pts[(k + 2) % 7], pts[(k + 3) % 7]);
