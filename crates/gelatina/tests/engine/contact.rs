@@ -123,9 +123,6 @@ fn a_cube_rests_on_a_triangle_mesh_floor_as_on_a_plane() {
     let model = Arc::new(b.finalize().unwrap());
     let (mut sim, heights, _) = drop(&model, 2.0, 50.0);
     let deepest = heights.iter().cloned().fold(f64::INFINITY, f64::min);
-    if std::env::var("GEL_DEBUG").is_ok() {
-        eprintln!("{:?}", heights.iter().map(|h| format!("{h:.2e}")).collect::<Vec<_>>());
-    }
     assert!(deepest > -1e-4, "went through the mesh floor ({deepest:e} m)");
     assert!(heights.last().unwrap().abs() < 1e-4, "resting at z = {}", heights.last().unwrap());
     let c = sim.frame_constraints().unwrap();
