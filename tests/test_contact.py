@@ -53,6 +53,36 @@ def test_a_dropped_cube_lands_rests_and_the_floor_carries_its_weight(tmp_path: P
     np.testing.assert_array_equal(back.contact_impulses(landing)[1], impulses[landing][1])
 
 
+def test_drop_example_a_stiff_cube_with_rigid_impacts_bounces_to_e_squared_and_rubber_higher() -> None:
+    scene = gel.Scene.from_toml(EXAMPLES / "drop.toml")
+    # Sampled at 2 ms: the apex is off by at most ½ g (1 ms)² = 5e-6 m; the impact happens at a
+    # gap of at most the touching distance (about 4e-5 m here, 1e-4 of the drop).
+    rec = scene.simulate(0.6, 500)
+    drop, e = 0.3, 0.5
+    ratios = {}
+    for name in ("stiff", "rubber"):
+        z = rec.body_positions(name)[..., 2].mean(axis=1)
+        impact = int(np.argmax(np.diff(z) > 0))
+        # The centre falls from 0.4 m to 0.1 m, then rises to its apex.
+        ratios[name] = (z[impact:].max() - 0.1) / drop
+    assert abs(ratios["stiff"] - e**2) < 1e-3, ratios
+    # The soft cube's stopped bottom is run into by the rest, which springs back: higher.
+    assert ratios["rubber"] > e**2 + 0.05, ratios
+    whole = scene.simulate(2.0, 20)
+    assert np.abs(whole.velocities[-1]).max() < 1e-2
+    assert whole.energy.contact_dissipated[-1] > 0
+
+
+def test_impact_kind_is_checked() -> None:
+    scene = gel.Scene()
+    with pytest.raises(gel.GelatinaError, match="body 'c': impact = 'hard' is invalid: use one of 'vertex', 'rigid'"):
+        scene.add_body(gel.mesh.box(), gel.Material(young=1e5, poisson=0.3), name="c", impact="hard")
+    body = scene.add_body(gel.mesh.box(), gel.Material(young=1e5, poisson=0.3), name="c", impact="rigid")
+    scene.pin(body, [0])
+    with pytest.raises(gel.GelatinaError, match="body 'c': rigid impacts need a free body, but its vertex 0 is pinned"):
+        scene.build()
+
+
 def test_a_body_that_does_not_collide_falls_through() -> None:
     rec = cube_on_floor(0.0, collide=False).simulate(0.5, 10)
     assert rec.positions[-1, :, 2].max() < 0

@@ -62,7 +62,7 @@ class Model:
         constraints: list[dict[str, Any]] = ...,
         loads: dict[str, Any] | None = None,
         planes: list[tuple[list[float], list[float], tuple[float, float, float]]] = ...,
-        body_contacts: list[tuple[int, bool, float | None, float | None]] = ...,
+        body_contacts: list[tuple[int, bool, float | None, float | None, str]] = ...,
         obstacles: list[tuple[F64, I64, tuple[float, float, float]]] = ...,
         no_collisions: list[tuple[int, int]] = ...,
     ) -> None: ...

@@ -66,6 +66,12 @@ class Body:
     #: The body's own friction and restitution (None: each collider's own).
     friction: float | None = None
     restitution: float | None = None
+    #: How its impacts act: on the touching vertices ("vertex") or on its rigid motion ("rigid").
+    impact: str = "vertex"
+
+
+#: The ways a body's impacts can act (see :meth:`Scene.add_body`).
+IMPACTS = ("vertex", "rigid")
 
 
 def _vec3(value: ArrayLike, what: str) -> tuple[float, float, float]:
@@ -224,6 +230,7 @@ class Scene:
         friction: float | None = None,
         restitution: float | None = None,
         collide: bool = True,
+        impact: str = "vertex",
     ) -> Body:
         """Adds a body.
 
@@ -235,12 +242,24 @@ class Scene:
         collider's are used; between two bodies, the default friction is 0.5 and restitution 0);
         ``collide=False`` lets it pass through colliders and other bodies. Bodies collide with
         each other and with themselves (see :meth:`disable_collision`).
+
+        ``impact`` says how impacts act on the body. ``"vertex"`` (the paper's, the default):
+        impulses on the touching vertices through the mass matrix; the rest of the body runs on
+        into them and springs back, as a soft body does, so a dropped body bounces higher than
+        restitution alone says (and bounces a little even with restitution 0). ``"rigid"``: the
+        impulses act on the body's rigid motion (its momentum and angular momentum), leaving its
+        deformation as it was; a stiff body then bounces to e² of its drop height. Rigid
+        impacts need a free body (no pinned or prescribed vertex); they apply against colliders
+        and other rigid-impact bodies, and vertex impulses take the other contacts.
         """
         if not isinstance(mesh, TetMesh):
             raise GelatinaError(f"add_body needs a gelatina.mesh.TetMesh; got {type(mesh).__name__}")
         if not isinstance(material, Material):
             raise GelatinaError(f"add_body needs a gelatina.Material; got {type(material).__name__}")
         name = name if name is not None else f"body{len(self.bodies)}"
+        if impact not in IMPACTS:
+            valid = ", ".join(map(repr, IMPACTS))
+            raise GelatinaError(f"body '{name}': impact = {impact!r} is invalid: use one of {valid}")
         if any(b.name == name for b in self.bodies):
             raise GelatinaError(f"a body named '{name}' already exists; body names must be unique")
         r = rotation_matrix(rotation)
@@ -255,6 +274,7 @@ class Scene:
             collide=bool(collide),
             friction=None if friction is None else _scalar(friction, f"body '{name}': friction"),
             restitution=None if restitution is None else _restitution(restitution, f"body '{name}'"),
+            impact=impact,
         )
         self.bodies.append(body)
         return body
@@ -692,7 +712,7 @@ class Scene:
                 "baumgarte": self.baumgarte,
             },
             self.planes,
-            [(b.index, b.collide, b.friction, b.restitution) for b in self.bodies],
+            [(b.index, b.collide, b.friction, b.restitution, b.impact) for b in self.bodies],
             self.obstacles,
             self.no_collisions,
         )

@@ -19,7 +19,7 @@ from gelatina import selection
 from gelatina.errors import GelatinaError, SceneError
 from gelatina.material import MODELS, Material
 from gelatina.mesh import TetMesh, box, load, single_tet, torus
-from gelatina.scene import INTEGRATORS, INTERPOLATIONS, Scene
+from gelatina.scene import IMPACTS, INTEGRATORS, INTERPOLATIONS, Scene
 from gelatina.selection import Vertices
 
 __all__ = ["load_scene", "parse_scene"]
@@ -159,6 +159,7 @@ BODY_KEYS: dict[str, tuple[Check, str]] = {
     "friction": (_number(0), "the body's friction coefficient (combined with each collider's)"),
     "restitution": (_number(0, 1), "the body's coefficient of restitution"),
     "collide": (lambda v, w: _bool(v, w), "whether the body collides"),
+    "impact": (_choice(IMPACTS), "how impacts act: on the touching vertices or the body's rigid motion"),
 }
 MESH_KEYS: dict[str, dict[str, tuple[Check, str]]] = {
     "torus": {
@@ -442,6 +443,7 @@ def parse_scene(text: str, path: Path) -> Scene:
                 friction=opts.get("friction"),
                 restitution=opts.get("restitution"),
                 collide=opts.get("collide", True),
+                impact=opts.get("impact", "vertex"),
             )
             if opts.get("pin"):
                 scene.pin(body, opts["pin"])

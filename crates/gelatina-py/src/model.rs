@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use gelatina::collision::{BodyContact, ContactMaterial};
+use gelatina::collision::{BodyContact, ContactMaterial, ImpactResponse};
 use gelatina::force::{elastic_energy, reactions, tet_forces, DynamicsWorkspace};
 use gelatina::mass::{MassKind, MassSolveMethod};
 use gelatina::{ModelBuilder, Vec3};
@@ -21,7 +21,7 @@ type PlaneSpec = ([f64; 3], [f64; 3], (f64, f64, f64));
 /// friction, restitution).
 type ObstacleSpec<'py> = (PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>, (f64, f64, f64));
 /// A body's contact settings: body index, whether it collides, its own friction and restitution.
-type BodyContactSpec = (usize, bool, Option<f64>, Option<f64>);
+type BodyContactSpec = (usize, bool, Option<f64>, Option<f64>, String);
 /// One body as given to the model: name, vertices (n,3), tets (k,4), material, velocity,
 /// angular velocity.
 type BodySpec<'py> = (String, PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>, Material, [f64; 3], [f64; 3]);
@@ -110,8 +110,13 @@ impl Model {
                 ContactMaterial { static_friction: *static_friction, kinetic_friction: *kinetic_friction, restitution: *restitution };
             builder.add_obstacle(verts, tris, material).map_err(to_py)?;
         }
-        for (body, collides, friction, restitution) in body_contacts {
-            builder.set_contact(body, collides, BodyContact { friction, restitution }).map_err(to_py)?;
+        for (body, collides, friction, restitution, impact) in body_contacts {
+            let impact = match impact.as_str() {
+                "vertex" => ImpactResponse::Vertex,
+                "rigid" => ImpactResponse::Rigid,
+                other => return Err(GelatinaError::new_err(format!("impact = '{other}' is invalid: use 'vertex' or 'rigid'"))),
+            };
+            builder.set_contact(body, collides, BodyContact { friction, restitution, impact }).map_err(to_py)?;
         }
         for (a, b) in no_collisions {
             builder.disable_collision(a, b).map_err(to_py)?;

@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use crate::collision::{
-    intersecting_triangles, BodyContact, CollisionSurface, CollisionSurfaces, ContactMaterial, Obstacle, PlaneCollider,
+    intersecting_triangles, BodyContact, CollisionSurface, CollisionSurfaces, ContactMaterial, ImpactResponse, Obstacle, PlaneCollider,
 };
 use crate::constraint::{Baumgarte, Constraint, ConstraintKind, ConstraintSet, Keyframes, Kinematics, Motion, Prescription};
 use crate::error::{GelatinaError, Result};
@@ -118,6 +118,11 @@ impl Model {
     /// Number of tets.
     pub fn tet_count(&self) -> usize {
         self.tet_vertices.len()
+    }
+
+    /// The body that vertex `i` belongs to (bodies are contiguous ranges of vertices).
+    pub fn body_of_vertex(&self, i: usize) -> usize {
+        self.bodies.partition_point(|b| b.vertex_start <= i) - 1
     }
 
     /// Whether any material is viscous.
@@ -633,6 +638,16 @@ impl ModelBuilder {
             vertex_eliminated[p] = true;
         }
         self.validate_constraints(&vertex_rest_x, &vertex_eliminated, &vertex_pinned)?;
+        for b in bodies.iter().filter(|b: &&Body| b.contact.impact == ImpactResponse::Rigid) {
+            if let Some(i) = (b.vertex_start..b.vertex_start + b.vertex_count).find(|&i| vertex_eliminated[i]) {
+                return Err(GelatinaError::Model(format!(
+                    "body '{}': rigid impacts need a free body, but its vertex {} is {}; use vertex impacts for it",
+                    b.name,
+                    i - b.vertex_start,
+                    if vertex_pinned[i] { "pinned" } else { "prescribed" }
+                )));
+            }
+        }
         if vertex_eliminated.iter().all(|&e| e) {
             return Err(GelatinaError::Model("every vertex is pinned or prescribed; nothing would move".into()));
         }

@@ -426,7 +426,7 @@ impl Simulator {
             let before = model.mass.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
             let (x, v) = self.y[..6 * n].split_at_mut(3 * n);
             let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
-            ws.contact.impact_impulses(x, &model.mass_solver, &mut ws.mass, v);
+            ws.contact.impact_impulses(&model, x, &mut ws.mass, v);
             ws.contact.nodal_forces(&mut self.impulses);
             if !model.constraints.project_velocities(x, &model.mass_solver, &mut ws.constraints, v) {
                 return Err(GelatinaError::IntegrationFailed { time: self.t, reason: "the constraints are singular at an impact".into() });

@@ -21,7 +21,9 @@
 use std::collections::HashMap;
 
 use super::plane::ContactMaterial;
+use super::rigid_impact::RigidImpactWorkspace;
 use crate::mass::{MassSolveWorkspace, MassSolver};
+use crate::model::Model;
 use crate::Vec3;
 
 /// Sweeps of projected Gauss–Seidel over the contacts.
@@ -171,6 +173,8 @@ pub struct ContactWorkspace {
     scatter: Vec<Vec3>,
     response: Vec<Vec3>,
     base: Vec<Vec3>,
+    /// Impacts of rigid-impact bodies: their pass, which contacts it took, and its impulses.
+    rigid: RigidImpactWorkspace,
 }
 
 impl ContactWorkspace {
@@ -372,19 +376,28 @@ impl ContactWorkspace {
 
     /// Impact impulses on the touching contacts at positions `x` and velocities `v`, applied to `v` (the caller
     /// accounts for the kinetic energy they remove). Contacts that separate get no impulse.
-    pub fn impact_impulses(&mut self, x: &[Vec3], solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, v: &mut [Vec3]) {
+    /// Contacts of rigid-impact bodies (with static colliders or with each other) first take
+    /// their restitution on those bodies' rigid motion (see `rigid_impact`); the vertex
+    /// impulses then only stop what still approaches there.
+    pub fn impact_impulses(&mut self, model: &Model, x: &[Vec3], mass_ws: &mut MassSolveWorkspace, v: &mut [Vec3]) {
         if self.contacts.is_empty() {
             return;
         }
         for (b, c) in self.base.iter_mut().zip(&self.contacts) {
             *b = c.relative(v);
         }
-        for (t, (c, u)) in self.target.iter_mut().zip(self.contacts.iter().zip(&self.base)) {
+        self.rigid.apply(model, &self.contacts, x, v);
+        for (k, (t, (c, u))) in self.target.iter_mut().zip(self.contacts.iter().zip(&self.base)).enumerate() {
             let vn = c.normal.dot(u);
-            let e = if -vn > RESTING_SPEED { c.material.restitution } else { 0.0 };
+            let e = if -vn > RESTING_SPEED && !self.rigid.handled[k] { c.material.restitution } else { 0.0 };
             // Approaching contacts leave at e times their speed; the others must not approach;
             // those not touching yet take no impulse (continuous detection watches them).
             *t = if c.gap(x) <= c.touch { (-e * vn).max(0.0) } else { f64::NEG_INFINITY };
+        }
+        if self.rigid.handled.iter().any(|&h| h) {
+            for (b, c) in self.base.iter_mut().zip(&self.contacts) {
+                *b = c.relative(v);
+            }
         }
         // An impact starts from no impulse (the last forces are of another kind).
         self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
@@ -393,7 +406,11 @@ impl ContactWorkspace {
         self.pgs(&contacts, tangential);
         self.contacts = contacts;
         self.holds_impulses = true;
-        self.apply(solver, mass_ws, v);
+        self.apply(&model.mass_solver, mass_ws, v);
+        // What the contacts record: both passes' impulses.
+        for (f, r) in self.force.iter_mut().zip(&self.rigid.impulses) {
+            *f += r;
+        }
     }
 }
 

@@ -9,6 +9,7 @@ mod distance;
 mod intersection;
 mod obstacle;
 mod plane;
+mod rigid_impact;
 mod surfaces;
 
 pub use bvh::{Aabb, Bvh};
@@ -19,4 +20,5 @@ pub use distance::{point_segment_sq, point_triangle, point_triangle_sq, segment_
 pub use intersection::{intersecting_triangles, triangles_intersect};
 pub use obstacle::Obstacle;
 pub use plane::{BodyContact, ContactMaterial, PlaneCollider, DEFAULT_BODY_FRICTION};
+pub use rigid_impact::ImpactResponse;
 pub use surfaces::{Candidate, CollisionSurface, CollisionSurfaces, SurfaceWorkspace};

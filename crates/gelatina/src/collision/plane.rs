@@ -1,5 +1,6 @@
 //! Static plane colliders (the ground, walls, inclines).
 
+use super::rigid_impact::ImpactResponse;
 use crate::Vec3;
 
 /// How two surfaces in contact interact.
@@ -20,6 +21,8 @@ pub struct BodyContact {
     pub friction: Option<f64>,
     /// Coefficient of restitution.
     pub restitution: Option<f64>,
+    /// Whether impacts act on the touching vertices or on the body's rigid motion.
+    pub impact: ImpactResponse,
 }
 
 /// Friction between two bodies when neither gives its own (as a plane's default).

@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use gelatina::collision::ContactMaterial;
+use gelatina::collision::{BodyContact, ContactMaterial, ImpactResponse};
 use gelatina::mesh::{box_grid, BoxParams, TetsPerCube};
 use gelatina::{IntegratorKind, Material, Model, ModelBuilder, Simulator, Tolerances, Vec3};
 
@@ -61,6 +61,68 @@ fn impacts_never_add_energy_and_more_restitution_bounces_higher() {
         apexes.push(heights[impact..].iter().cloned().fold(f64::NEG_INFINITY, f64::max));
     }
     assert!(apexes[0] < apexes[1] && apexes[1] < apexes[2], "apexes {apexes:?}");
+}
+
+/// Centre-of-mass heights per frame of a stiff cube (E = 10 MPa) with rigid impacts, dropped
+/// flat from rest with its bottom `drop` above the floor, with restitution e; and mechanical
+/// energies per frame.
+fn rigid_drop(e: f64, rotation: f64, duration: f64, fps: f64) -> (Vec<f64>, Vec<f64>) {
+    let mut b = ModelBuilder::new([0.0, 0.0, -G]);
+    let material = Material::liesenfeld_stolfi_from_young(1e7, 0.3, 1000.0).unwrap();
+    let (s, c) = rotation.sin_cos();
+    let mut mesh = cube(0.2, Vec3::zeros());
+    mesh.vertex_x.iter_mut().for_each(|p| *p = Vec3::new(c * p.x + s * p.z, p.y, -s * p.x + c * p.z + 0.4));
+    let body = b.add_body("cube", mesh, material).unwrap();
+    b.set_contact(body, true, BodyContact { impact: ImpactResponse::Rigid, ..Default::default() }).unwrap();
+    let contact = ContactMaterial { static_friction: 0.5, kinetic_friction: 0.5, restitution: e };
+    b.add_plane([0.0; 3], [0.0, 0.0, 1.0], contact).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    let mut sim = Simulator::new(model.clone(), IntegratorKind::Rkf45, Tolerances { rtol: 1e-6, ..Default::default() }).unwrap();
+    let (mut centres, mut energies) = (Vec::new(), Vec::new());
+    for k in 0..=(duration * fps) as usize {
+        sim.advance_to(k as f64 / fps).unwrap();
+        let x = sim.frame_positions();
+        centres.push(x.iter().zip(&model.mass.lumped).map(|(p, m)| p.z * m).sum::<f64>() / model.mass.total());
+        let a = sim.audit();
+        energies.push(a.kinetic + a.elastic + a.gravitational);
+    }
+    (centres, energies)
+}
+
+#[test]
+fn a_stiff_body_with_rigid_impacts_bounces_to_e_squared_of_its_drop_height() {
+    // Dropped from rest with its bottom 0.3 m up, the centre falls from 0.4 m to 0.1 m and
+    // rises e² · 0.3 m after the impact. What separates the measured apex from that: the impact
+    // happens at a gap of at most the touching distance (1e-4 of the model's 0.7 m size, 3.5e-5
+    // m, about 1e-4 of the drop) and the apex is sampled at 1 ms (½ g (0.5 ms)² ≈ 1e-6 m).
+    let drop = 0.3;
+    for e in [0.0, 0.5, 0.8, 1.0] {
+        let (centres, energies) = rigid_drop(e, 0.0, 0.6, 1000.0);
+        let impact = centres.windows(2).position(|w| w[1] > w[0]).expect("it lands");
+        let rise = centres[impact..].iter().cloned().fold(f64::NEG_INFINITY, f64::max) - 0.1;
+        let ratio = rise / drop;
+        assert!((ratio - e * e).abs() < 5e-4, "e = {e}: bounced to {ratio} of the drop height, e² = {}", e * e);
+        let up = energies.windows(2).map(|w| w[1] - w[0]).fold(f64::NEG_INFINITY, f64::max);
+        assert!(up < 1e-5 * energies[0].abs(), "e = {e}: energy rose by {up:e} J");
+    }
+}
+
+#[test]
+fn a_tilted_stiff_body_with_rigid_impacts_never_gains_energy_at_its_impacts() {
+    // Landing on an edge, the impulse turns the cube: rotation and bounces, several contacts
+    // at once when it lands flat again. Mechanical energy never rises (integration error aside,
+    // a few rtol of it), and the cube does not go through the floor.
+    for e in [0.5, 1.0] {
+        let (centres, energies) = rigid_drop(e, 0.3, 1.0, 200.0);
+        let up = energies.windows(2).map(|w| w[1] - w[0]).fold(f64::NEG_INFINITY, f64::max);
+        assert!(up < 1e-5 * energies[0].abs(), "e = {e}: energy rose by {up:e} J");
+        assert!(
+            centres.iter().all(|&z| z > 0.09),
+            "e = {e}: the centre went down to {:?}",
+            centres.iter().cloned().fold(f64::INFINITY, f64::min)
+        );
+        assert!(energies.last().unwrap() < &(energies[0] - 1e-3 * energies[0].abs()) || e == 1.0, "e = {e}: no energy taken");
+    }
 }
 
 #[test]
