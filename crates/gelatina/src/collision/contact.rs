@@ -85,6 +85,8 @@ pub struct Contact {
     pub offset: f64,
     /// At or below this gap [m] the contact touches: impacts and contact forces act on it.
     /// Above it (within reach, not touching yet) nothing does; continuous detection watches it.
+    /// Against static colliders the detector decides at each step's start and holds it over
+    /// the step: ∞ (touching) or −∞ (not).
     pub touch: f64,
     /// The combined contact material.
     pub material: ContactMaterial,

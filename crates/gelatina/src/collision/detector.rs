@@ -204,6 +204,16 @@ impl Detector {
             out.extend(self.pair_contact(model, candidate, &points, f64::INFINITY).map(|(c, _)| Contact { touch: f64::INFINITY, ..c }));
         }
         self.points[0] = points;
+        // Whether a contact with a static collider touches is decided here, at the step's
+        // start, and held over the step: a contact force that switched on or off inside a step,
+        // as a stage's gap crossed the touching distance, would make the derivative jump there,
+        // and the error estimate reject the step over and over until it shrank onto the switch
+        // (examples/drop.toml: 4.4 s → 1.8 s of wall time). Surface pairs keep the test per
+        // stage: held per step they made the landing of examples/stack.toml slower (86k steps
+        // in its first second against 53k), for reasons not yet understood.
+        for c in out.iter_mut().filter(|c| matches!(c.source, ContactSource::Plane(_) | ContactSource::Obstacle { .. })) {
+            c.touch = if c.gap(x) <= c.touch { f64::INFINITY } else { f64::NEG_INFINITY };
+        }
     }
 
     /// The contact of a surface pair at positions `x` if its primitives are within `reach`:
