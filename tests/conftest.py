@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import socket
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -21,6 +22,29 @@ def shared_meshes() -> Path:
     if not path.is_dir():
         pytest.fail(f"shared test data missing at {path}: tests need ../shared/data beside the project")
     return path
+
+
+@pytest.fixture(scope="session")
+def example_run(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], gel.Recording]:
+    """Runs an example whole, with its scene file's settings, at most once per test session
+    (several tests check the same run), writing its recording to a temporary file."""
+    runs: dict[str, gel.Recording] = {}
+
+    def run(name: str) -> gel.Recording:
+        if name not in runs:
+            scene = gel.Scene.from_toml(EXAMPLES / name)
+            s = scene.settings
+            runs[name] = scene.simulate(
+                s.get("duration", 1.0),
+                s.get("fps", 60.0),
+                integrator=s.get("integrator", "rkf45"),
+                rtol=s.get("rtol", 1e-6),
+                atol=s.get("atol", 1e-9),
+                output=tmp_path_factory.mktemp("example") / "out.h5",
+            )
+        return runs[name]
+
+    return run
 
 
 def hanging_torus_scene() -> gel.Scene:

@@ -49,5 +49,5 @@ def test_errors_are_one_line_without_traceback(tmp_path: Path) -> None:
 def test_bench_quick_prints_the_tables() -> None:
     r = gelatina("bench", "--quick")
     assert r.returncode == 0, r.stderr
-    for text in ("benchmark torus", "rkf45", "dopri5", "ns/tet", "build+factorize", "machine baseline"):
+    for text in ("benchmark torus", "rkf45", "dopri5", "ns/tet", "build+factorize", "machine baseline", "stacking"):
         assert text in r.stdout

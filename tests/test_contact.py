@@ -4,6 +4,7 @@ paper's torus on the floor, contact output in the recording, and bad input."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -212,10 +213,9 @@ def surface_groups(rec: gel.Recording) -> np.ndarray:
     return np.searchsorted(starts, faces[:, 0], side="right") - 1
 
 
-def test_the_stack_example_never_interpenetrates_and_settles(tmp_path: Path) -> None:
-    scene = gel.Scene.from_toml(EXAMPLES / "stack.toml")
-    s = scene.settings
-    rec = scene.simulate(s["duration"], s["fps"], rtol=s["rtol"], output=tmp_path / "stack.h5")
+def test_the_stack_example_never_interpenetrates_and_settles(example_run: Callable[[str], gel.Recording]) -> None:
+    # The same run as the example's own test (test_examples.py), made once.
+    rec = example_run("stack.toml")
     assert rec.complete and rec.frame_count == 91
     groups = surface_groups(rec)
     for frame in range(rec.frame_count):

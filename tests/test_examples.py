@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -12,17 +13,9 @@ from conftest import EXAMPLES
 
 
 @pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.name)
-def test_example_runs(path: Path, tmp_path: Path) -> None:
-    scene = gel.Scene.from_toml(path)
-    s = scene.settings
-    rec = scene.simulate(
-        s.get("duration", 1.0),
-        s.get("fps", 60.0),
-        integrator=s.get("integrator", "rkf45"),
-        rtol=s.get("rtol", 1e-6),
-        atol=s.get("atol", 1e-9),
-        output=tmp_path / "out.h5",
-    )
+def test_example_runs(path: Path, example_run: Callable[[str], gel.Recording]) -> None:
+    s = gel.Scene.from_toml(path).settings
+    rec = example_run(path.name)
     assert rec.complete
     assert rec.frame_count == int(np.floor(s.get("duration", 1.0) * s.get("fps", 60.0) + 1e-9)) + 1
     assert np.all(np.isfinite(rec.positions))

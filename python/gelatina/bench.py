@@ -77,14 +77,19 @@ def _ccd_rows(repeats: int) -> list[tuple[str, int, float, int, int]]:
     return rows
 
 
-def _stack_row(repeats: int) -> tuple[float, float, float, int, int]:
-    """The stacking example (five cubes on the floor, 3 s): wall time per simulated second, the
-    share of it spent on collisions (detection, impacts, contact forces), steps and rejections."""
+#: Simulated seconds of the stacking scene in a quick (smoke-test) run: the first landings.
+QUICK_STACK_SECONDS = 0.25
+
+
+def _stack_row(repeats: int, duration: float | None = None) -> tuple[float, float, float, int, int]:
+    """The stacking example (five cubes on the floor, its 3 s or `duration`): wall time per
+    simulated second, the share of it spent on collisions (detection, impacts, contact forces),
+    steps and rejections."""
     from gelatina.scene import Scene
 
     scene = Scene.from_toml(EXAMPLES / "stack.toml")
     model = scene.build()
-    duration = float(scene.settings["duration"])
+    duration = float(scene.settings["duration"]) if duration is None else duration
     shares: list[float] = []
     stats: dict[str, Any] = {}
 
@@ -171,7 +176,7 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
         )
     results["sizes"] = size_rows
     results["ccd"] = _ccd_rows(repeats)
-    results["stack"] = _stack_row(1 if quick else repeats)
+    results["stack"] = _stack_row(1, QUICK_STACK_SECONDS) if quick else _stack_row(repeats)
     stream_after = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
     results["stream"] = (stream_before, stream_after)
 
