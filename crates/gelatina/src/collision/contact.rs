@@ -15,7 +15,9 @@
 //!   impulse towards zero slip within `μ_k j_n`; then `Δv = M⁻¹ Gᵀ j`;
 //! - closed contacts (accelerations): `f_n ≥ 0`, `ü_n + 2ζω ġ + ω² g ≥ 0` (drift stabilized as
 //!   for bilateral constraints), complementary; sliding contacts feel `μ_k f_n` against their
-//!   slip, sticking ones a tangential force within `μ_s f_n` that drives the slip to zero; then
+//!   slip (the force that would stop the slip at a fast rate, capped at `μ_k f_n`: continuous in
+//!   the state, so it does not jump inside a step as a slip reverses), sticking ones a
+//!   tangential force within `μ_s f_n` that drives the slip to zero; then
 //!   `Δa = M⁻¹ Gᵀ f`. A contact that would pull gets `f_n = 0`: it is released.
 
 use std::collections::HashMap;
@@ -45,6 +47,10 @@ pub const STICK_SPEED: f64 = 1e-4;
 pub const SLIP_SPEED: f64 = 1e-3;
 /// Rate [1/s] at which a sticking contact's slip is driven to zero.
 pub const STICK_RATE: f64 = 50.0;
+/// Rate [1/s] at which the friction of a sliding contact would stop its slip, were it not
+/// capped at `μ_k f_n`: a slip faster than about `μ_k g / SLIDE_RATE` (5 mm/s for μ = 0.5)
+/// feels the full kinetic friction; a slower one is stopped smoothly within about a millisecond.
+pub const SLIDE_RATE: f64 = 1000.0;
 /// A contact between surfaces takes its new normal and weights when they moved by more than
 /// this (a unit normal's change, a weight's change) since they were last set.
 pub const GEOMETRY_REFRESH: f64 = 1e-6;
@@ -158,8 +164,6 @@ pub struct ContactWorkspace {
     pub force: Vec<Vec3>,
     /// Whether each contact sticks (static friction) for the current step.
     sticking: Vec<bool>,
-    /// The slip direction of each sliding contact, fixed for the current step.
-    slip_direction: Vec<Vec3>,
     columns: HashMap<usize, Vec<f64>>,
     /// The Delassus operator by rows, its non-zeros only (contacts on different bodies do not
     /// couple: the inverse mass has no entries between bodies): (column, D_kl).
@@ -189,7 +193,6 @@ impl ContactWorkspace {
         self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
         self.sticking.clear();
         self.sticking.resize(contacts.len(), false);
-        self.slip_direction.resize(contacts.len(), Vec3::zeros());
         if self.scatter.len() != n {
             self.scatter = vec![Vec3::zeros(); n];
             self.response = vec![Vec3::zeros(); n];
@@ -289,22 +292,17 @@ impl ContactWorkspace {
     }
 
     /// Decides for each contact whether it sticks or slides during the next step, at velocities
-    /// `v`, and fixes the direction of sliding: both stay the same within a step, so that the
-    /// friction force is smooth there (a slip direction that turns or reverses inside a step
-    /// would make the error estimate reject it over and over). A sliding contact sticks once its
-    /// slip is below [`STICK_SPEED`], a sticking one slides once above [`SLIP_SPEED`]. Returns
-    /// whether any contact changed.
+    /// `v`: it stays so within the step, so that the friction force is smooth there. A sliding
+    /// contact sticks once its slip is below [`STICK_SPEED`], a sticking one slides once above
+    /// [`SLIP_SPEED`]. Returns whether any contact changed.
     pub fn classify_friction(&mut self, v: &[Vec3]) -> bool {
         let mut changed = false;
-        for ((c, sticking), direction) in self.contacts.iter().zip(&mut self.sticking).zip(&mut self.slip_direction) {
+        for (c, sticking) in self.contacts.iter().zip(&mut self.sticking) {
             let u = c.relative(v);
-            let slip = u - c.normal * c.normal.dot(&u);
-            let speed = slip.norm();
+            let speed = (u - c.normal * c.normal.dot(&u)).norm();
             let stick = if *sticking { speed <= SLIP_SPEED } else { speed <= STICK_SPEED };
-            let new_direction = if stick { Vec3::zeros() } else { slip / speed };
-            changed |= stick != *sticking || new_direction != *direction;
+            changed |= stick != *sticking;
             *sticking = stick;
-            *direction = new_direction;
         }
         changed
     }
@@ -330,25 +328,24 @@ impl ContactWorkspace {
         }
         // Moved out so that the closure can read them while the solve writes the forces.
         let contacts = std::mem::take(&mut self.contacts);
-        let (sticking, slip_direction) = (std::mem::take(&mut self.sticking), std::mem::take(&mut self.slip_direction));
+        let sticking = std::mem::take(&mut self.sticking);
         let tangential = |k: usize, a_t: Vec3, f_n: f64, w_kk: f64| {
             let c = &contacts[k];
             let (n, u) = (c.normal, c.relative(v));
             let slip = u - n * n.dot(&u);
-            if !sticking[k] && slip.dot(&slip_direction[k]) > 0.0 {
-                -slip_direction[k] * (c.material.kinetic_friction * f_n)
-            } else {
-                // Sticking, or a slide that came to rest within the step (kinetic friction
-                // along the step's direction would drive it backwards): the force that brings
-                // the slip to rest at STICK_RATE, within the cone.
-                let limit = if sticking[k] { c.material.static_friction } else { c.material.kinetic_friction };
-                within_cone(-(a_t + slip * STICK_RATE) / w_kk, limit * f_n)
-            }
+            // The force that would bring the slip to rest at the contact's rate, within its
+            // cone: a sticking contact holds within μ_s f_n; a sliding one feels μ_k f_n against
+            // its slip, turning smoothly with it (a direction fixed for the step, or the slip's
+            // own, would jump inside a step where the slip reverses or passes through zero, and
+            // the error estimate would reject the step over and over: in examples/stack.toml,
+            // 55k steps with 53k rejections in 3 s against 32k and 27k with this law).
+            let (limit, rate) =
+                if sticking[k] { (c.material.static_friction, STICK_RATE) } else { (c.material.kinetic_friction, SLIDE_RATE) };
+            within_cone(-(a_t + slip * rate) / w_kk, limit * f_n)
         };
         self.pgs(&contacts, tangential);
         self.contacts = contacts;
         self.sticking = sticking;
-        self.slip_direction = slip_direction;
         self.apply(solver, mass_ws, a);
         self.contacts.iter().zip(&self.force).map(|(c, f)| f.dot(&c.relative(v))).sum()
     }
