@@ -350,6 +350,19 @@ impl ContactWorkspace {
         self.contacts.iter().zip(&self.force).map(|(c, f)| f.dot(&c.relative(v))).sum()
     }
 
+    /// The force (or impulse) of the last solve on vertex `i` [N or N·s]: `Σ_k w_ki f_k`.
+    pub fn force_on(&self, i: usize) -> Vec3 {
+        let mut total = Vec3::zeros();
+        for (c, f) in self.contacts.iter().zip(&self.force) {
+            for (j, w) in c.terms() {
+                if j == i {
+                    total += f * w;
+                }
+            }
+        }
+        total
+    }
+
     /// The force (or impulse) of the last solve on each vertex it acts on, `w_i f` summed over
     /// the contacts, appended to `out` as (vertex, force).
     pub fn nodal_forces(&self, out: &mut Vec<(usize, Vec3)>) {

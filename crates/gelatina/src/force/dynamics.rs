@@ -197,7 +197,9 @@ fn accelerate(
 }
 
 /// Force [N] that an eliminated vertex's pin or path exerts on the body, after an evaluation:
-/// `R_p = (M a)_p − F_p − (Jᵀλ)_p`.
+/// `R_p = (M a)_p − F_p − (Jᵀλ)_p − C_p`, with `C_p` what contacts push the vertex with (a
+/// contact between bodies may touch an eliminated vertex: its work is the contacts', counted in
+/// their power, not the path's).
 fn reaction(model: &Model, p: usize, a: &[Vec3], ws: &DynamicsWorkspace) -> Vec3 {
     let m = &model.mass;
     let ma: Vec3 = (m.row_start[p]..m.row_start[p + 1]).map(|e| a[m.col[e]] * m.val[e]).sum();
@@ -209,7 +211,8 @@ fn reaction(model: &Model, p: usize, a: &[Vec3], ws: &DynamicsWorkspace) -> Vec3
             }
         }
     }
-    ma - ws.force[p] - constraint
+    let contact = if ws.contact.contacts.is_empty() { Vec3::zeros() } else { ws.contact.force_on(p) };
+    ma - ws.force[p] - constraint - contact
 }
 
 /// Reaction forces [N] at the pinned and prescribed vertices, in the order of

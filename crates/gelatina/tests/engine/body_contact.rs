@@ -7,6 +7,7 @@
 use std::sync::Arc;
 
 use gelatina::collision::{intersecting_triangles, ContactMaterial};
+use gelatina::constraint::{Interpolation, Keyframes, Motion};
 use gelatina::mesh::{box_grid, BoxParams, TetsPerCube};
 use gelatina::{IntegratorKind, Material, Model, ModelBuilder, Simulator, Tolerances, Vec3};
 
@@ -160,4 +161,34 @@ fn an_obstacle_spike_does_not_pierce_a_falling_cube() {
     }
     // It did land on the apex (the cube's bottom came down to it), not beside it.
     assert!(lowest_apex_gap < 1e-3, "the cube never reached the apex: {lowest_apex_gap}");
+}
+
+#[test]
+fn a_prescribed_plate_lifting_a_cube_closes_the_energy_audit() {
+    // The plate's vertices follow their path; the cube rests on it through contacts between the
+    // two surfaces, some of them on the plate's (prescribed) vertices. The path's work is what
+    // its reactions do, the contacts' what they do: counted once each, the balance closes.
+    let mut b = ModelBuilder::new([0.0, 0.0, -G]);
+    let plate = b.add_body("plate", block([0.4, 0.4, 0.05], [2, 2, 1], Vec3::new(0.0, 0.0, -0.025)), material(50.0)).unwrap();
+    b.add_body("cube", block([0.1; 3], [1, 1, 1], Vec3::new(0.0, 0.0, 0.051)), material(50.0)).unwrap();
+    let plate_vertices: Vec<usize> = (0..18).map(|i| b.global_vertex(plate, i).unwrap()).collect();
+    let lift =
+        Keyframes::new(&[(0.0, Vec3::zeros()), (0.6, Vec3::zeros()), (1.2, Vec3::new(0.0, 0.0, 0.05))], Interpolation::Smooth, "lift")
+            .unwrap();
+    b.prescribe(plate_vertices, Motion::Displacement(lift));
+    let model = Arc::new(b.finalize().unwrap());
+    let mut sim = Simulator::new(model.clone(), IntegratorKind::Rkf45, Tolerances { rtol: 1e-6, ..Default::default() }).unwrap();
+    let start = sim.audit().total;
+    sim.advance_to(1.2).unwrap();
+    let a = sim.audit();
+    // Work of the path: lifting the cube (about 9.8 N over 5 cm), plus its kinetic energy.
+    assert!(a.prescribed_work > 0.4, "the plate did {} J of work", a.prescribed_work);
+    // The balance moves only by the integration error, a few rtol (1e-6) of the energy exchanged
+    // per unit time; counting the contacts' work on the plate twice would move it by the cube's
+    // lift, m g h = 0.49 J (it did before the reactions left the contact force out).
+    let exchanged = a.prescribed_work.abs() + a.dissipated + a.contact_dissipated.abs();
+    let drift = a.total - start;
+    assert!(drift.abs() < 1e-4 * exchanged, "the balance drifted by {drift:e} J of {exchanged} J: {a:?}");
+    let cube_bottom = sim.frame_positions()[model.bodies[1].vertex_start..].iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    assert!((cube_bottom - 0.05).abs() < 2e-3, "the cube's bottom is at {cube_bottom} m");
 }
