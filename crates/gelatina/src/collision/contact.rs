@@ -338,7 +338,7 @@ impl ContactWorkspace {
             // its slip, turning smoothly with it (a direction fixed for the step, or the slip's
             // own, would jump inside a step where the slip reverses or passes through zero, and
             // the error estimate would reject the step over and over: in examples/stack.toml,
-            // 55k steps with 53k rejections in 3 s against 32k and 27k with this law).
+            // 55k steps with 53k rejections in 3 s against 28k and 23k with this law).
             let (limit, rate) =
                 if sticking[k] { (c.material.static_friction, STICK_RATE) } else { (c.material.kinetic_friction, SLIDE_RATE) };
             within_cone(-(a_t + slip * rate) / w_kk, limit * f_n)
