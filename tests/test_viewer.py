@@ -40,7 +40,7 @@ def test_view_command_serves_the_page_and_prints_its_address(tmp_path: Path) -> 
     hanging_torus_scene().simulate(duration=0.2, fps=30, output=out)
     port = free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gelatina", "view", str(out), "--port", str(port)],
+        [sys.executable, "-m", "gelatina", "view", str(out), "--port", str(port), "--pixel-ratio", "0.5"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -52,7 +52,8 @@ def test_view_command_serves_the_page_and_prints_its_address(tmp_path: Path) -> 
         while not any("gelatina view: open" in x for x in lines) and len(lines) < 50:
             lines.append(proc.stdout.readline())
             assert lines[-1] or proc.poll() is None, "".join(lines) + (proc.stderr.read() if proc.stderr else "")
-        assert f"gelatina view: open http://localhost:{port}" in lines[-1], "".join(lines)
+        # The pixel ratio travels in the address (viser's page reads it from there).
+        assert f"gelatina view: open http://localhost:{port}/?fixedDpr=0.5 in" in lines[-1], "".join(lines)
         deadline = time.monotonic() + 30
         while True:
             try:
@@ -66,6 +67,15 @@ def test_view_command_serves_the_page_and_prints_its_address(tmp_path: Path) -> 
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_view_command_rejects_a_bad_pixel_ratio(tmp_path: Path) -> None:
+    out = tmp_path / "rec.h5"
+    hanging_torus_scene().simulate(duration=0.1, fps=30, output=out)
+    r = subprocess.run(
+        [sys.executable, "-m", "gelatina", "view", str(out), "--pixel-ratio", "0"], capture_output=True, text=True
+    )
+    assert r.returncode != 0 and "--pixel-ratio 0 is invalid: use a number in (0, 4]" in r.stderr
 
 
 def test_energy_colouring_maps_vertex_means_on_a_log_ramp() -> None:

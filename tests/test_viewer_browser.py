@@ -229,12 +229,16 @@ def synthetic_recording(path: Path, cells: tuple[int, int, int], frames: int, fp
     return mesh.tet_count
 
 
-def test_a_100k_tet_recording_plays_at_its_frame_rate(browser: Callable[[str], Page], tmp_path: Path) -> None:
+@pytest.mark.parametrize("pixel_ratio", [None, 0.5], ids=["browser pixel ratio", "pixel ratio 0.5"])
+def test_a_100k_tet_recording_plays_at_its_frame_rate(
+    browser: Callable[[str], Page], tmp_path: Path, pixel_ratio: float | None
+) -> None:
     out = tmp_path / "large.h5"
     tets = synthetic_recording(out, (30, 30, 19), frames=151, fps=LARGE_FPS)
     assert tets >= LARGE_TETS
     with viewing(out) as url:
-        page = browser(url)
+        # The address `gelatina view --pixel-ratio 0.5` prints.
+        page = browser(url if pixel_ratio is None else f"{url}?fixedDpr={pixel_ratio:g}")
         assert click(page, "button", "Play")
         # Count frames shown over a few seconds, and frames the browser drew (requestAnimationFrame).
         page.evaluate("window.__frames = 0; (function f() { window.__frames++; requestAnimationFrame(f); })()")
@@ -245,7 +249,8 @@ def test_a_100k_tet_recording_plays_at_its_frame_rate(browser: Callable[[str], P
         shown_rate = (end - start) / (t1 - t0)
         drawn_rate = (drawn1 - drawn0) / (t1 - t0)
         print(
-            f"{tets} tets: frames shown {shown_rate:.1f}/s (recording {LARGE_FPS:g}/s), browser drew {drawn_rate:.1f}/s"
+            f"{tets} tets, pixel ratio {pixel_ratio or 'of the browser'}: frames shown {shown_rate:.1f}/s "
+            f"(recording {LARGE_FPS:g}/s), browser drew {drawn_rate:.1f}/s"
         )
         assert end > start, "playback did not advance"
         # The playback keeps the recording's clock: every frame time is reached on time. How many

@@ -20,6 +20,8 @@ __all__ = ["main"]
 EXIT_USER_ERROR = 2
 #: Exit code after Ctrl-C.
 EXIT_INTERRUPTED = 130
+#: Largest pixel ratio `gelatina view --pixel-ratio` takes (high-density screens use 2 or 3).
+MAX_PIXEL_RATIO = 4.0
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -67,6 +69,12 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0 for remote machines)")
     view.add_argument("--port", type=int, default=8080, help="port to serve on")
     view.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
+    view.add_argument(
+        "--pixel-ratio",
+        type=float,
+        help="render at this many pixels per screen pixel, in (0, 4] (0.5 keeps the frame rate of a "
+        "software-rendered browser at 100k tets; default: the browser's, lowered by viser when slow)",
+    )
 
     plot = sub.add_parser(
         "plot", help="plot the energy audit and step sizes", description="Plot a recording's energy audit and steps."
@@ -204,10 +212,15 @@ def _view(args: argparse.Namespace) -> int:
     from gelatina.recording import load
     from gelatina.viewer.server import serve
 
+    ratio = args.pixel_ratio
+    if ratio is not None and not 0 < ratio <= MAX_PIXEL_RATIO:
+        raise GelatinaError(f"--pixel-ratio {ratio:g} is invalid: use a number in (0, {MAX_PIXEL_RATIO:g}]")
     rec = load(args.recording)
     server, _, stop = serve(rec, host=args.host, port=args.port, speed=args.speed)
     shown = "localhost" if args.host in ("0.0.0.0", "127.0.0.1") else args.host
-    print(f"gelatina view: open http://{shown}:{args.port} in a browser (Ctrl-C to stop)", flush=True)
+    # viser's page reads a fixed device-pixel ratio from its address.
+    query = f"/?fixedDpr={ratio:g}" if ratio is not None else ""
+    print(f"gelatina view: open http://{shown}:{args.port}{query} in a browser (Ctrl-C to stop)", flush=True)
     try:
         while True:
             time.sleep(1.0)
