@@ -63,12 +63,17 @@ struct RigidPart {
 }
 
 impl RigidPart {
-    fn kinetic_energy(&self, with_delta: bool) -> f64 {
-        let (v, w) = if with_delta {
+    /// Velocity of the centre and angular velocity, with the impulses' changes so far or not.
+    fn motion(&self, with_delta: bool) -> (Vec3, Vec3) {
+        if with_delta {
             (self.velocity + self.delta_velocity, self.angular_velocity + self.delta_angular)
         } else {
             (self.velocity, self.angular_velocity)
-        };
+        }
+    }
+
+    fn kinetic_energy(&self, with_delta: bool) -> f64 {
+        let (v, w) = self.motion(with_delta);
         0.5 * (self.mass * v.norm_squared() + w.dot(&(self.inertia * w)))
     }
 }
@@ -252,12 +257,7 @@ impl RigidImpactWorkspace {
 fn rigid_velocity(parts: &[RigidPart], a: &RigidContact, with_delta: bool) -> Vec3 {
     let mut u = Vec3::zeros();
     for &(b, s, rho) in a.bodies.iter().filter(|s| s.0 != usize::MAX) {
-        let p = &parts[b];
-        let (v, w) = if with_delta {
-            (p.velocity + p.delta_velocity, p.angular_velocity + p.delta_angular)
-        } else {
-            (p.velocity, p.angular_velocity)
-        };
+        let (v, w) = parts[b].motion(with_delta);
         u += v * s + w.cross(&rho);
     }
     u
