@@ -164,7 +164,16 @@ pub struct ContactWorkspace {
     pub force: Vec<Vec3>,
     /// Whether each contact sticks (static friction) for the current step.
     sticking: Vec<bool>,
-    columns: HashMap<usize, Vec<f64>>,
+    /// Scratch of a resting solve: each contact's slip times its friction rate [m/s²] and its
+    /// friction coefficient.
+    friction: Vec<(Vec3, f64)>,
+    /// Slot in `column_store` of each vertex whose inverse-mass column is cached.
+    column_slot: HashMap<usize, usize>,
+    /// The cached columns: `W e_i` for vertex i (one coordinate; the mass is scalar per
+    /// coordinate), each of the model's vertex count.
+    column_store: Vec<Vec<f64>>,
+    /// Each contact's terms as (weight, column slot), zero weight past its count.
+    term_slots: Vec<[(f64, usize); 4]>,
     /// The Delassus operator by rows, its non-zeros only (contacts on different bodies do not
     /// couple: the inverse mass has no entries between bodies): (column, D_kl).
     coupling_start: Vec<usize>,
@@ -198,23 +207,33 @@ impl ContactWorkspace {
             self.response = vec![Vec3::zeros(); n];
         }
         for &vertex in contacts.iter().flat_map(|c| &c.vertices) {
-            if let std::collections::hash_map::Entry::Vacant(entry) = self.columns.entry(vertex) {
+            if let std::collections::hash_map::Entry::Vacant(entry) = self.column_slot.entry(vertex) {
                 self.scatter[vertex] = Vec3::new(1.0, 0.0, 0.0);
                 solver.solve(&self.scatter, &mut self.response, mass_ws);
                 self.scatter[vertex] = Vec3::zeros();
-                entry.insert(self.response.iter().map(|r| r.x).collect());
+                entry.insert(self.column_store.len());
+                self.column_store.push(self.response.iter().map(|r| r.x).collect());
             }
         }
         let m = contacts.len();
         self.coupling_start.clear();
         self.coupling.clear();
         self.diag.clear();
+        // Each contact's inverse-mass columns, looked up once rather than for every pair.
+        self.term_slots.clear();
+        for c in contacts {
+            let mut slots = [(0.0, 0); 4];
+            for (slot, (j, w_j)) in slots.iter_mut().zip(c.terms()) {
+                *slot = (w_j, self.column_slot[&j]);
+            }
+            self.term_slots.push(slots);
+        }
         for (k, ck) in contacts.iter().enumerate() {
             self.coupling_start.push(self.coupling.len());
-            for (l, cl) in contacts.iter().enumerate() {
+            for (l, terms_l) in self.term_slots.iter().enumerate() {
                 let mut d = 0.0;
-                for (j, w_j) in cl.terms() {
-                    let column = &self.columns[&j];
+                for &(w_j, slot) in terms_l.iter().take_while(|(w, _)| *w != 0.0) {
+                    let column = &self.column_store[slot];
                     d += w_j * ck.terms().map(|(i, w_i)| w_i * column[i]).sum::<f64>();
                 }
                 if d != 0.0 {
@@ -326,26 +345,30 @@ impl ContactWorkspace {
             let gap = c.gap(x);
             *t = if gap <= c.touch { -2.0 * zeta * omega * c.normal.dot(&c.relative(v)) - omega * omega * gap } else { f64::NEG_INFINITY };
         }
-        // Moved out so that the closure can read them while the solve writes the forces.
-        let contacts = std::mem::take(&mut self.contacts);
-        let sticking = std::mem::take(&mut self.sticking);
-        let tangential = |k: usize, a_t: Vec3, f_n: f64, w_kk: f64| {
-            let c = &contacts[k];
+        // The force that would bring the slip to rest at the contact's rate, within its cone: a
+        // sticking contact holds within μ_s f_n; a sliding one feels μ_k f_n against its slip,
+        // turning smoothly with it (a direction fixed for the step, or the slip's own, would
+        // jump inside a step where the slip reverses or passes through zero, and the error
+        // estimate would reject the step over and over: in examples/stack.toml, 55k steps with
+        // 53k rejections in 3 s against 28k and 23k with this law). The slip term and the
+        // cone's coefficient are fixed for the solve: computed once, not in every sweep.
+        self.friction.clear();
+        self.friction.extend(self.contacts.iter().zip(&self.sticking).map(|(c, &sticking)| {
             let (n, u) = (c.normal, c.relative(v));
             let slip = u - n * n.dot(&u);
-            // The force that would bring the slip to rest at the contact's rate, within its
-            // cone: a sticking contact holds within μ_s f_n; a sliding one feels μ_k f_n against
-            // its slip, turning smoothly with it (a direction fixed for the step, or the slip's
-            // own, would jump inside a step where the slip reverses or passes through zero, and
-            // the error estimate would reject the step over and over: in examples/stack.toml,
-            // 55k steps with 53k rejections in 3 s against 28k and 23k with this law).
-            let (limit, rate) =
-                if sticking[k] { (c.material.static_friction, STICK_RATE) } else { (c.material.kinetic_friction, SLIDE_RATE) };
-            within_cone(-(a_t + slip * rate) / w_kk, limit * f_n)
+            let (limit, rate) = if sticking { (c.material.static_friction, STICK_RATE) } else { (c.material.kinetic_friction, SLIDE_RATE) };
+            (slip * rate, limit)
+        }));
+        // Moved out so that the closure can read them while the solve writes the forces.
+        let contacts = std::mem::take(&mut self.contacts);
+        let friction = std::mem::take(&mut self.friction);
+        let tangential = |k: usize, a_t: Vec3, f_n: f64, w_kk: f64| {
+            let (drive, limit) = friction[k];
+            within_cone(-(a_t + drive) / w_kk, limit * f_n)
         };
         self.pgs(&contacts, tangential);
         self.contacts = contacts;
-        self.sticking = sticking;
+        self.friction = friction;
         self.apply(solver, mass_ws, a);
         self.contacts.iter().zip(&self.force).map(|(c, f)| f.dot(&c.relative(v))).sum()
     }
