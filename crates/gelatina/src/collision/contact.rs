@@ -282,11 +282,12 @@ impl ContactWorkspace {
                         self.values[l] += delta * d;
                     }
                 }
-                change = change.max(delta.norm());
-                largest = largest.max(f.norm());
+                // Squared norms: the test below compares their largest (no root per contact).
+                change = change.max(delta.norm_squared());
+                largest = largest.max(f.norm_squared());
                 self.force[k] = f;
             }
-            if change <= PGS_TOLERANCE * largest {
+            if change <= PGS_TOLERANCE * PGS_TOLERANCE * largest {
                 break;
             }
         }
