@@ -243,6 +243,30 @@ def test_the_stack_example_never_interpenetrates_and_settles(example_run: Callab
     assert abs(forces.sum(axis=0)[2] - weight) < 0.05 * weight
 
 
+def test_cubes_stacked_face_on_face_with_aligned_edges_never_interpenetrate(tmp_path: Path) -> None:
+    # The stack example unturned: every face rests on the face below with edges and corners on
+    # each other's, the most redundant set of contacts two faces make (a resting solve that fell
+    # short on them let the cubes sink into each other).
+    text = (EXAMPLES / "stack.toml").read_text()
+    for angle in ("28.6", "57.2", "85.8", "114.4"):
+        text = text.replace(f"rotation = [0.0, 0.0, {angle}]", "rotation = [0.0, 0.0, 0.0]")
+    path = tmp_path / "aligned.toml"
+    path.write_text(text)
+    rec = gel.Scene.from_toml(path).simulate(2.0, 30, rtol=1e-4)
+    groups = surface_groups(rec)
+    for frame in range(rec.frame_count):
+        hits = gel.collision.intersecting_triangles(rec.positions[frame], rec.surface_faces, groups)
+        assert len(hits) == 0, f"frame {frame}: triangles {hits[:3].tolist()} intersect"
+    # Resting: the top cube's bottom a little under four cube heights up (the squeeze of the
+    # cubes under it, as in the example's test), and the contacts take energy, never give it:
+    # their work over the last second is nil.
+    bottom = rec.body_positions("cube 4")[-1, :, 2].min()
+    assert 0.4 - 2e-3 < bottom < 0.4 + 2e-4, bottom
+    taken = rec.energy.contact_dissipated
+    last_second = taken[-1] - taken[-30]
+    assert abs(last_second) < 1e-4 * taken[-1], f"contact work over the last second {last_second} J"
+
+
 def test_bodies_starting_intersecting_are_reported_and_filters_switch_collisions_off(tmp_path: Path) -> None:
     material = gel.Material(young=1e6, poisson=0.3)
     scene = gel.Scene()

@@ -364,6 +364,7 @@ impl Simulator {
                     self.t_prev = self.t;
                     self.t = if lands_on_stop { barrier } else { self.t + h };
                     place_prescribed(&self.model, self.system.n, self.t, self.t_prev, &mut self.y);
+                    self.system.ws.contact.accept_step();
                     if self.detector.is_some() {
                         let (start, solved) = (std::time::Instant::now(), self.system.ws.contact_seconds);
                         self.stop_at_new_contact()?;

@@ -40,6 +40,17 @@ pub const RESTING_SPEED: f64 = 0.1;
 /// below [`RESTING_SPEED`]): contact forces alone would stop it only over the stabilization
 /// time, about a millimetre deep at 0.1 m/s.
 pub const APPROACH_SPEED: f64 = 1e-3;
+
+/// The approach speed [m/s] above which a touching pair of surface primitives, kept `thickness`
+/// apart, takes an impulse: `e ω thickness` (ω = [`CONTACT_FREQUENCY`]). From zero gap, the
+/// stabilized force (critically damped) stops an approach at speed u within `u / (e ω)`, so a
+/// slower pair stops within one thickness, before its surfaces meet, and needs no impulse.
+/// Impulses on slower pairs (from 1 mm/s) kept the stack of examples/stack.toml rocking: each
+/// stopped a few touching vertices of a loaded contact, the body sprang back, its contacts did
+/// positive work lifting it, and it fell onto them again (≈ 0.1 J/s through the cycle, for good).
+pub fn pair_approach_speed(thickness: f64) -> f64 {
+    (std::f64::consts::E * CONTACT_FREQUENCY * thickness).max(APPROACH_SPEED)
+}
 /// Slip speed [m/s] below which a sliding contact starts sticking (static friction).
 pub const STICK_SPEED: f64 = 1e-4;
 /// Slip speed [m/s] above which a sticking contact starts sliding (its static friction could not
@@ -92,8 +103,11 @@ pub struct Contact {
     /// At or below this gap [m] the contact touches: impacts and contact forces act on it.
     /// Above it (within reach, not touching yet) nothing does; continuous detection watches it.
     /// Against static colliders the detector decides at each step's start and holds it over
-    /// the step: ∞ (touching) or −∞ (not).
+    /// the step: ∞ (touching) or −∞ (not). Between surfaces the force fades with the gap, from
+    /// full at zero to none at `touch` (see [`Contact::share`]).
     pub touch: f64,
+    /// A touching contact approaching faster than this [m/s] takes an impulse at a step's start.
+    pub approach: f64,
     /// The combined contact material.
     pub material: ContactMaterial,
     /// What it touches.
@@ -110,13 +124,42 @@ impl Contact {
         material: ContactMaterial,
         source: ContactSource,
     ) -> Contact {
-        Contact { vertices: [vertex; 4], weights: [1.0, 0.0, 0.0, 0.0], normal, offset: normal.dot(&point), touch, material, source }
+        Contact {
+            vertices: [vertex; 4],
+            weights: [1.0, 0.0, 0.0, 0.0],
+            normal,
+            offset: normal.dot(&point),
+            touch,
+            approach: APPROACH_SPEED,
+            material,
+            source,
+        }
     }
 
     /// Whether the contact touches at positions `x` and approaches at velocities `v` faster
-    /// than [`APPROACH_SPEED`]: an impact is due.
+    /// than its `approach` speed: an impact is due.
     pub fn impacting(&self, x: &[Vec3], v: &[Vec3]) -> bool {
-        self.gap(x) <= self.touch && self.normal.dot(&self.relative(v)) < -APPROACH_SPEED
+        self.gap(x) <= self.touch && self.normal.dot(&self.relative(v)) < -self.approach
+    }
+
+    /// The share of its force a touching contact takes at positions `x`: 1 at zero gap and
+    /// below, fading to 0 at the touching gap along the cubic `(1 − s)²(1 + 2s)`, s = gap/touch
+    /// (flat at both ends). A pair whose force switched on or off as a stage's gap crossed the
+    /// touching distance made the derivative jump inside a step: in the landings of
+    /// examples/stack.toml 95 % of the rejected steps had one (24,388 steps, 20,870 rejected in
+    /// its first 0.4 s, against 2,300 and 700 with the fade). Static colliders (touching held
+    /// for the step, `touch` = ±∞) take all or nothing.
+    #[inline]
+    pub fn share(&self, x: &[Vec3]) -> f64 {
+        let gap = self.gap(x);
+        if gap > self.touch {
+            return 0.0;
+        }
+        if !self.touch.is_finite() || gap <= 0.0 {
+            return 1.0;
+        }
+        let s = gap / self.touch;
+        (1.0 - s) * (1.0 - s) * (1.0 + 2.0 * s)
     }
 
     /// Whether two contacts are the same pair.
@@ -162,6 +205,9 @@ pub struct ContactWorkspace {
     pub contacts: Vec<Contact>,
     /// Force (or, after an impact, impulse) of each contact from the last solve [N or N·s].
     pub force: Vec<Vec3>,
+    /// The forces every resting solve of a step starts from [N]: those of the last accepted
+    /// step's final evaluation (zero for contacts new to the set).
+    warm: Vec<Vec3>,
     /// Whether each contact sticks (static friction) for the current step.
     sticking: Vec<bool>,
     /// Scratch of a resting solve: each contact's slip times its friction rate [m/s²] and its
@@ -180,11 +226,11 @@ pub struct ContactWorkspace {
     coupling: Vec<(usize, f64)>,
     /// D_kk.
     diag: Vec<f64>,
-    /// Scratch of a solve: the least normal value of each contact, and its current value.
+    /// Scratch of a solve: the least normal value of each contact, the share of its force it
+    /// takes (see [`Contact::share`]), and its current value.
     target: Vec<f64>,
+    share: Vec<f64>,
     values: Vec<Vec3>,
-    /// `force` holds impulses (the last solve was an impact): no warm start for forces.
-    holds_impulses: bool,
     scatter: Vec<Vec3>,
     response: Vec<Vec3>,
     base: Vec<Vec3>,
@@ -200,6 +246,8 @@ impl ContactWorkspace {
         self.contacts.extend_from_slice(contacts);
         self.force.resize(contacts.len(), Vec3::zeros());
         self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
+        self.warm.resize(contacts.len(), Vec3::zeros());
+        self.warm.iter_mut().for_each(|f| *f = Vec3::zeros());
         self.sticking.clear();
         self.sticking.resize(contacts.len(), false);
         if self.scatter.len() != n {
@@ -247,14 +295,16 @@ impl ContactWorkspace {
         self.coupling_start.push(self.coupling.len());
         self.base.resize(m, Vec3::zeros());
         self.target.resize(m, 0.0);
+        self.share.resize(m, 1.0);
     }
 
-    /// Projected Gauss–Seidel on the current contacts, warm-started from the last forces.
-    /// `base[k]` is the relative velocity (or acceleration) of contact k without contact
-    /// forces, `target[k]` the least normal component allowed; `tangential(k, value_t, f_n,
-    /// D_kk)` returns the tangential force that the contact takes given its tangential value
-    /// without it and its normal force. The contacts' values are kept up to date as each force
-    /// changes (one sparse row of D per update).
+    /// Projected Gauss–Seidel on the current contacts, starting from `force`. `base[k]` is the
+    /// relative velocity (or acceleration) of contact k without contact forces, `target[k]` the
+    /// least normal component allowed; `tangential(k, value_t, f_n, D_kk)` returns the
+    /// tangential force that the contact takes given its tangential value without it and its
+    /// normal force. Contact k takes `share[k]` of the force that would meet its target. The
+    /// contacts' values are kept up to date as each force changes (one sparse row of D per
+    /// update).
     fn pgs(&mut self, contacts: &[Contact], tangential: impl Fn(usize, Vec3, f64, f64) -> Vec3) {
         let m = contacts.len();
         self.values.clear();
@@ -275,7 +325,7 @@ impl ContactWorkspace {
                 let value = self.values[k] - self.force[k] * w_kk;
                 let f_n = ((self.target[k] - n.dot(&value)) / w_kk).max(0.0);
                 let value_t = value - n * n.dot(&value);
-                let f = n * f_n + tangential(k, value_t, f_n, w_kk);
+                let f = (n * f_n + tangential(k, value_t, f_n, w_kk)) * self.share[k];
                 let delta = f - self.force[k];
                 if delta != Vec3::zeros() {
                     for &(l, d) in &self.coupling[self.coupling_start[k]..self.coupling_start[k + 1]] {
@@ -337,10 +387,17 @@ impl ContactWorkspace {
         for (b, c) in self.base.iter_mut().zip(&self.contacts) {
             *b = c.relative(a);
         }
-        if std::mem::take(&mut self.holds_impulses) {
-            self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
-        }
-        for (t, c) in self.target.iter_mut().zip(&self.contacts) {
+        // Every solve of a step starts from the same forces, so that within the step they are a
+        // function of the state: started from the last evaluation's (another stage's), the
+        // iteration's unconverged part (redundant pairs between two faces in contact) made them
+        // depend on the order of the evaluations, and the error estimate saw it
+        // (examples/stack.toml: 53,300 steps in 3 s against 4,400, both with the fade of
+        // `Contact::share`). Started from zero instead, the unconverged part was force missing
+        // from redundant pairs: cubes stacked face on face with their edges aligned sank into
+        // each other.
+        self.force.copy_from_slice(&self.warm);
+        for ((t, w), c) in self.target.iter_mut().zip(&mut self.share).zip(&self.contacts) {
+            *w = c.share(x);
             // A contact not touching takes no force: holding its gap on the stabilization curve
             // would push a separating pair apart (positive work) or hold one hovering.
             let gap = c.gap(x);
@@ -372,6 +429,12 @@ impl ContactWorkspace {
         self.friction = friction;
         self.apply(solver, mass_ws, a);
         self.contacts.iter().zip(&self.force).map(|(c, f)| f.dot(&c.relative(v))).sum()
+    }
+
+    /// After an accepted step: the next step's resting solves start from the forces of its last
+    /// evaluation.
+    pub fn accept_step(&mut self) {
+        self.warm.copy_from_slice(&self.force);
     }
 
     /// The force (or impulse) of the last solve on vertex `i` [N or N·s]: `Σ_k w_ki f_k`.
@@ -435,13 +498,14 @@ impl ContactWorkspace {
                 *b = c.relative(v);
             }
         }
-        // An impact starts from no impulse (the last forces are of another kind).
+        // An impact starts from no impulse (the last forces are of another kind); every touching
+        // contact takes its whole impulse.
         self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
+        self.share.iter_mut().for_each(|w| *w = 1.0);
         let contacts = std::mem::take(&mut self.contacts);
         let tangential = |k: usize, v_t: Vec3, j_n: f64, w_kk: f64| within_cone(-v_t / w_kk, contacts[k].material.kinetic_friction * j_n);
         self.pgs(&contacts, tangential);
         self.contacts = contacts;
-        self.holds_impulses = true;
         self.apply(&model.mass_solver, mass_ws, v);
         // What the contacts record: both passes' impulses.
         for (f, r) in self.force.iter_mut().zip(&self.rigid.impulses) {

@@ -6,7 +6,7 @@
 use std::collections::HashSet;
 
 use super::ccd::{ccd, CcdOptions, PairKind};
-use super::contact::{Contact, ContactSource};
+use super::contact::{pair_approach_speed, Contact, ContactSource};
 use super::distance::{point_triangle, segment_segment};
 use super::plane::BodyContact;
 use super::surfaces::{Candidate, SurfaceWorkspace};
@@ -209,8 +209,9 @@ impl Detector {
         // as a stage's gap crossed the touching distance, would make the derivative jump there,
         // and the error estimate reject the step over and over until it shrank onto the switch
         // (examples/drop.toml: 4.4 s → 1.8 s of wall time). Surface pairs keep the test per
-        // stage: held per step they made the landing of examples/stack.toml slower (86k steps
-        // in its first second against 53k), for reasons not yet understood.
+        // stage, but their force fades to nothing at the touching distance (`Contact::share`),
+        // so it does not jump there either: held per step instead, a rising pair was held up
+        // across the band and the contacts pumped energy into examples/stack.toml.
         for c in out.iter_mut().filter(|c| matches!(c.source, ContactSource::Plane(_) | ContactSource::Obstacle { .. })) {
             c.touch = if c.gap(x) <= c.touch { f64::INFINITY } else { f64::NEG_INFINITY };
         }
@@ -266,7 +267,8 @@ impl Detector {
             None => BodyContact::between(model.bodies[self.vertex_body[v[0]]].contact, model.bodies[self.vertex_body[v[3]]].contact),
         };
         let touch = PAIR_TOUCH_THICKNESSES * model.thickness;
-        Some((Contact { vertices: v, weights, normal, offset, touch, material, source }, on_boundary))
+        let approach = pair_approach_speed(model.thickness);
+        Some((Contact { vertices: v, weights, normal, offset, touch, approach, material, source }, on_boundary))
     }
 
     /// The earliest contact that is not in the current set and starts over the step from `x0`
