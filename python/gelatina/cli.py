@@ -20,6 +20,10 @@ __all__ = ["main"]
 EXIT_USER_ERROR = 2
 #: Exit code after Ctrl-C.
 EXIT_INTERRUPTED = 130
+#: Pixel ratio `gelatina view` suggests for browsers without a GPU: half the pixels per side,
+#: at which software WebGL paints a 100k-tet recording at its 30 frames per second on two cores
+#: (docs/benchmarks.md).
+SOFTWARE_PIXEL_RATIO = 0.5
 #: Largest pixel ratio `gelatina view --pixel-ratio` takes (high-density screens use 2 or 3).
 MAX_PIXEL_RATIO = 4.0
 
@@ -221,6 +225,13 @@ def _view(args: argparse.Namespace) -> int:
     # viser's page reads a fixed device-pixel ratio from its address.
     query = f"/?fixedDpr={ratio:g}" if ratio is not None else ""
     print(f"gelatina view: open http://{shown}:{args.port}{query} in a browser (Ctrl-C to stop)", flush=True)
+    if ratio is None:
+        print(
+            f"  in a browser without a GPU (software WebGL), http://{shown}:{args.port}/?fixedDpr="
+            f"{SOFTWARE_PIXEL_RATIO:g} draws {SOFTWARE_PIXEL_RATIO:g}× the pixels per side and keeps a large "
+            "mesh at the recording's frame rate",
+            flush=True,
+        )
     try:
         while True:
             time.sleep(1.0)
