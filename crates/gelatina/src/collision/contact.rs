@@ -71,7 +71,7 @@ pub const CONTACT_FREQUENCY: f64 = 50.0;
 pub const CONTACT_DAMPING_RATIO: f64 = 1.0;
 
 /// What a contact touches.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ContactSource {
     /// A plane collider (its index).
     Plane(usize),
@@ -208,6 +208,8 @@ pub struct ContactWorkspace {
     /// The forces every resting solve of a step starts from [N]: those of the last accepted
     /// step's final evaluation (zero for contacts new to the set).
     warm: Vec<Vec3>,
+    /// Scratch of `set_contacts`: the warm forces of the previous set, by pair.
+    previous_warm: HashMap<([usize; 4], ContactSource), Vec3>,
     /// Whether each contact sticks (static friction) for the current step.
     sticking: Vec<bool>,
     /// Scratch of a resting solve: each contact's slip times its friction rate [m/s²] and its
@@ -242,12 +244,17 @@ impl ContactWorkspace {
     /// Sets the contacts in force and prepares their Delassus block (computing inverse-mass
     /// columns not yet cached).
     pub fn set_contacts(&mut self, contacts: &[Contact], solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, n: usize) {
+        // A pair that stays in the set keeps its warm start: the set changes at most steps of a
+        // moving stack (normals and weights follow the bodies), and solves started from zero
+        // there fell short of the force redundant pairs need.
+        self.previous_warm.clear();
+        self.previous_warm.extend(self.contacts.iter().zip(&self.warm).map(|(c, &f)| ((c.vertices, c.source), f)));
         self.contacts.clear();
         self.contacts.extend_from_slice(contacts);
         self.force.resize(contacts.len(), Vec3::zeros());
         self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
-        self.warm.resize(contacts.len(), Vec3::zeros());
-        self.warm.iter_mut().for_each(|f| *f = Vec3::zeros());
+        self.warm.clear();
+        self.warm.extend(contacts.iter().map(|c| self.previous_warm.get(&(c.vertices, c.source)).copied().unwrap_or_else(Vec3::zeros)));
         self.sticking.clear();
         self.sticking.resize(contacts.len(), false);
         if self.scatter.len() != n {
