@@ -162,9 +162,14 @@ impl Contact {
         (1.0 - s) * (1.0 - s) * (1.0 + 2.0 * s)
     }
 
+    /// What identifies the contact's pair across steps: its vertices and what it touches.
+    pub fn pair(&self) -> ([usize; 4], ContactSource) {
+        (self.vertices, self.source)
+    }
+
     /// Whether two contacts are the same pair.
     pub fn same_pair(&self, other: &Contact) -> bool {
-        self.vertices == other.vertices && self.source == other.source
+        self.pair() == other.pair()
     }
 
     /// Whether `other` (the same pair) has a normal and weights close enough to this one's that
@@ -248,13 +253,13 @@ impl ContactWorkspace {
         // moving stack (normals and weights follow the bodies), and solves started from zero
         // there fell short of the force redundant pairs need.
         self.previous_warm.clear();
-        self.previous_warm.extend(self.contacts.iter().zip(&self.warm).map(|(c, &f)| ((c.vertices, c.source), f)));
+        self.previous_warm.extend(self.contacts.iter().zip(&self.warm).map(|(c, &f)| (c.pair(), f)));
         self.contacts.clear();
         self.contacts.extend_from_slice(contacts);
         self.force.resize(contacts.len(), Vec3::zeros());
         self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
         self.warm.clear();
-        self.warm.extend(contacts.iter().map(|c| self.previous_warm.get(&(c.vertices, c.source)).copied().unwrap_or_else(Vec3::zeros)));
+        self.warm.extend(contacts.iter().map(|c| self.previous_warm.get(&c.pair()).copied().unwrap_or_else(Vec3::zeros)));
         self.sticking.clear();
         self.sticking.resize(contacts.len(), false);
         if self.scatter.len() != n {
