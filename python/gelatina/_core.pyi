@@ -12,6 +12,22 @@ I64 = NDArray[np.int64]
 
 class GelatinaError(ValueError): ...
 
+#: name -> (lo, hi, lo_open, hi_open, what is allowed)
+RANGES: dict[str, tuple[float, float, bool, bool, str]]
+#: "integrators", "interpolations", "impacts", "mass_kinds", "mass_solvers", "materials" -> names
+VOCABULARIES: dict[str, list[str]]
+RUN_SETTINGS_DEFAULTS: dict[str, Any]
+
+def check_run_settings(
+    duration: float,
+    fps: float,
+    integrator: str,
+    rtol: float,
+    atol: float,
+    max_step: float | None = None,
+    fixed_step: float | None = None,
+) -> None: ...
+
 def validate_mesh(vertices: F64, tets: I64, drop_unreferenced: bool = False) -> tuple[F64, I64]: ...
 def torus_mesh(
     segments: int = 20, sides: int = 8, major_radius: float = 1.0, minor_radius: float = 0.3
@@ -67,7 +83,10 @@ class Model:
         no_collisions: list[tuple[int, int]] = ...,
     ) -> None: ...
     @property
-    def plane_count(self) -> int: ...
+    def detects_collisions(self) -> bool: ...
+    @property
+    def surface_faces(self) -> I64: ...
+    def inverted_tet_count(self, x: F64) -> int: ...
     @property
     def reaction_vertices(self) -> list[int]: ...
     @property

@@ -65,6 +65,12 @@ class Model:
         return self._core.tets
 
     @property
+    def surface_faces(self) -> NDArray[np.int64]:
+        """Boundary triangles of every body, outward (right-hand rule), global vertex indices,
+        (f, 3): the engine's own surface, as its collisions use it."""
+        return self._core.surface_faces
+
+    @property
     def pinned_vertices(self) -> list[int]:
         return self._core.pinned_vertices
 

@@ -73,9 +73,7 @@ def run(
     reaction_vertices = model.reaction_vertices
     constraint_names = model.constraint_names
     constraint_vertices = model._core.constraint_vertices
-    from gelatina.mesh import TetMesh
-
-    surface = TetMesh(model.rest_positions, model.tets).surface.faces
+    surface = model.surface_faces
     writer = None
     if output is not None:
         writer = RecordingWriter(
@@ -104,7 +102,7 @@ def run(
             else:
                 reactions, constraint_forces, constraint_drift = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
             frame: dict[str, Any] = {}
-            if model._core.plane_count:
+            if model._core.detects_collisions:
                 frame["contacts"] = sim.contacts()
                 frame["impulses"] = sim.impulses()
             frame |= {

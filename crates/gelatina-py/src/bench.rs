@@ -3,7 +3,8 @@
 
 use std::time::Instant;
 
-use gelatina::force::{tet_forces, DynamicsWorkspace};
+use gelatina::dynamics::DynamicsWorkspace;
+use gelatina::force::tet_forces;
 use gelatina::Vec3;
 use pyo3::prelude::*;
 
@@ -21,15 +22,15 @@ fn bench_force_loop(py: Python<'_>, model: &Model, evaluations: usize, threads: 
     let m = model.inner.clone();
     let pool = pool(threads)?;
     Ok(py.detach(|| {
-        let x: Vec<Vec3> = m.vertex_rest_x.iter().map(|p| Vec3::new(1.01 * p.x, p.y, 0.99 * p.z)).collect();
+        let x: Vec<Vec3> = m.mesh.vertex_rest_x.iter().map(|p| Vec3::new(1.01 * p.x, p.y, 0.99 * p.z)).collect();
         let v = vec![Vec3::zeros(); m.vertex_count()];
         let mut ws = DynamicsWorkspace::new(&m);
         pool.install(|| {
             // Warm up once (the pool's threads start, caches fill).
-            tet_forces(&m, &x, &v, &mut ws.force);
+            tet_forces(&m.elastic, &x, &v, &mut ws.force);
             let start = Instant::now();
             for _ in 0..evaluations {
-                std::hint::black_box(tet_forces(&m, &x, &v, &mut ws.force));
+                std::hint::black_box(tet_forces(&m.elastic, &x, &v, &mut ws.force));
             }
             start.elapsed().as_secs_f64() / evaluations.max(1) as f64
         })
@@ -42,15 +43,15 @@ fn bench_acceleration(py: Python<'_>, model: &Model, evaluations: usize, threads
     let m = model.inner.clone();
     let pool = pool(threads)?;
     Ok(py.detach(|| {
-        let x = m.vertex_rest_x.clone();
+        let x = m.mesh.vertex_rest_x.clone();
         let v = vec![Vec3::zeros(); m.vertex_count()];
         let mut a = vec![Vec3::zeros(); m.vertex_count()];
         let mut ws = DynamicsWorkspace::new(&m);
         pool.install(|| {
-            let _ = gelatina::force::acceleration(&m, 0.0, 0.0, &x, &v, &mut ws, &mut a);
+            let _ = gelatina::dynamics::acceleration(&m, 0.0, 0.0, &x, &v, &mut ws, &mut a);
             let start = Instant::now();
             for _ in 0..evaluations {
-                let _ = std::hint::black_box(gelatina::force::acceleration(&m, 0.0, 0.0, &x, &v, &mut ws, &mut a));
+                let _ = std::hint::black_box(gelatina::dynamics::acceleration(&m, 0.0, 0.0, &x, &v, &mut ws, &mut a));
             }
             start.elapsed().as_secs_f64() / evaluations.max(1) as f64
         })
@@ -65,10 +66,10 @@ fn bench_mass_solve(py: Python<'_>, model: &Model, evaluations: usize) -> PyResu
         let f: Vec<Vec3> = (0..m.vertex_count()).map(|i| Vec3::new(1.0, (i as f64).sin(), -1.0)).collect();
         let mut a = vec![Vec3::zeros(); m.vertex_count()];
         let mut ws = DynamicsWorkspace::new(&m);
-        m.mass_solver.solve(&f, &mut a, &mut ws.mass);
+        m.mass.solver.solve(&f, &mut a, &mut ws.mass);
         let start = Instant::now();
         for _ in 0..evaluations {
-            m.mass_solver.solve(std::hint::black_box(&f), &mut a, &mut ws.mass);
+            m.mass.solver.solve(std::hint::black_box(&f), &mut a, &mut ws.mass);
         }
         start.elapsed().as_secs_f64() / evaluations.max(1) as f64
     }))

@@ -109,58 +109,42 @@ fn vec3(params: &[f64], at: usize) -> Vec3 {
     Vec3::new(params[at], params[at + 1], params[at + 2])
 }
 
-fn constraint(spec: &ConstraintSpec, rest: &[Vec3]) -> PyResult<Constraint> {
+/// Adds one constraint; the engine checks its vertices and name and builds its geometry.
+fn add_constraint(builder: &mut ModelBuilder, spec: &ConstraintSpec) -> PyResult<()> {
     let (v, p) = (&spec.vertices, &spec.params);
-    let expect = |vertices: usize, params: usize| -> PyResult<()> {
-        if v.len() != vertices || p.len() != params {
-            return Err(GelatinaError::new_err(format!(
-                "constraint '{}' ({}): expected {vertices} vertices and {params} parameters, got {} and {}",
-                spec.name,
-                spec.kind,
-                v.len(),
-                p.len()
-            )));
-        }
-        if let Some(&bad) = v.iter().find(|&&i| i >= rest.len()) {
-            return Err(GelatinaError::new_err(format!("constraint '{}': there is no vertex {bad}", spec.name)));
-        }
-        Ok(())
-    };
-    let unit = |d: Vec3, what: &str| -> PyResult<Vec3> {
-        let norm = d.norm();
-        if !(norm.is_finite() && norm > 0.0) {
-            return Err(GelatinaError::new_err(format!(
-                "constraint '{}': the {what} {:?} must be a non-zero vector",
-                spec.name,
-                d.as_slice()
-            )));
-        }
-        Ok(d / norm)
-    };
+    if let Some((vertices, params)) = match spec.kind.as_str() {
+        "joint" | "distance" => Some((2, 0)),
+        "attach" => Some((5, 4)),
+        "plane" | "line" => Some((1, 6)),
+        _ => None,
+    }
+    .filter(|&(vertices, params)| v.len() != vertices || p.len() != params)
+    {
+        return Err(GelatinaError::new_err(format!(
+            "constraint '{}' ({}): expected {vertices} vertices and {params} parameters, got {} and {}",
+            spec.name,
+            spec.kind,
+            v.len(),
+            p.len()
+        )));
+    }
+    let zero =
+        |what: &str| GelatinaError::new_err(format!("constraint '{}': the {what} {:?} must be a non-zero vector", spec.name, &p[3..6]));
+    let (name, compliance) = (spec.name.clone(), spec.compliance);
     let kind = match spec.kind.as_str() {
-        "joint" => {
-            expect(2, 0)?;
-            ConstraintKind::Joint { a: v[0], b: v[1] }
-        }
-        "attach" => {
-            expect(5, 4)?;
-            ConstraintKind::Attach { vertex: v[0], host: [v[1], v[2], v[3], v[4]], weights: [p[0], p[1], p[2], p[3]] }
-        }
-        "plane" => {
-            expect(1, 6)?;
-            ConstraintKind::Plane { vertex: v[0], point: vec3(p, 0), normal: unit(vec3(p, 3), "normal")? }
-        }
+        "joint" => ConstraintKind::Joint { a: v[0], b: v[1] },
+        "attach" => ConstraintKind::Attach { vertex: v[0], host: [v[1], v[2], v[3], v[4]], weights: [p[0], p[1], p[2], p[3]] },
+        "plane" => ConstraintKind::plane(v[0], vec3(p, 0), vec3(p, 3)).ok_or_else(|| zero("normal"))?,
         "line" => {
-            expect(1, 6)?;
-            let d = unit(vec3(p, 3), "direction")?;
-            // Two unit normals of the line: cross with the axis least aligned with it.
-            let helper = if d.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
-            let n0 = d.cross(&helper).normalize();
-            ConstraintKind::Line { vertex: v[0], point: vec3(p, 0), normals: [n0, d.cross(&n0)] }
+            if ConstraintKind::line(v[0], vec3(p, 0), vec3(p, 3)).is_none() {
+                return Err(zero("direction"));
+            }
+            builder.add_line(&name, v[0], vec3(p, 0), vec3(p, 3), compliance).map_err(to_py)?;
+            return Ok(());
         }
         "distance" => {
-            expect(2, 0)?;
-            ConstraintKind::Distance { a: v[0], b: v[1], length: (rest[v[0]] - rest[v[1]]).norm() }
+            builder.add_distance(&name, v[0], v[1], compliance).map_err(to_py)?;
+            return Ok(());
         }
         other => {
             return Err(GelatinaError::new_err(format!(
@@ -169,31 +153,20 @@ fn constraint(spec: &ConstraintSpec, rest: &[Vec3]) -> PyResult<Constraint> {
             )))
         }
     };
-    Ok(Constraint { name: spec.name.clone(), kind, compliance: spec.compliance })
+    builder.add_constraint(Constraint { name, kind, compliance }).map_err(to_py)?;
+    Ok(())
 }
 
-fn check_vertices(vertices: &[usize], n: usize, what: &str) -> PyResult<()> {
-    if vertices.is_empty() {
-        return Err(GelatinaError::new_err(format!("{what} has no vertices")));
-    }
-    match vertices.iter().find(|&&i| i >= n) {
-        Some(bad) => Err(GelatinaError::new_err(format!("{what}: there is no vertex {bad} (the model has {n})"))),
-        None => Ok(()),
-    }
-}
-
-/// Adds everything to `builder`; `rest` are the rest positions of all vertices. Returns the
+/// Adds everything to `builder` (which checks every vertex index and value). Returns the
 /// callbacks, so that their errors can be raised.
 pub fn add_to_builder(
     builder: &mut ModelBuilder,
-    rest: &[Vec3],
     prescriptions: &[PrescriptionSpec],
     constraints: &[ConstraintSpec],
     loads: &LoadSpec,
 ) -> PyResult<Vec<Arc<PyForceCallback>>> {
-    let n = rest.len();
+    let n = builder.vertex_count();
     for p in prescriptions {
-        check_vertices(&p.vertices, n, &p.name)?;
         let translation = keyframes(&p.translation, &p.interpolation, &p.name)?;
         let motion = match &p.rotation {
             None => Motion::Displacement(translation),
@@ -211,35 +184,25 @@ pub fn add_to_builder(
                 }
             }
         };
-        builder.prescribe(p.vertices.clone(), motion);
+        builder.prescribe(p.vertices.clone(), motion).map_err(to_py)?;
     }
     for c in constraints {
-        builder.add_constraint(constraint(c, rest)?);
+        add_constraint(builder, c)?;
     }
     let (linear, quadratic, medium_density, wind) = loads.drag;
-    builder.drag(Drag { linear, quadratic, medium_density, wind: Vec3::from(wind) });
+    builder.drag(Drag { linear, quadratic, medium_density, wind: Vec3::from(wind) }).map_err(to_py)?;
     for (k, (vertices, keys, interpolation)) in loads.point_forces.iter().enumerate() {
-        let what = format!("force {k}");
-        check_vertices(vertices, n, &what)?;
-        builder.add_point_force(vertices.clone(), keyframes(keys, interpolation, &what)?);
+        builder.add_point_force(vertices.clone(), keyframes(keys, interpolation, &format!("force {k}"))?).map_err(to_py)?;
     }
-    for (k, (vertices, impulse, time)) in loads.impulses.iter().enumerate() {
-        check_vertices(vertices, n, &format!("impulse {k}"))?;
-        builder.add_impulse(vertices.clone(), Vec3::from(*impulse), *time);
+    for (vertices, impulse, time) in &loads.impulses {
+        builder.add_impulse(vertices.clone(), Vec3::from(*impulse), *time).map_err(to_py)?;
     }
     for (k, (vertex, keys, interpolation, stiffness, damping)) in loads.springs.iter().enumerate() {
-        let what = format!("spring {k}");
-        check_vertices(&[*vertex], n, &what)?;
-        let anchor = keyframes(keys, interpolation, &what)?;
-        builder.add_spring(Spring { vertex: *vertex, anchor, stiffness: *stiffness, damping: *damping });
+        let anchor = keyframes(keys, interpolation, &format!("spring {k}"))?;
+        builder.add_spring(Spring { vertex: *vertex, anchor, stiffness: *stiffness, damping: *damping }).map_err(to_py)?;
     }
     let (frequency, damping_ratio) = loads.baumgarte;
-    if !(frequency.is_finite() && frequency >= 0.0 && damping_ratio.is_finite() && damping_ratio >= 0.0) {
-        return Err(GelatinaError::new_err(format!(
-            "constraint stabilization: frequency {frequency} and damping ratio {damping_ratio} must be finite numbers ≥ 0"
-        )));
-    }
-    builder.baumgarte(Baumgarte { frequency, damping_ratio });
+    builder.baumgarte(Baumgarte { frequency, damping_ratio }).map_err(to_py)?;
     let mut callbacks = Vec::new();
     for func in &loads.callbacks {
         let cb = Arc::new(PyForceCallback { func: Python::attach(|py| func.clone_ref(py)), vertex_count: n, error: Mutex::new(None) });

@@ -11,6 +11,7 @@ mod interactions;
 mod material;
 mod mesh;
 mod model;
+mod settings;
 mod simulator;
 
 /// The compiled core of gelatina.
@@ -24,5 +25,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulator::Simulator>()?;
     bench::register(m)?;
     collision::register(m)?;
+    settings::register(m)?;
     Ok(())
 }

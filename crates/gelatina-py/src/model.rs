@@ -2,10 +2,10 @@
 
 use std::sync::Arc;
 
-use gelatina::collision::{BodyContact, ContactMaterial, ImpactResponse};
-use gelatina::force::{elastic_energy, reactions, tet_forces, DynamicsWorkspace};
-use gelatina::mass::{MassKind, MassSolveMethod};
-use gelatina::{ModelBuilder, Vec3};
+use gelatina::collision::{BodyContact, ContactMaterial};
+use gelatina::dynamics::{reactions, DynamicsWorkspace};
+use gelatina::force::{elastic_energy, inverted_tet_count, tet_forces};
+use gelatina::{vocabulary, ModelBuilder, Vec3};
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -64,23 +64,10 @@ impl Model {
         no_collisions: Vec<(usize, usize)>,
     ) -> PyResult<Self> {
         let mut builder = ModelBuilder::new(gravity);
-        builder.mass_kind(match mass {
-            "consistent" => MassKind::Consistent,
-            "lumped" => MassKind::Lumped,
-            other => return Err(GelatinaError::new_err(format!("mass = '{other}' is invalid: use 'consistent' or 'lumped'"))),
-        });
-        builder.mass_solve(match mass_solver {
-            "auto" => MassSolveMethod::Auto,
-            "cholesky" => MassSolveMethod::Cholesky,
-            "chebyshev" => MassSolveMethod::Chebyshev,
-            other => {
-                return Err(GelatinaError::new_err(format!("mass_solver = '{other}' is invalid: use 'auto', 'cholesky' or 'chebyshev'")))
-            }
-        });
-        let mut rest = Vec::new();
+        builder.mass_kind(vocabulary::parse("mass", mass, &vocabulary::MASS_KINDS).map_err(to_py)?);
+        builder.mass_solve(vocabulary::parse("mass_solver", mass_solver, &vocabulary::MASS_SOLVERS).map_err(to_py)?);
         for (name, vertices, tets, material, velocity, angular_velocity) in &bodies {
             let raw = mesh_from_arrays(vertices, tets)?;
-            rest.extend_from_slice(&raw.vertex_x);
             let mesh = gelatina::TetMesh::new(raw.vertex_x, raw.tet_vertices)
                 .map_err(|source| to_py(gelatina::GelatinaError::Mesh { body: Some(name.clone()), source }))?;
             let index = builder.add_body(name, mesh, material.inner).map_err(to_py)?;
@@ -111,18 +98,14 @@ impl Model {
             builder.add_obstacle(verts, tris, material).map_err(to_py)?;
         }
         for (body, collides, friction, restitution, impact) in body_contacts {
-            let impact = match impact.as_str() {
-                "vertex" => ImpactResponse::Vertex,
-                "rigid" => ImpactResponse::Rigid,
-                other => return Err(GelatinaError::new_err(format!("impact = '{other}' is invalid: use 'vertex' or 'rigid'"))),
-            };
+            let impact = vocabulary::parse("impact", &impact, &vocabulary::IMPACTS).map_err(to_py)?;
             builder.set_contact(body, collides, BodyContact { friction, restitution, impact }).map_err(to_py)?;
         }
         for (a, b) in no_collisions {
             builder.disable_collision(a, b).map_err(to_py)?;
         }
         let loads = loads.unwrap_or_default();
-        let callbacks = add_to_builder(&mut builder, &rest, &prescriptions, &constraints, &loads)?;
+        let callbacks = add_to_builder(&mut builder, &prescriptions, &constraints, &loads)?;
         let model = py.detach(|| builder.finalize()).map_err(to_py)?;
         Ok(Model { inner: Arc::new(model), callbacks })
     }
@@ -142,37 +125,37 @@ impl Model {
     /// Rest positions [m], shape (n,3).
     #[getter]
     fn rest_positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        vec3_array(py, &self.inner.vertex_rest_x)
+        vec3_array(py, &self.inner.mesh.vertex_rest_x)
     }
 
     /// Global vertex indices of each tet, shape (k,4).
     #[getter]
     fn tets<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
-        index_array(py, self.inner.tet_vertices.iter().map(|t| t.iter().map(|&i| i as usize).collect()), 4)
+        index_array(py, self.inner.mesh.tet_vertices.iter().map(|t| t.iter().map(|&i| i as usize).collect()), 4)
     }
 
     /// Rest volume of each tet [m³], shape (k,).
     #[getter]
     fn tet_rest_volume<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        Array1::from_iter(self.inner.tet_rest.iter().map(|r| r.volume)).into_pyarray(py)
+        Array1::from_iter(self.inner.mesh.tet_rest.iter().map(|r| r.volume)).into_pyarray(py)
     }
 
     /// Pinned vertices (global indices), sorted.
     #[getter]
     fn pinned_vertices(&self) -> Vec<usize> {
-        self.inner.pinned_vertices.clone()
+        self.inner.holds.pinned_vertices.clone()
     }
 
     /// Vertices with a reaction force: pinned, then prescribed (global indices).
     #[getter]
     fn reaction_vertices(&self) -> Vec<usize> {
-        self.inner.reaction_vertices.clone()
+        self.inner.holds.reaction_vertices.clone()
     }
 
     /// Prescribed vertices (global indices).
     #[getter]
     fn prescribed_vertices(&self) -> Vec<usize> {
-        self.inner.prescribed_vertices.clone()
+        self.inner.holds.prescribed_vertices.clone()
     }
 
     /// Names of the constraints, in order.
@@ -187,10 +170,23 @@ impl Model {
         self.inner.constraints.constraints.iter().map(|c| c.kind.primary_vertex()).collect()
     }
 
-    /// Number of colliders (planes and obstacles).
+    /// Whether the model has anything to collide with (planes, obstacles, or surfaces that
+    /// collide with each other or themselves): then runs record contacts and impulses.
     #[getter]
-    fn plane_count(&self) -> usize {
-        self.inner.planes.len() + self.inner.obstacles.len()
+    fn detects_collisions(&self) -> bool {
+        self.inner.collision.is_active()
+    }
+
+    /// Boundary triangles of every body (outward, global vertex indices), shape (f, 3).
+    #[getter]
+    fn surface_faces<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        index_array(py, self.inner.mesh.surface_faces.iter().map(|f| f.iter().map(|&i| i as usize).collect()), 3)
+    }
+
+    /// Number of tets with zero or negative volume at positions x (n,3).
+    fn inverted_tet_count(&self, py: Python<'_>, x: PyReadonlyArray2<'_, f64>) -> PyResult<usize> {
+        let x = read_positions(&x, self.inner.vertex_count(), "x")?;
+        Ok(py.detach(|| inverted_tet_count(&self.inner.elastic, &x)))
     }
 
     /// Times at which velocities jump (impulses, keys of linear paths) [s].
@@ -208,27 +204,24 @@ impl Model {
     /// Gravity [m/s²].
     #[getter]
     fn gravity(&self) -> [f64; 3] {
-        self.inner.gravity.into()
+        self.inner.gravity.acceleration.into()
     }
 
     /// Which mass matrix drives the dynamics: "consistent" or "lumped".
     #[getter]
     fn mass_kind(&self) -> &'static str {
-        match self.inner.mass.kind {
-            MassKind::Consistent => "consistent",
-            MassKind::Lumped => "lumped",
-        }
+        gelatina::vocabulary::name_of(self.inner.mass.matrix.kind, &gelatina::vocabulary::MASS_KINDS)
     }
 
     /// Lumped (row-sum) mass of each vertex [kg], shape (n,).
     fn lumped_mass<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.inner.mass.lumped.clone().into_pyarray(py)
+        self.inner.mass.matrix.lumped.clone().into_pyarray(py)
     }
 
     /// Scalar consistent mass matrix as COO triplets (rows, cols, values [kg]).
     #[allow(clippy::type_complexity)]
     fn mass_matrix_coo<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>) {
-        let m = &self.inner.mass;
+        let m = &self.inner.mass.matrix;
         let mut rows = Vec::with_capacity(m.col.len());
         for i in 0..m.vertex_count() {
             rows.extend(std::iter::repeat_n(i as i64, m.row_start[i + 1] - m.row_start[i]));
@@ -240,19 +233,19 @@ impl Model {
     /// How the free mass block is solved: "cholesky", "chebyshev" or "lumped".
     #[getter]
     fn mass_solve_method(&self) -> &'static str {
-        self.inner.mass_solver.method_name()
+        self.inner.mass.solver.method_name()
     }
 
     /// Number of stored entries in the Cholesky factor of the free mass block.
     #[getter]
     fn mass_factor_nnz(&self) -> usize {
-        self.inner.mass_solver.factor_nnz()
+        self.inner.mass.solver.factor_nnz()
     }
 
     /// Elastic energy [J] at positions x (n,3).
     fn elastic_energy(&self, py: Python<'_>, x: PyReadonlyArray2<'_, f64>) -> PyResult<f64> {
         let x = read_positions(&x, self.inner.vertex_count(), "x")?;
-        Ok(py.detach(|| elastic_energy(&self.inner, &x)))
+        Ok(py.detach(|| elastic_energy(&self.inner.elastic, &x)))
     }
 
     /// Elastic (and, with v, viscous) forces [N] on each vertex, shape (n,3).
@@ -271,7 +264,7 @@ impl Model {
         };
         let f = py.detach(|| {
             let mut f = vec![Vec3::zeros(); n];
-            tet_forces(&self.inner, &x, &v, &mut f);
+            tet_forces(&self.inner.elastic, &x, &v, &mut f);
             f
         });
         Ok(vec3_array(py, &f))
@@ -284,7 +277,7 @@ impl Model {
 
     /// Kinetic energy ½vᵀMv [J] for velocities v (n,3).
     fn kinetic_energy(&self, v: PyReadonlyArray2<'_, f64>) -> PyResult<f64> {
-        Ok(self.inner.mass.kinetic_energy(&read_positions(&v, self.inner.vertex_count(), "v")?))
+        Ok(self.inner.mass.matrix.kinetic_energy(&read_positions(&v, self.inner.vertex_count(), "v")?))
     }
 
     /// Linear momentum [kg·m/s] for velocities v.
@@ -327,10 +320,10 @@ impl Model {
         use gelatina::material::Hyperelastic;
         let x = read_positions(&x, self.inner.vertex_count(), "x")?;
         let m = &self.inner;
-        let psi = m.tet_vertices.iter().zip(&m.tet_rest).zip(&m.tet_material).map(|((t, rest), &mat)| {
+        let psi = m.mesh.tet_vertices.iter().zip(&m.mesh.tet_rest).zip(&m.elastic.tet_material).map(|((t, rest), &mat)| {
             let [a, b, c, d] = t.map(|i| x[i as usize]);
             let ds = gelatina::Mat3::from_columns(&[b - a, c - a, d - a]);
-            m.materials[mat as usize].elastic.energy_density(&(ds * rest.inverse_edges))
+            m.elastic.materials[mat as usize].elastic.energy_density(&(ds * rest.inverse_edges))
         });
         Ok(Array1::from_iter(psi).into_pyarray(py))
     }

@@ -2,7 +2,7 @@
 //! (`valgrind --tool=callgrind target/release/examples/profile_rhs`), whose instruction counts do
 //! not depend on how busy the machine is.
 
-use gelatina::force::{acceleration, DynamicsWorkspace};
+use gelatina::dynamics::{acceleration, DynamicsWorkspace};
 use gelatina::mesh::{torus, TorusParams};
 use gelatina::{Material, ModelBuilder, Vec3};
 
@@ -15,7 +15,7 @@ fn main() {
     let body = b.add_body("torus", torus(&TorusParams::default()).expect("valid torus"), material).expect("one body");
     b.pin(body, &[0]).expect("vertex 0 exists");
     let model = b.finalize().expect("the model builds");
-    let x: Vec<Vec3> = model.vertex_rest_x.iter().map(|p| Vec3::new(1.01 * p.x, p.y, 0.99 * p.z)).collect();
+    let x: Vec<Vec3> = model.mesh.vertex_rest_x.iter().map(|p| Vec3::new(1.01 * p.x, p.y, 0.99 * p.z)).collect();
     let v = vec![Vec3::zeros(); model.vertex_count()];
     let mut a = vec![Vec3::zeros(); model.vertex_count()];
     let mut ws = DynamicsWorkspace::new(&model);

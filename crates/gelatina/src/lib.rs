@@ -23,21 +23,26 @@
 
 pub mod collision;
 pub mod constraint;
+pub mod dynamics;
 pub mod error;
 pub mod force;
 pub mod integrator;
+pub mod limits;
 pub mod mass;
 pub mod material;
 pub mod mesh;
 pub mod model;
+pub mod run_settings;
 pub mod simulator;
 pub mod state;
+pub mod vocabulary;
 
 pub use error::{GelatinaError, MeshError};
 pub use integrator::{IntegratorKind, Tolerances};
 pub use material::Material;
 pub use mesh::TetMesh;
 pub use model::{Model, ModelBuilder};
+pub use run_settings::RunSettings;
 pub use simulator::{EnergyAudit, FrameConstraints, Simulator, StepStats};
 pub use state::State;
 

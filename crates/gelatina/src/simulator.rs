@@ -14,8 +14,9 @@
 use std::sync::Arc;
 
 use crate::collision::{Contact, Detector};
+use crate::dynamics::{acceleration, reactions, DynamicsWorkspace, StageFailure};
 use crate::error::{GelatinaError, Result};
-use crate::force::{acceleration, elastic_energy, reactions, DynamicsWorkspace, StageFailure, PARALLEL_MIN_TETS};
+use crate::force::{elastic_energy, PARALLEL_MIN_TETS};
 use crate::integrator::{
     hermite_cubic, hermite_quintic, initial_step, EmbeddedRk, IntegratorKind, OdeSystem, StepOutcome, Tolerances, MIN_STEP_RELATIVE,
     STAGE_FAILURE_SHRINK, STEP_MAX_FACTOR, STEP_MIN_FACTOR, STEP_SAFETY,
@@ -207,7 +208,7 @@ impl Simulator {
         let mut y = vec![0.0; system.dim()];
         y[..3 * n].copy_from_slice(bytemuck::cast_slice(&state.x));
         y[3 * n..6 * n].copy_from_slice(bytemuck::cast_slice(&state.v));
-        for &p in &model.pinned_vertices {
+        for &p in &model.holds.pinned_vertices {
             if state.v[p] != Vec3::zeros() {
                 return Err(GelatinaError::InvalidArgument(format!("pinned vertex {p} has a non-zero initial velocity")));
             }
@@ -218,11 +219,11 @@ impl Simulator {
         if !model.constraints.is_empty() {
             let (x, v) = y[..6 * n].split_at_mut(3 * n);
             let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
-            let before = model.mass.kinetic_energy(v);
-            if !model.constraints.project_velocities(x, &model.mass_solver, &mut system.ws.constraints, v) {
+            let before = model.mass.matrix.kinetic_energy(v);
+            if !model.constraints.project_velocities(x, &model.mass.solver, &mut system.ws.constraints, v) {
                 return Err(GelatinaError::Model("the constraints are singular in the initial configuration".into()));
             }
-            y[6 * n + AUDIT_CONSTRAINT] = model.mass.kinetic_energy(bytemuck::cast_slice(&y[3 * n..6 * n])) - before;
+            y[6 * n + AUDIT_CONSTRAINT] = model.mass.matrix.kinetic_energy(bytemuck::cast_slice(&y[3 * n..6 * n])) - before;
         }
         let mut f = vec![0.0; system.dim()];
         system
@@ -254,7 +255,7 @@ impl Simulator {
             event_force: vec![Vec3::zeros(); n],
             event_dv: vec![Vec3::zeros(); n],
             pending_impact: false,
-            detector: Detector::active(&model).then(|| Detector::new(&model, &state.x)),
+            detector: model.collision.is_active().then(|| Detector::new(&model.collision, &state.x)),
             next_contacts: Vec::new(),
             impulses: Vec::new(),
             scratch_y: vec![0.0; 6 * n + AUDIT_COMPONENTS],
@@ -304,7 +305,7 @@ impl Simulator {
         // Parallel work started from a rayon worker goes to that worker's own deque; started from
         // outside the pool, every parallel call is injected into a global queue that allocates as
         // it grows. So a run that uses threads steps on a worker thread.
-        if self.model.tet_count() >= PARALLEL_MIN_TETS || self.model.mass_solver.is_parallel() {
+        if self.model.tet_count() >= PARALLEL_MIN_TETS || self.model.mass.solver.is_parallel() {
             rayon::scope(|_| self.step_until(target))?;
         } else {
             self.step_until(target)?;
@@ -407,7 +408,7 @@ impl Simulator {
         let (model, n) = (self.model.clone(), self.system.n);
         let x: &[Vec3] = bytemuck::cast_slice(&self.y[..3 * n]);
         let detector = self.detector.as_mut().expect("update_contacts runs with a detector");
-        detector.contacts(&model, x, &mut self.next_contacts);
+        detector.contacts(&model.collision, x, &mut self.next_contacts);
         // A touching vertex that approaches needs an impulse, not only a contact force (which
         // would stop it only over the stabilization time, inside the collider).
         let v: &[Vec3] = bytemuck::cast_slice(&self.y[3 * n..6 * n]);
@@ -421,22 +422,22 @@ impl Simulator {
             && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.same_pair(b) && a.nearly_same_geometry(b));
         let same = same_pairs && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.touch == b.touch);
         if !same_pairs {
-            ws.contact.set_contacts(&self.next_contacts, &model.mass_solver, &mut ws.mass, n);
+            ws.contact.set_contacts(&self.next_contacts, &model.mass.solver, &mut ws.mass, n);
         } else if !same {
             // Only which of them touch changed: the Delassus block stays.
             ws.contact.contacts.iter_mut().zip(&self.next_contacts).for_each(|(a, b)| a.touch = b.touch);
         }
         let impact = std::mem::take(&mut self.pending_impact);
         if impact {
-            let before = model.mass.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
+            let before = model.mass.matrix.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
             let (x, v) = self.y[..6 * n].split_at_mut(3 * n);
             let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
-            ws.contact.impact_impulses(&model, x, &mut ws.mass, v);
+            ws.contact.impact_impulses(&model.collision, &model.mass, x, &mut ws.mass, v);
             ws.contact.nodal_forces(&mut self.impulses);
-            if !model.constraints.project_velocities(x, &model.mass_solver, &mut ws.constraints, v) {
+            if !model.constraints.project_velocities(x, &model.mass.solver, &mut ws.constraints, v) {
                 return Err(GelatinaError::IntegrationFailed { time: self.t, reason: "the constraints are singular at an impact".into() });
             }
-            let after = model.mass.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
+            let after = model.mass.matrix.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
             self.y[6 * n + AUDIT_CONTACT] += before - after;
         }
         // Whether each contact sticks or slides is decided here, for the whole step, so that the
@@ -467,7 +468,7 @@ impl Simulator {
         let x0: &[Vec3] = bytemuck::cast_slice(&self.y_prev[..3 * n]);
         let x1: &[Vec3] = bytemuck::cast_slice(&self.y[..3 * n]);
         let detector = self.detector.as_mut().expect("stop_at_new_contact runs with a detector");
-        let Some((s, flag)) = detector.earliest_new_contact(&model, x0, x1) else { return Ok(()) };
+        let Some((s, flag)) = detector.earliest_new_contact(&model.collision, x0, x1) else { return Ok(()) };
         detector.flagged = Some(flag);
         let h = self.t - self.t_prev;
         let t_c = self.t_prev + s * h;
@@ -526,7 +527,7 @@ impl Simulator {
     fn apply_event(&mut self) -> Result<()> {
         let (model, n, t) = (self.model.clone(), self.system.n, self.t);
         let failed = || GelatinaError::IntegrationFailed { time: t, reason: "the constraints are singular at an event".into() };
-        let m = &model.mass;
+        let m = &model.mass.matrix;
         let kinetic = |y: &[f64]| m.kinetic_energy(bytemuck::cast_slice(&y[3 * n..6 * n]));
         for phase in [AUDIT_PRESCRIBED, AUDIT_EXTERNAL] {
             let before = kinetic(&self.y);
@@ -549,11 +550,11 @@ impl Simulator {
                     }
                 }
             }
-            model.mass_solver.solve(&self.event_force, &mut self.event_dv, &mut self.system.ws.mass);
+            model.mass.solver.solve(&self.event_force, &mut self.event_dv, &mut self.system.ws.mass);
             for (vi, dv) in v.iter_mut().zip(&self.event_dv) {
                 *vi += dv;
             }
-            if !model.constraints.project_velocities(x, &model.mass_solver, &mut self.system.ws.constraints, v) {
+            if !model.constraints.project_velocities(x, &model.mass.solver, &mut self.system.ws.constraints, v) {
                 return Err(failed());
             }
             self.y[6 * n + phase] += kinetic(&self.y) - before;
@@ -605,8 +606,8 @@ impl Simulator {
     /// The energy audit at the frame.
     pub fn audit(&self) -> EnergyAudit {
         let (x, v) = (self.frame_positions(), self.frame_velocities());
-        let kinetic = self.model.mass.kinetic_energy(v);
-        let elastic = elastic_energy(&self.model, x);
+        let kinetic = self.model.mass.matrix.kinetic_energy(v);
+        let elastic = elastic_energy(&self.model.elastic, x);
         let gravitational = self.model.gravitational_energy(x);
         let e = &self.frame_y[6 * self.system.n..];
         let [dissipated, drag_dissipated, external_work, prescribed_work, constraint_work, contact_dissipated] =

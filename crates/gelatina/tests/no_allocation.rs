@@ -59,7 +59,7 @@ fn stepping_allocates_nothing() {
         let body = b.add_body("torus", gelatina::mesh::torus(&gelatina::mesh::TorusParams::default()).unwrap(), material).unwrap();
         b.pin(body, &[0]).unwrap();
         let small = Arc::new(b.finalize().unwrap());
-        assert!(!small.collision_surfaces.pairs.is_empty());
+        assert!(!small.collision.surfaces.pairs.is_empty());
         assert_eq!(allocations_while_stepping(small, kind), 0, "{kind:?}, torus");
     }
     // Every kind of constraint and external force, with events (a linear path, an impulse).
@@ -68,30 +68,34 @@ fn stepping_allocates_nothing() {
     let x = mesh.vertex_x.clone();
     let body = b.add_body("box", mesh, common::torus_material()).unwrap();
     let keys = [(0.0, Vec3::zeros()), (0.02, Vec3::new(0.0, 0.0, 0.01)), (0.04, Vec3::zeros())];
-    b.prescribe(vec![0], Motion::Displacement(Keyframes::new(&keys, Interpolation::Linear, "path").unwrap()));
+    b.prescribe(vec![0], Motion::Displacement(Keyframes::new(&keys, Interpolation::Linear, "path").unwrap())).unwrap();
     b.add_constraint(Constraint {
         name: "rod".into(),
         kind: ConstraintKind::Distance { a: 1, b: 5, length: (x[1] - x[5]).norm() },
         compliance: 0.0,
-    });
+    })
+    .unwrap();
     b.add_constraint(Constraint {
         name: "slide".into(),
         kind: ConstraintKind::Plane { vertex: 2, point: x[2], normal: Vec3::z() },
         compliance: 0.0,
-    });
+    })
+    .unwrap();
     b.add_constraint(Constraint {
         name: "soft".into(),
         kind: ConstraintKind::Plane { vertex: 3, point: x[3], normal: Vec3::x() },
         compliance: 1e-4,
-    });
-    b.drag(Drag { linear: 0.5, quadratic: 1.0, medium_density: 1.2, wind: Vec3::new(1.0, 0.0, 0.0) });
+    })
+    .unwrap();
+    b.drag(Drag { linear: 0.5, quadratic: 1.0, medium_density: 1.2, wind: Vec3::new(1.0, 0.0, 0.0) }).unwrap();
     b.add_spring(Spring {
         vertex: 4,
         anchor: Keyframes::new(&keys, Interpolation::Smooth, "anchor").unwrap(),
         stiffness: 10.0,
         damping: 0.1,
-    });
-    b.add_impulse(vec![6], Vec3::new(0.0, 0.01, 0.0), 0.03);
+    })
+    .unwrap();
+    b.add_impulse(vec![6], Vec3::new(0.0, 0.01, 0.0), 0.03).unwrap();
     let _ = body;
     let model = Arc::new(b.finalize().unwrap());
     assert_eq!(allocations_while_stepping(model, IntegratorKind::Rkf45), 0, "constraints and external forces");

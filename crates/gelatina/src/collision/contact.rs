@@ -24,8 +24,9 @@ use std::collections::HashMap;
 
 use super::plane::ContactMaterial;
 use super::rigid_impact::RigidImpactWorkspace;
+use super::CollisionModel;
+use crate::mass::Mass;
 use crate::mass::{MassSolveWorkspace, MassSolver};
-use crate::model::Model;
 use crate::Vec3;
 
 /// Sweeps of projected Gauss–Seidel over the contacts.
@@ -490,14 +491,14 @@ impl ContactWorkspace {
     /// Contacts of rigid-impact bodies (with static colliders or with each other) first take
     /// their restitution on those bodies' rigid motion (see `rigid_impact`); the vertex
     /// impulses then only stop what still approaches there.
-    pub fn impact_impulses(&mut self, model: &Model, x: &[Vec3], mass_ws: &mut MassSolveWorkspace, v: &mut [Vec3]) {
+    pub fn impact_impulses(&mut self, model: &CollisionModel, mass: &Mass, x: &[Vec3], mass_ws: &mut MassSolveWorkspace, v: &mut [Vec3]) {
         if self.contacts.is_empty() {
             return;
         }
         for (b, c) in self.base.iter_mut().zip(&self.contacts) {
             *b = c.relative(v);
         }
-        self.rigid.apply(model, &self.contacts, x, v);
+        self.rigid.apply(model, &mass.matrix, &self.contacts, x, v);
         for (k, (t, (c, u))) in self.target.iter_mut().zip(self.contacts.iter().zip(&self.base)).enumerate() {
             let vn = c.normal.dot(u);
             let e = if -vn > RESTING_SPEED && !self.rigid.handled[k] { c.material.restitution } else { 0.0 };
@@ -518,7 +519,7 @@ impl ContactWorkspace {
         let tangential = |k: usize, v_t: Vec3, j_n: f64, w_kk: f64| within_cone(-v_t / w_kk, contacts[k].material.kinetic_friction * j_n);
         self.pgs(&contacts, tangential);
         self.contacts = contacts;
-        self.apply(&model.mass_solver, mass_ws, v);
+        self.apply(&mass.solver, mass_ws, v);
         // What the contacts record: both passes' impulses.
         for (f, r) in self.force.iter_mut().zip(&self.rigid.impulses) {
             *f += r;

@@ -11,7 +11,7 @@ use super::distance::{point_triangle, segment_segment};
 use super::plane::BodyContact;
 use super::surfaces::{Candidate, SurfaceWorkspace};
 use super::Aabb;
-use crate::model::Model;
+use super::CollisionModel;
 use crate::Vec3;
 
 /// Surface pairs closer than this many thicknesses at the start of a step are contacts (their
@@ -29,7 +29,7 @@ const NORMAL_FROM_POINTS: f64 = 1e-3;
 
 /// Whether vertex i does not move by the equations of motion: pinned, prescribed, or an
 /// obstacle's (an index past the model's vertices).
-fn eliminated(model: &Model, i: usize) -> bool {
+fn eliminated(model: &CollisionModel, i: usize) -> bool {
     model.vertex_eliminated.get(i).is_none_or(|&e| e)
 }
 
@@ -65,18 +65,18 @@ pub struct Detector {
 
 impl Detector {
     /// Detection for `model`, its hierarchies built at positions `x`.
-    pub fn new(model: &Model, x: &[Vec3]) -> Detector {
+    pub fn new(model: &CollisionModel, x: &[Vec3]) -> Detector {
         let mut vertex_body = vec![0; model.vertex_count()];
         for (bi, b) in model.bodies.iter().enumerate() {
-            vertex_body[b.vertex_start..b.vertex_start + b.vertex_count].fill(bi);
+            vertex_body[b.vertices.clone()].fill(bi);
         }
         let mut points = [Vec::new(), Vec::new()];
         for p in &mut points {
             p.extend_from_slice(x);
-            p.extend_from_slice(&model.collision_surfaces.fixed_points);
+            p.extend_from_slice(&model.surfaces.fixed_points);
         }
         Detector {
-            surfaces: SurfaceWorkspace::new(&model.collision_surfaces, &points[0]),
+            surfaces: SurfaceWorkspace::new(&model.surfaces, &points[0]),
             points,
             vertex_body,
             in_contact: vec![false; model.vertex_count()],
@@ -86,24 +86,19 @@ impl Detector {
         }
     }
 
-    /// Whether the model has anything to collide with.
-    pub fn active(model: &Model) -> bool {
-        !(model.planes.is_empty() && model.obstacles.is_empty() && model.collision_surfaces.pairs.is_empty())
-    }
-
     /// The contacts at positions `x` (the start of a step), into `out`: surface vertices within
     /// a thickness of a plane (or inside it) or of an obstacle face (or behind it within the
     /// capture depth), surface pairs within reach, and the flagged contact. Only those touching
     /// (within the contact gap, half a thickness between surfaces, or flagged) take impacts and
     /// leave the watch of continuous detection.
-    pub fn contacts(&mut self, model: &Model, x: &[Vec3], out: &mut Vec<Contact>) {
+    pub fn contacts(&mut self, model: &CollisionModel, x: &[Vec3], out: &mut Vec<Contact>) {
         out.clear();
         let flagged = self.flagged.take();
         // Vertices within a thickness of a collider are contacts; within half of it, or
         // detected crossing, they touch: impacts and contact forces act on them.
         let reach = model.thickness.max(model.contact_gap);
         let touching = (PAIR_TOUCH_THICKNESSES * model.thickness).max(model.contact_gap);
-        for &(vertex, body) in &model.collision_vertices {
+        for &(vertex, body) in &model.vertices {
             self.in_contact[vertex] = false;
             for (plane, p) in model.planes.iter().enumerate() {
                 let source = ContactSource::Plane(plane);
@@ -140,14 +135,14 @@ impl Detector {
                 out.push(Contact::static_collider(vertex, a, normal, touch, material, ContactSource::Obstacle { obstacle: k, face }));
             }
         }
-        if model.collision_surfaces.pairs.is_empty() {
+        if model.surfaces.pairs.is_empty() {
             return;
         }
         let reach = PAIR_REACH_THICKNESSES * model.thickness;
         self.points[0][..x.len()].copy_from_slice(x);
         let points = std::mem::take(&mut self.points[0]);
         if !std::mem::take(&mut self.candidates_current) {
-            self.surfaces.find_candidates(&model.collision_surfaces, &points, &points, 0.5 * reach);
+            self.surfaces.find_candidates(&model.surfaces, &points, &points, 0.5 * reach);
         }
         let flagged_pair = match flagged {
             Some(Flag::Pair(c)) => Some(c),
@@ -221,7 +216,7 @@ impl Detector {
     /// normal along the closest points (from the second primitive to the first), weights from
     /// their parameters, gap measured past one thickness; and whether a closest point lies on
     /// a primitive's boundary (a face's edge or corner, an edge's end).
-    fn pair_contact(&self, model: &Model, candidate: Candidate, points: &[Vec3], reach: f64) -> Option<(Contact, bool)> {
+    fn pair_contact(&self, model: &CollisionModel, candidate: Candidate, points: &[Vec3], reach: f64) -> Option<(Contact, bool)> {
         let n = model.vertex_count();
         let mut v = candidate.vertices;
         if v.iter().all(|&i| eliminated(model, i)) {
@@ -257,7 +252,7 @@ impl Detector {
         for k in 0..4 {
             if v[k] >= n {
                 offset -= weights[k] * normal.dot(&points[v[k]]);
-                obstacle = Some(model.collision_surfaces.fixed_owner[v[k] - n]);
+                obstacle = Some(model.surfaces.fixed_owner[v[k] - n]);
                 weights[k] = 0.0;
                 v[k] = body_vertex;
             }
@@ -275,14 +270,14 @@ impl Detector {
     /// to `x1` (vertices moving linearly): a vertex crossing a plane, or continuous detection
     /// against obstacle faces and between surfaces. Returns the fraction of the step at which
     /// it happens and the contact.
-    pub fn earliest_new_contact(&mut self, model: &Model, x0: &[Vec3], x1: &[Vec3]) -> Option<(f64, Flag)> {
+    pub fn earliest_new_contact(&mut self, model: &CollisionModel, x0: &[Vec3], x1: &[Vec3]) -> Option<(f64, Flag)> {
         let mut earliest: Option<(f64, Flag)> = None;
         let mut consider = |s: f64, flag: Flag| {
             if earliest.is_none_or(|(e, _)| s < e) {
                 earliest = Some((s, flag));
             }
         };
-        for &(vertex, _) in &model.collision_vertices {
+        for &(vertex, _) in &model.vertices {
             if self.in_contact[vertex] {
                 continue;
             }
@@ -306,7 +301,7 @@ impl Detector {
                 });
             }
         }
-        if !model.collision_surfaces.pairs.is_empty() {
+        if !model.surfaces.pairs.is_empty() {
             let options = CcdOptions { min_distance: PAIR_CCD_THICKNESSES * model.thickness };
             // Boxes grown by the reach's half: the candidates also serve the proximity search at
             // the step's end.
@@ -314,7 +309,7 @@ impl Detector {
             let [mut p0, mut p1] = std::mem::take(&mut self.points);
             p0[..x0.len()].copy_from_slice(x0);
             p1[..x1.len()].copy_from_slice(x1);
-            self.surfaces.find_candidates(&model.collision_surfaces, &p0, &p1, margin);
+            self.surfaces.find_candidates(&model.surfaces, &p0, &p1, margin);
             for candidate in &self.surfaces.candidates {
                 if self.current.contains(candidate) || candidate.vertices.iter().all(|&i| eliminated(model, i)) {
                     continue;

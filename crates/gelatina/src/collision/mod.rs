@@ -3,6 +3,7 @@
 
 mod bvh;
 mod ccd;
+mod collision_model;
 mod contact;
 mod detector;
 mod distance;
@@ -14,6 +15,7 @@ mod surfaces;
 
 pub use bvh::{Aabb, Bvh};
 pub use ccd::{ccd, ccd_counted, CcdOptions, PairKind, MAX_ITERATIONS, ROUNDING_FLOOR};
+pub use collision_model::{CollisionBody, CollisionModel};
 pub use contact::{Contact, ContactSource, ContactWorkspace, APPROACH_SPEED, PGS_SWEEPS, RESTING_SPEED, STICK_SPEED};
 pub use detector::{Detector, Flag};
 pub use distance::{point_segment_sq, point_triangle, point_triangle_sq, segment_segment, segment_segment_sq};

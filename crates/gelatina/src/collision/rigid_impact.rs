@@ -26,8 +26,9 @@
 //! solved again with `e = 0`, which only takes energy.
 
 use super::contact::{Contact, RESTING_SPEED};
+use super::CollisionModel;
 use crate::mass::MassKind;
-use crate::model::Model;
+use crate::mass::MassMatrix;
 use crate::{Mat3, Vec3};
 
 /// Sequential-impulse sweeps over the contacts of the rigid pass.
@@ -109,7 +110,7 @@ impl RigidImpactWorkspace {
     /// join rigid-impact bodies to static colliders or to each other; marks those in `handled`
     /// and sets each one's impulse in `impulses`. Approaches slower than [`RESTING_SPEED`] are
     /// inelastic, as for vertex impulses.
-    pub fn apply(&mut self, model: &Model, contacts: &[Contact], x: &[Vec3], v: &mut [Vec3]) {
+    pub fn apply(&mut self, model: &CollisionModel, mass: &MassMatrix, contacts: &[Contact], x: &[Vec3], v: &mut [Vec3]) {
         let rigid_body = |vertex: usize| {
             let b = model.body_of_vertex(vertex);
             (model.bodies[b].contact.impact == ImpactResponse::Rigid).then_some(b)
@@ -142,7 +143,7 @@ impl RigidImpactWorkspace {
             }
             for &(b, _, _) in &bodies {
                 if b != usize::MAX && !self.ready[b] {
-                    self.parts[b] = rigid_part(model, b, x, v);
+                    self.parts[b] = rigid_part(model, mass, b, x, v);
                     self.ready[b] = true;
                 }
             }
@@ -187,8 +188,7 @@ impl RigidImpactWorkspace {
         }
         for (b, part) in self.parts.iter().enumerate() {
             if self.ready[b] {
-                let body = &model.bodies[b];
-                for i in body.vertex_start..body.vertex_start + body.vertex_count {
+                for i in model.bodies[b].vertices.clone() {
                     v[i] += part.delta_velocity + part.delta_angular.cross(&(x[i] - part.centre));
                 }
             }
@@ -264,10 +264,8 @@ fn rigid_velocity(parts: &[RigidPart], a: &RigidContact, with_delta: bool) -> Ve
 }
 
 /// The mass, centre, inertia and rigid velocity of body b at positions x and velocities v.
-fn rigid_part(model: &Model, b: usize, x: &[Vec3], v: &[Vec3]) -> RigidPart {
-    let body = &model.bodies[b];
-    let range = body.vertex_start..body.vertex_start + body.vertex_count;
-    let mass_matrix = &model.mass;
+fn rigid_part(model: &CollisionModel, mass_matrix: &MassMatrix, b: usize, x: &[Vec3], v: &[Vec3]) -> RigidPart {
+    let range = model.bodies[b].vertices.clone();
     let lumped = &mass_matrix.lumped[range.clone()];
     let mass: f64 = lumped.iter().sum();
     let centre = range.clone().zip(lumped).map(|(i, m)| x[i] * *m).sum::<Vec3>() / mass;

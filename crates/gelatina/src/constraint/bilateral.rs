@@ -105,7 +105,40 @@ impl Row {
 
 const AXES: [Vec3; 3] = [Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.0, 0.0, 1.0)];
 
+/// The unit vector along `d`, if `d` is finite and non-zero.
+fn unit(d: Vec3) -> Option<Vec3> {
+    let norm = d.norm();
+    (norm.is_finite() && norm > 0.0).then(|| d / norm)
+}
+
 impl ConstraintKind {
+    /// A vertex on the plane through `point` [m] with normal `normal` (any non-zero length);
+    /// None when the normal is zero or not finite.
+    pub fn plane(vertex: usize, point: Vec3, normal: Vec3) -> Option<ConstraintKind> {
+        Some(ConstraintKind::Plane { vertex, point, normal: unit(normal)? })
+    }
+
+    /// A vertex on the line through `point` [m] along `direction` (any non-zero length); None
+    /// when the direction is zero or not finite. The line's two normals come from crossing the
+    /// direction with the coordinate axis least aligned with it (never nearly parallel).
+    pub fn line(vertex: usize, point: Vec3, direction: Vec3) -> Option<ConstraintKind> {
+        let d = unit(direction)?;
+        let helper = if d.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+        let n0 = d.cross(&helper).normalize();
+        Some(ConstraintKind::Line { vertex, point, normals: [n0, d.cross(&n0)] })
+    }
+
+    /// The kind's name, as the Python layer spells it.
+    pub fn kind_name(&self) -> &'static str {
+        match self {
+            ConstraintKind::Joint { .. } => "joint",
+            ConstraintKind::Attach { .. } => "attach",
+            ConstraintKind::Plane { .. } => "plane",
+            ConstraintKind::Line { .. } => "line",
+            ConstraintKind::Distance { .. } => "distance",
+        }
+    }
+
     /// Number of scalar rows.
     pub fn row_count(&self) -> usize {
         match self {

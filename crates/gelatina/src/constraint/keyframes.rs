@@ -20,13 +20,9 @@ pub enum Interpolation {
 }
 
 impl Interpolation {
-    /// Parses "linear" or "smooth".
+    /// Parses a name of [`crate::vocabulary::INTERPOLATIONS`].
     pub fn from_name(name: &str) -> Result<Self> {
-        match name {
-            "linear" => Ok(Interpolation::Linear),
-            "smooth" => Ok(Interpolation::Smooth),
-            other => Err(GelatinaError::Model(format!("unknown interpolation '{other}'; use 'linear' or 'smooth'"))),
-        }
+        crate::vocabulary::parse("interpolation", name, &crate::vocabulary::INTERPOLATIONS)
     }
 }
 

@@ -7,7 +7,7 @@
 //! through its part of the vertex arrays once.
 
 use crate::material::Material;
-use crate::model::TetRest;
+use crate::mesh::TetRest;
 
 /// Everything the force loop reads of one tet, contiguous (104 bytes), so each block is one
 /// stream through memory.

@@ -10,7 +10,6 @@ use rayon::prelude::*;
 use super::coloring::{material_of, ForceTet};
 use super::viscosity::{edge_matrix, viscous_stress};
 use crate::material::{cofactor, Hyperelastic, Material};
-use crate::model::Model;
 use crate::{Mat3, Vec3};
 
 /// Below this many tets the loop runs on the calling thread: forking costs more than it saves.
@@ -18,12 +17,25 @@ pub const PARALLEL_MIN_TETS: usize = 4096;
 /// Tets per parallel task of the energy sum.
 const TETS_PER_TASK: usize = 1024;
 
+/// The tets as the force loop reads them: their materials, and the tets packed with their rest
+/// data and coloured for parallel accumulation.
+#[derive(Debug, Clone)]
+pub struct ElasticTets {
+    /// Distinct materials.
+    pub materials: Vec<Material>,
+    /// Index into `materials` of each tet, length tet_count.
+    pub tet_material: Vec<u32>,
+    /// The tets packed and coloured for the force loop.
+    pub coloring: super::TetColoring,
+}
+
 /// What the loop found besides the forces.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LoopSummary {
     /// Power dissipated by internal viscosity [W].
     pub dissipated_power: f64,
-    /// The lowest-index tet whose volume is zero or negative, if any.
+    /// The lowest-index tet whose volume is zero or negative, if any, among tets whose
+    /// material does not allow inversion ([`crate::material::ElasticModel::allows_inversion`]).
     pub inverted_tet: Option<usize>,
 }
 
@@ -39,7 +51,8 @@ impl LoopSummary {
     }
 }
 
-/// Corner forces [N] of one tet, its dissipated power [W], and whether it is inverted.
+/// Corner forces [N] of one tet, its dissipated power [W], and whether it is inverted although
+/// its material forbids it.
 #[inline]
 fn corner_forces(t: &ForceTet, material: &Material, x: &[Vec3], v: &[Vec3]) -> ([Vec3; 4], f64, bool) {
     let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
@@ -61,7 +74,8 @@ fn corner_forces(t: &ForceTet, material: &Material, x: &[Vec3], v: &[Vec3]) -> (
     // H = ∂E/∂Ds = (∂E/∂C) Bᵀ; corner k ≥ 1 gets −H column k−1, corner 0 the sum of the columns.
     let h: Mat3 = dedc * rest.inverse_edges.transpose();
     let (h0, h1, h2) = (h.column(0).into_owned(), h.column(1).into_owned(), h.column(2).into_owned());
-    ([h0 + h1 + h2, -h0, -h1, -h2], power, det.is_nan() || det <= 0.0)
+    let forbidden = !material.elastic.allows_inversion() && (det.is_nan() || det <= 0.0);
+    ([h0 + h1 + h2, -h0, -h1, -h2], power, forbidden)
 }
 
 /// Vertex forces shared between the threads of one colour.
@@ -89,10 +103,10 @@ fn accumulate(tets: &[ForceTet], materials: &[Material], x: &[Vec3], v: &[Vec3],
 
 /// Elastic + viscous forces [N] on every vertex, shape (vertex_count, 3), overwriting `force`;
 /// `x` [m] and `v` [m/s] have shape (vertex_count, 3).
-pub fn tet_forces(model: &Model, x: &[Vec3], v: &[Vec3], force: &mut [Vec3]) -> LoopSummary {
+pub fn tet_forces(elastic: &ElasticTets, x: &[Vec3], v: &[Vec3], force: &mut [Vec3]) -> LoopSummary {
     force.iter_mut().for_each(|f| *f = Vec3::zeros());
-    let coloring = &model.coloring;
-    let materials = &model.materials;
+    let coloring = &elastic.coloring;
+    let materials = &elastic.materials;
     if coloring.block_start.len() == 2 {
         return accumulate(&coloring.tets, materials, x, v, |i, f| force[i] += f);
     }
@@ -114,14 +128,29 @@ pub fn tet_forces(model: &Model, x: &[Vec3], v: &[Vec3], force: &mut [Vec3]) -> 
     summary
 }
 
+/// Number of tets whose volume is zero or negative at positions `x` (shape (vertex_count, 3)),
+/// whatever their material.
+pub fn inverted_tet_count(elastic: &ElasticTets, x: &[Vec3]) -> usize {
+    elastic
+        .coloring
+        .tets
+        .iter()
+        .filter(|t| {
+            let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
+            let det = (edge_matrix(x[i0], x[i1], x[i2], x[i3]) * t.rest.inverse_edges).determinant();
+            det.is_nan() || det <= 0.0
+        })
+        .count()
+}
+
 /// Total elastic energy Σ V0 ψ(C) [J] at positions `x` (shape (vertex_count, 3)).
-pub fn elastic_energy(model: &Model, x: &[Vec3]) -> f64 {
+pub fn elastic_energy(elastic: &ElasticTets, x: &[Vec3]) -> f64 {
     let energy = |t: &ForceTet| {
         let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
         let c = edge_matrix(x[i0], x[i1], x[i2], x[i3]) * t.rest.inverse_edges;
-        t.rest.volume * material_of(&model.materials, t).elastic.energy_density(&c)
+        t.rest.volume * material_of(&elastic.materials, t).elastic.energy_density(&c)
     };
-    let tets = &model.coloring.tets;
+    let tets = &elastic.coloring.tets;
     if tets.len() < PARALLEL_MIN_TETS {
         tets.iter().map(energy).sum()
     } else {

@@ -1,8 +1,8 @@
 //! One step of an embedded explicit Runge–Kutta pair, with the error norm of Hairer, Nørsett &
 //! Wanner: `‖e‖ = sqrt(mean((e_i / (atol + rtol · max(|y_i|, |y_new_i|)))²))`.
 
+use super::StageFailure;
 use super::{ButcherTableau, Tolerances};
-use crate::force::StageFailure;
 
 /// A first-order system y' = f(t, y).
 pub trait OdeSystem {

@@ -3,13 +3,25 @@
 
 mod dense_output;
 mod embedded_rk;
+mod stage_failure;
 mod tableau;
 
 pub use dense_output::{hermite_cubic, hermite_quintic};
 pub use embedded_rk::{initial_step, EmbeddedRk, OdeSystem, StepOutcome};
+pub use stage_failure::StageFailure;
 pub use tableau::{ButcherTableau, DOPRI5, RKF45};
 
 use crate::error::{GelatinaError, Result};
+use crate::limits::{self, Range};
+
+/// `value` if it lies in `range`; an error naming `name` and what is valid otherwise.
+pub(crate) fn check(name: &str, value: f64, range: &Range) -> Result<f64> {
+    if range.contains(value) {
+        Ok(value)
+    } else {
+        Err(GelatinaError::InvalidArgument(format!("{name} = {value} is invalid: use {}", range.allowed)))
+    }
+}
 
 /// Safety factor on the optimal step-size estimate.
 pub const STEP_SAFETY: f64 = 0.9;
@@ -32,23 +44,14 @@ pub enum IntegratorKind {
 }
 
 impl IntegratorKind {
-    /// Parses "rkf45" or "dopri5".
+    /// Parses a name of [`crate::vocabulary::INTEGRATORS`].
     pub fn from_name(name: &str) -> Result<Self> {
-        match name {
-            "rkf45" => Ok(IntegratorKind::Rkf45),
-            "dopri5" => Ok(IntegratorKind::Dopri5),
-            other => {
-                Err(GelatinaError::InvalidArgument(format!("unknown integrator '{other}'; valid integrators are 'rkf45' and 'dopri5'")))
-            }
-        }
+        crate::vocabulary::parse("integrator", name, &crate::vocabulary::INTEGRATORS)
     }
 
     /// The canonical name.
     pub fn name(self) -> &'static str {
-        match self {
-            IntegratorKind::Rkf45 => "rkf45",
-            IntegratorKind::Dopri5 => "dopri5",
-        }
+        crate::vocabulary::name_of(self, &crate::vocabulary::INTEGRATORS)
     }
 
     /// The Butcher tableau.
@@ -81,23 +84,13 @@ impl Default for Tolerances {
 }
 
 impl Tolerances {
-    /// Checks the values; the message names the bad one.
+    /// Checks the values against [`crate::limits`]; the message names the bad one.
     pub fn validate(&self) -> Result<()> {
-        let bad =
-            |name: &str, value: f64, allowed: &str| Err(GelatinaError::InvalidArgument(format!("{name} = {value} is invalid: {allowed}")));
-        if !(self.rtol.is_finite() && self.rtol > 0.0 && self.rtol < 1.0) {
-            return bad("rtol", self.rtol, "use a relative tolerance between 0 and 1, such as 1e-6");
-        }
-        if !(self.atol.is_finite() && self.atol > 0.0) {
-            return bad("atol", self.atol, "use a positive absolute tolerance, such as 1e-9");
-        }
-        if self.max_step.is_nan() || self.max_step <= 0.0 {
-            return bad("max_step", self.max_step, "use a positive step size in seconds");
-        }
+        check("rtol", self.rtol, &limits::RTOL)?;
+        check("atol", self.atol, &limits::ATOL)?;
+        check("max_step", self.max_step, &limits::MAX_STEP)?;
         if let Some(h) = self.fixed_step {
-            if !(h.is_finite() && h > 0.0) {
-                return bad("fixed_step", h, "use a positive step size in seconds");
-            }
+            check("fixed_step", h, &limits::FIXED_STEP)?;
         }
         Ok(())
     }

@@ -1,6 +1,7 @@
 //! Conversions between the usual small-strain elastic moduli.
 
 use crate::error::{GelatinaError, Result};
+use crate::limits;
 
 /// Small-strain (linear) moduli of an isotropic material.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,15 +21,11 @@ impl ElasticModuli {
     /// From Young's modulus E [Pa] and Poisson's ratio ν:
     /// μ = E / (2(1+ν)), K = E / (3(1−2ν)).
     pub fn from_young_poisson(young: f64, poisson: f64) -> Result<Self> {
-        if !(young.is_finite() && young > 0.0) {
-            return Err(GelatinaError::Material { name: "young", value: young, allowed: "a finite modulus greater than zero, in pascals" });
+        if !limits::YOUNG.contains(young) {
+            return Err(GelatinaError::Material { name: "young", value: young, allowed: limits::YOUNG.allowed });
         }
-        if !(poisson.is_finite() && poisson > -1.0 && poisson < 0.5) {
-            return Err(GelatinaError::Material {
-                name: "poisson",
-                value: poisson,
-                allowed: "a ratio strictly between -1 and 0.5 (0.5 would be incompressible)",
-            });
+        if !limits::POISSON.contains(poisson) {
+            return Err(GelatinaError::Material { name: "poisson", value: poisson, allowed: limits::POISSON.allowed });
         }
         Ok(ElasticModuli { bulk: young / (3.0 * (1.0 - 2.0 * poisson)), shear: young / (2.0 * (1.0 + poisson)) })
     }

@@ -6,7 +6,7 @@
 
 use super::Hyperelastic;
 use crate::error::{GelatinaError, Result};
-use crate::Mat3;
+use crate::{limits, Mat3};
 
 /// The paper's model: volume term with a barrier at zero volume, plus a shape term.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,8 +21,8 @@ impl LiesenfeldStolfi {
     /// Checks that α > 0 and β > 0.
     pub fn new(alpha: f64, beta: f64) -> Result<Self> {
         for (name, value) in [("alpha", alpha), ("beta", beta)] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(GelatinaError::Material { name, value, allowed: "a finite coefficient greater than zero, in pascals" });
+            if !limits::MODULUS.contains(value) {
+                return Err(GelatinaError::Material { name, value, allowed: limits::MODULUS.allowed });
             }
         }
         Ok(LiesenfeldStolfi { alpha, beta })

@@ -13,7 +13,7 @@ pub use liesenfeld_stolfi::LiesenfeldStolfi;
 pub use stable_neo_hookean::StableNeoHookean;
 
 use crate::error::{GelatinaError, Result};
-use crate::Mat3;
+use crate::{limits, Mat3};
 
 /// A hyperelastic energy density.
 pub trait Hyperelastic {
@@ -54,7 +54,29 @@ impl Hyperelastic for ElasticModel {
     }
 }
 
+/// The names of the elastic models, as the Python layer and the scene file spell them.
+pub const MATERIAL_NAMES: [&str; 2] = ["liesenfeld-stolfi", "stable-neo-hookean"];
+
 impl ElasticModel {
+    /// The model's name (one of [`MATERIAL_NAMES`]).
+    pub fn name(&self) -> &'static str {
+        match self {
+            ElasticModel::LiesenfeldStolfi(_) => MATERIAL_NAMES[0],
+            ElasticModel::StableNeoHookean(_) => MATERIAL_NAMES[1],
+        }
+    }
+
+    /// Whether the energy is defined for inverted tets (det C ≤ 0). The paper's energy has a
+    /// volume barrier (ψ → ∞ as det C → 0), so a stage that inverts one of its tets is rejected;
+    /// stable neo-Hookean is finite and smooth through zero volume, so its tets may invert and
+    /// recover (the run records how many are inverted at each frame).
+    pub fn allows_inversion(&self) -> bool {
+        match self {
+            ElasticModel::LiesenfeldStolfi(_) => false,
+            ElasticModel::StableNeoHookean(_) => true,
+        }
+    }
+
     /// Small-strain moduli of the model.
     pub fn moduli(&self) -> ElasticModuli {
         match self {
@@ -77,26 +99,19 @@ pub struct Material {
     pub bulk_viscosity: f64,
 }
 
-fn check_positive(name: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value > 0.0 {
+/// `value` if it lies in `range` ([`crate::limits`]); an error naming the parameter otherwise.
+pub(crate) fn check_range(name: &'static str, value: f64, range: &limits::Range) -> Result<()> {
+    if range.contains(value) {
         Ok(())
     } else {
-        Err(GelatinaError::Material { name, value, allowed: "a finite number greater than zero" })
-    }
-}
-
-fn check_non_negative(name: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(GelatinaError::Material { name, value, allowed: "a finite number, zero or greater" })
+        Err(GelatinaError::Material { name, value, allowed: range.allowed })
     }
 }
 
 impl Material {
     /// A material with the given elastic model and density, without viscosity.
     pub fn new(elastic: ElasticModel, density: f64) -> Result<Self> {
-        check_positive("density", density)?;
+        check_range("density", density, &limits::DENSITY)?;
         Ok(Material { elastic, density, shear_viscosity: 0.0, bulk_viscosity: 0.0 })
     }
 
@@ -119,8 +134,8 @@ impl Material {
 
     /// Sets the internal viscosities η (shear) and ζ (bulk) [Pa·s].
     pub fn with_viscosity(mut self, shear_viscosity: f64, bulk_viscosity: f64) -> Result<Self> {
-        check_non_negative("shear_viscosity", shear_viscosity)?;
-        check_non_negative("bulk_viscosity", bulk_viscosity)?;
+        check_range("shear_viscosity", shear_viscosity, &limits::VISCOSITY)?;
+        check_range("bulk_viscosity", bulk_viscosity, &limits::VISCOSITY)?;
         self.shear_viscosity = shear_viscosity;
         self.bulk_viscosity = bulk_viscosity;
         Ok(self)

@@ -6,6 +6,7 @@ mod glue;
 mod single_tet;
 mod surface;
 mod tet_mesh;
+mod tet_rest;
 mod torus;
 mod transform;
 
@@ -14,4 +15,5 @@ pub use glue::{glue, merge};
 pub use single_tet::single_tet;
 pub use surface::Surface;
 pub use tet_mesh::{signed_volume, TetMesh, DEGENERATE_RELATIVE_VOLUME};
+pub use tet_rest::TetRest;
 pub use torus::{torus, TorusParams};

@@ -25,7 +25,7 @@ fn material(viscosity: f64) -> Material {
 
 /// Intersecting surface triangle pairs between or within the model's colliding surfaces.
 fn intersections(model: &Model, x: &[Vec3]) -> usize {
-    let surfaces = &model.collision_surfaces;
+    let surfaces = &model.collision.surfaces;
     let (mut faces, mut group) = (Vec::new(), Vec::new());
     for (s, surface) in surfaces.surfaces.iter().enumerate() {
         faces.extend_from_slice(&surface.faces);
@@ -36,7 +36,7 @@ fn intersections(model: &Model, x: &[Vec3]) -> usize {
 
 fn momentum(model: &Model, v: &[Vec3]) -> Vec3 {
     // P = Σ_ij M_ij v_j (the rows of the consistent mass sum to the lumped masses).
-    let m = &model.mass;
+    let m = &model.mass.matrix;
     (0..v.len()).map(|i| (m.row_start[i]..m.row_start[i + 1]).map(|e| v[m.col[e]] * m.val[e]).sum::<Vec3>()).sum()
 }
 
@@ -147,7 +147,7 @@ fn an_obstacle_spike_does_not_pierce_a_falling_cube() {
     let n = model.vertex_count();
     let mut sim = Simulator::new(model.clone(), IntegratorKind::Rkf45, Tolerances { rtol: 1e-5, ..Default::default() }).unwrap();
     let (mut faces, mut group) =
-        (model.collision_surfaces.surfaces[0].faces.clone(), vec![0; model.collision_surfaces.surfaces[0].faces.len()]);
+        (model.collision.surfaces.surfaces[0].faces.clone(), vec![0; model.collision.surfaces.surfaces[0].faces.len()]);
     faces.extend(spike_faces.iter().map(|f| f.map(|i| i + n)));
     group.extend([1; 4]);
     let mut lowest_apex_gap = f64::INFINITY;
@@ -175,7 +175,7 @@ fn a_prescribed_plate_lifting_a_cube_closes_the_energy_audit() {
     let lift =
         Keyframes::new(&[(0.0, Vec3::zeros()), (0.6, Vec3::zeros()), (1.2, Vec3::new(0.0, 0.0, 0.05))], Interpolation::Smooth, "lift")
             .unwrap();
-    b.prescribe(plate_vertices, Motion::Displacement(lift));
+    b.prescribe(plate_vertices, Motion::Displacement(lift)).unwrap();
     let model = Arc::new(b.finalize().unwrap());
     let mut sim = Simulator::new(model.clone(), IntegratorKind::Rkf45, Tolerances { rtol: 1e-6, ..Default::default() }).unwrap();
     let start = sim.audit().total;

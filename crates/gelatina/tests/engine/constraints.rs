@@ -58,7 +58,7 @@ fn a_body_hanging_from_pins_comes_to_rest_and_the_reactions_carry_its_weight() {
     let speed = sim.frame_velocities().iter().map(|v| v.norm()).fold(0.0, f64::max);
     let reactions = sim.frame_reactions().unwrap();
     let total: Vec3 = reactions.iter().sum();
-    let weight = model.mass.total() * 9.81;
+    let weight = model.mass.matrix.total() * 9.81;
     // At rest the reactions balance gravity: their sum is the weight, upwards (to the viscous
     // decay left after 2 s: the speed is also checked).
     assert!(speed < 1e-4, "still moving at {speed} m/s");
@@ -77,7 +77,7 @@ fn a_chain_of_three_jointed_bars_swings_with_bounded_drift_and_a_closed_audit() 
         let p = Vec3::new(l * (k as f64 + 1.0), 0.05, 0.05);
         let a = b.global_vertex(bodies[k], nearest(&meshes[k], p)).unwrap();
         let c = b.global_vertex(bodies[k + 1], nearest(&meshes[k + 1], p)).unwrap();
-        b.add_constraint(Constraint { name: format!("joint {k}"), kind: ConstraintKind::Joint { a, b: c }, compliance: 0.0 });
+        b.add_constraint(Constraint { name: format!("joint {k}"), kind: ConstraintKind::Joint { a, b: c }, compliance: 0.0 }).unwrap();
     }
     let model = Arc::new(b.finalize().unwrap());
     let (mut max_drift, mut lowest) = (0.0f64, 0.0f64);
@@ -110,7 +110,7 @@ fn prescribed_vertices_follow_their_path_and_the_audit_counts_the_work() {
     for interpolation in [Interpolation::Smooth, Interpolation::Linear] {
         let path = Keyframes::new(&keys, interpolation, "shake").unwrap();
         let mut bi = b.clone();
-        bi.prescribe(global.clone(), Motion::Displacement(path.clone()));
+        bi.prescribe(global.clone(), Motion::Displacement(path.clone())).unwrap();
         let model = Arc::new(bi.finalize().unwrap());
         let rtol = 1e-6;
         let mut audits = Vec::new();
@@ -118,7 +118,7 @@ fn prescribed_vertices_follow_their_path_and_the_audit_counts_the_work() {
             let t = sim.frame_time();
             for &i in &global {
                 // Exactly on the path (bit for bit: x = rest + d(t) is what is stored).
-                assert_eq!(sim.frame_positions()[i], model.vertex_rest_x[i] + path.at(t, t - 1e-12).value, "t = {t}");
+                assert_eq!(sim.frame_positions()[i], model.mesh.vertex_rest_x[i] + path.at(t, t - 1e-12).value, "t = {t}");
             }
             audits.push(sim.audit());
         });
@@ -135,11 +135,11 @@ fn linear_drag_gives_the_terminal_speed_g_over_c() {
     let c = 4.0;
     let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
     b.add_body("box", bar(0.3, Vec3::zeros()), material(1.0)).unwrap();
-    b.drag(Drag { linear: c, ..Default::default() });
+    b.drag(Drag { linear: c, ..Default::default() }).unwrap();
     let model = Arc::new(b.finalize().unwrap());
     // After 12 time constants 1/c the approach e^(−ct) is below 1e-5.
     let sim = run(&model, Tolerances { rtol: 1e-8, atol: 1e-10, ..Default::default() }, &[0.0, 12.0 / c], |_| {});
-    let mean = model.linear_momentum(sim.frame_velocities()) / model.mass.total();
+    let mean = model.linear_momentum(sim.frame_velocities()) / model.mass.matrix.total();
     let terminal = 9.81 / c;
     assert!((mean.z + terminal).abs() < 2e-5 * terminal, "mean velocity {mean:?}, expected −{terminal}");
     let a = sim.audit();
@@ -154,7 +154,7 @@ fn a_distance_constraint_holds_while_the_body_tumbles() {
     let mut b = ModelBuilder::new([0.0; 3]);
     let body = b.add_body("tumbler", mesh, Material::liesenfeld_stolfi_from_young(2e4, 0.3, 1000.0).unwrap()).unwrap();
     b.set_initial_motion(body, [0.0; 3], [3.0, 5.0, -2.0]).unwrap();
-    b.add_constraint(Constraint { name: "rod".into(), kind: ConstraintKind::Distance { a: i, b: j, length }, compliance: 0.0 });
+    b.add_constraint(Constraint { name: "rod".into(), kind: ConstraintKind::Distance { a: i, b: j, length }, compliance: 0.0 }).unwrap();
     let model = Arc::new(b.finalize().unwrap());
     let rtol = 1e-6;
     let mut max_drift = 0.0f64;
@@ -173,7 +173,7 @@ fn an_impulse_changes_momentum_by_its_size() {
     let mut b = ModelBuilder::new([0.0; 3]);
     let body = b.add_body("box", bar(0.3, Vec3::zeros()), material(0.0)).unwrap();
     let v = b.global_vertex(body, 0).unwrap();
-    b.add_impulse(vec![v], Vec3::new(0.0, 0.3, 0.0), 0.25);
+    b.add_impulse(vec![v], Vec3::new(0.0, 0.3, 0.0), 0.25).unwrap();
     let model = Arc::new(b.finalize().unwrap());
     let sim = run(&model, Tolerances::default(), &[0.0, 0.25, 0.5], |_| {});
     let p = model.linear_momentum(sim.frame_velocities());
@@ -192,20 +192,20 @@ fn bad_constraints_are_rejected_with_their_names() {
     // Both pinned and prescribed.
     let mut c = b.clone();
     c.pin(body, &[0]).unwrap();
-    c.prescribe(vec![0], Motion::Displacement(Keyframes::constant(Vec3::zeros())));
+    c.prescribe(vec![0], Motion::Displacement(Keyframes::constant(Vec3::zeros()))).unwrap();
     let e = c.finalize().unwrap_err().to_string();
     assert!(e.contains("both pinned and prescribed") && e.contains("'bar'"), "{e}");
     // A joint between vertices that are apart.
     let mut c = b.clone();
     let far = b.global_vertex(other, 0).unwrap();
-    c.add_constraint(Constraint { name: "loose".into(), kind: ConstraintKind::Joint { a: 0, b: far }, compliance: 0.0 });
+    c.add_constraint(Constraint { name: "loose".into(), kind: ConstraintKind::Joint { a: 0, b: far }, compliance: 0.0 }).unwrap();
     let e = c.finalize().unwrap_err().to_string();
     assert!(e.contains("'loose'") && e.contains("does not hold"), "{e}");
     // The same slide twice: redundant.
     let mut c = b.clone();
     for name in ["slide", "again"] {
         let kind = ConstraintKind::Plane { vertex: 1, point: mesh.vertex_x[1], normal: Vec3::z() };
-        c.add_constraint(Constraint { name: name.into(), kind, compliance: 0.0 });
+        c.add_constraint(Constraint { name: name.into(), kind, compliance: 0.0 }).unwrap();
     }
     let e = c.finalize().unwrap_err().to_string();
     assert!(e.contains("'again'") && e.contains("redundant"), "{e}");
@@ -225,11 +225,11 @@ fn a_soft_joint_stretches_by_weight_times_compliance() {
     let body = b.add_body("bar", hanging.clone(), material(3000.0)).unwrap();
     let p = Vec3::new(0.0, 0.0, 0.05);
     let (a, c) = (b.global_vertex(top, nearest(&block, p)).unwrap(), b.global_vertex(body, nearest(&hanging, p)).unwrap());
-    b.add_constraint(Constraint { name: "soft".into(), kind: ConstraintKind::Joint { a, b: c }, compliance });
+    b.add_constraint(Constraint { name: "soft".into(), kind: ConstraintKind::Joint { a, b: c }, compliance }).unwrap();
     // The bar swings about the joint as a rigid pendulum, which viscosity does not damp; drag does.
-    b.drag(Drag { linear: 5.0, ..Default::default() });
+    b.drag(Drag { linear: 5.0, ..Default::default() }).unwrap();
     let model = Arc::new(b.finalize().unwrap());
-    let weight = model.mass.total() / 2.0 * 9.81;
+    let weight = model.mass.matrix.total() / 2.0 * 9.81;
     let mut sim = run(&model, Tolerances { rtol: 1e-7, ..Default::default() }, &[0.0, 4.0], |_| {});
     let gap = sim.frame_constraints().unwrap().drift[0];
     assert!((gap - weight * compliance).abs() < 1e-3 * weight * compliance, "gap {gap:e}, expected {:e}", weight * compliance);

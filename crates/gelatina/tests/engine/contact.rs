@@ -82,7 +82,7 @@ fn rigid_drop(e: f64, rotation: f64, duration: f64, fps: f64) -> (Vec<f64>, Vec<
     for k in 0..=(duration * fps) as usize {
         sim.advance_to(k as f64 / fps).unwrap();
         let x = sim.frame_positions();
-        centres.push(x.iter().zip(&model.mass.lumped).map(|(p, m)| p.z * m).sum::<f64>() / model.mass.total());
+        centres.push(x.iter().zip(&model.mass.matrix.lumped).map(|(p, m)| p.z * m).sum::<f64>() / model.mass.matrix.total());
         let a = sim.audit();
         energies.push(a.kinetic + a.elastic + a.gravitational);
     }
@@ -134,7 +134,7 @@ fn a_body_comes_to_rest_on_the_floor_which_carries_its_weight() {
     assert!(heights.last().unwrap().abs() < 1e-4, "resting at z = {}", heights.last().unwrap());
     let c = sim.frame_constraints().unwrap();
     let total: Vec3 = c.contacts.iter().map(|(_, f)| f).sum();
-    let weight = model.mass.total() * G;
+    let weight = model.mass.matrix.total() * G;
     assert!((total - Vec3::new(0.0, 0.0, weight)).norm() < 1e-3 * weight, "floor force {total:?}, weight {weight}");
 }
 
@@ -189,6 +189,6 @@ fn a_cube_rests_on_a_triangle_mesh_floor_as_on_a_plane() {
     assert!(heights.last().unwrap().abs() < 1e-4, "resting at z = {}", heights.last().unwrap());
     let c = sim.frame_constraints().unwrap();
     let total: Vec3 = c.contacts.iter().map(|(_, f)| f).sum();
-    let weight = model.mass.total() * G;
+    let weight = model.mass.matrix.total() * G;
     assert!((total.z - weight).abs() < 1e-3 * weight, "floor force {total:?}, weight {weight}");
 }

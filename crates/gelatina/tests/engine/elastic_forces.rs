@@ -8,7 +8,7 @@ use gelatina::{Material, ModelBuilder, Vec3};
 
 fn vertex_forces(model: &gelatina::Model, x: &[Vec3], v: &[Vec3]) -> (Vec<Vec3>, f64) {
     let mut f = vec![Vec3::zeros(); model.vertex_count()];
-    let summary = tet_forces(model, x, v, &mut f);
+    let summary = tet_forces(&model.elastic, x, v, &mut f);
     (f, summary.dissipated_power)
 }
 
@@ -33,7 +33,7 @@ fn check_against_energy_gradient(model: &gelatina::Model, x: &[Vec3], stride: us
             let mut xm = x.to_vec();
             xp[i][d] += h;
             xm[i][d] -= h;
-            let fd = -(elastic_energy(model, &xp) - elastic_energy(model, &xm)) / (2.0 * h);
+            let fd = -(elastic_energy(&model.elastic, &xp) - elastic_energy(&model.elastic, &xm)) / (2.0 * h);
             assert!((f[i][d] - fd).abs() < 1e-6 * scale, "vertex {i} axis {d}: {} vs {fd}", f[i][d]);
         }
     }
@@ -47,9 +47,9 @@ fn coloured_parallel_forces_are_minus_the_energy_gradient() {
     b.add_body("box", mesh, common::torus_material()).unwrap();
     let model = b.finalize().unwrap();
     assert!(model.tet_count() >= PARALLEL_MIN_TETS);
-    assert!(model.coloring.color_count() > 1 && coloring_is_valid(&model.coloring, model.vertex_count()));
-    assert_eq!(model.coloring.tets.len(), model.tet_count());
-    check_against_energy_gradient(&model, &twisted(&model.vertex_rest_x), 37);
+    assert!(model.elastic.coloring.color_count() > 1 && coloring_is_valid(&model.elastic.coloring, model.vertex_count()));
+    assert_eq!(model.elastic.coloring.tets.len(), model.tet_count());
+    check_against_energy_gradient(&model, &twisted(&model.mesh.vertex_rest_x), 37);
 }
 
 #[test]
@@ -61,7 +61,7 @@ fn elastic_forces_are_minus_the_energy_gradient() {
         let mut b = ModelBuilder::new([0.0; 3]);
         b.add_body("torus", torus(&TorusParams::default()).unwrap(), material).unwrap();
         let model = b.finalize().unwrap();
-        check_against_energy_gradient(&model, &twisted(&model.vertex_rest_x), 7);
+        check_against_energy_gradient(&model, &twisted(&model.mesh.vertex_rest_x), 7);
     }
 }
 
@@ -71,7 +71,7 @@ fn viscous_power_equals_minus_force_dot_velocity_and_rigid_motion_is_free() {
     let mut b = ModelBuilder::new([0.0; 3]);
     b.add_body("box", common::small_box(), material).unwrap();
     let model = b.finalize().unwrap();
-    let x: Vec<Vec3> = model.vertex_rest_x.iter().map(|p| Vec3::new(1.1 * p.x, p.y + 0.05 * p.x, 0.95 * p.z)).collect();
+    let x: Vec<Vec3> = model.mesh.vertex_rest_x.iter().map(|p| Vec3::new(1.1 * p.x, p.y + 0.05 * p.x, 0.95 * p.z)).collect();
     // Rigid motion: translation plus rotation. Viscosity must give no force and no power.
     let w = Vec3::new(0.2, -0.7, 1.3);
     let rigid: Vec<Vec3> = x.iter().map(|p| Vec3::new(0.5, 0.0, -1.0) + w.cross(p)).collect();

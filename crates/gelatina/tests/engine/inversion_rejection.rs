@@ -15,7 +15,7 @@ fn steps_that_invert_a_tet_are_rejected_and_the_run_goes_on() {
         // The apex flies at the base face: only the volume barrier stops it short of inverting.
         let mut v = vec![Vec3::zeros(); 4];
         v[3] = Vec3::new(0.0, 0.0, -40.0);
-        let state = State { t: 0.0, x: model.vertex_rest_x.clone(), v };
+        let state = State { t: 0.0, x: model.mesh.vertex_rest_x.clone(), v };
         // A loose tolerance lets the controller grow the step until a stage crosses zero volume.
         let tol = Tolerances { rtol: 0.5, atol: 1.0, ..Default::default() };
         let mut sim = Simulator::with_state(model.clone(), kind, tol, &state).unwrap();

@@ -2,7 +2,7 @@
 
 use crate::common;
 
-use gelatina::force::DynamicsWorkspace;
+use gelatina::dynamics::DynamicsWorkspace;
 use gelatina::mass::{MassKind, MassSolveMethod};
 use gelatina::mesh::{torus, TorusParams};
 use gelatina::{ModelBuilder, Vec3};
@@ -15,12 +15,12 @@ fn entries_sum_to_total_mass_and_kinetic_energy_matches_per_tet_formula() {
     let mut b = ModelBuilder::new([0.0; 3]);
     b.add_body("torus", mesh, material).unwrap();
     let model = b.finalize().unwrap();
-    let total: f64 = model.mass.val.iter().sum();
+    let total: f64 = model.mass.matrix.val.iter().sum();
     assert!((total - 1000.0 * volume).abs() < 1e-12 * total);
-    assert!((model.mass.total() - total).abs() < 1e-12 * total);
+    assert!((model.mass.matrix.total() - total).abs() < 1e-12 * total);
     let v: Vec<Vec3> = (0..model.vertex_count()).map(|i| Vec3::new((i as f64).sin(), (2.0 * i as f64).cos(), 0.1 * i as f64)).collect();
     let mut per_tet = 0.0;
-    for (t, rest) in model.tet_vertices.iter().zip(&model.tet_rest) {
+    for (t, rest) in model.mesh.tet_vertices.iter().zip(&model.mesh.tet_rest) {
         let m = 1000.0 * rest.volume;
         let vt = t.map(|i| v[i as usize]);
         let mut s: f64 = vt.iter().map(|x| x.norm_squared()).sum();
@@ -31,7 +31,7 @@ fn entries_sum_to_total_mass_and_kinetic_energy_matches_per_tet_formula() {
         }
         per_tet += m / 20.0 * s;
     }
-    assert!((model.mass.kinetic_energy(&v) - per_tet).abs() < 1e-12 * per_tet);
+    assert!((model.mass.matrix.kinetic_energy(&v) - per_tet).abs() < 1e-12 * per_tet);
 }
 
 #[test]
@@ -45,11 +45,11 @@ fn solve_inverts_the_free_block() {
         let f: Vec<Vec3> = (0..model.vertex_count()).map(|i| Vec3::new(1.0, (i as f64).cos(), -(i as f64) * 0.01)).collect();
         let mut a = vec![Vec3::zeros(); model.vertex_count()];
         let mut ws = DynamicsWorkspace::new(&model);
-        model.mass_solver.solve(&f, &mut a, &mut ws.mass);
+        model.mass.solver.solve(&f, &mut a, &mut ws.mass);
         let mut ma = vec![Vec3::zeros(); model.vertex_count()];
-        model.mass.mul(&a, &mut ma);
+        model.mass.matrix.mul(&a, &mut ma);
         for i in 0..model.vertex_count() {
-            if model.vertex_pinned[i] {
+            if model.holds.vertex_pinned[i] {
                 assert_eq!(a[i], Vec3::zeros());
             } else {
                 assert!((ma[i] - f[i]).norm() < 1e-10, "vertex {i}: {} vs {}", ma[i], f[i]);
@@ -72,7 +72,7 @@ fn chebyshev_solve_matches_cholesky_to_its_tolerance() {
         let f: Vec<Vec3> = (0..model.vertex_count()).map(|i| Vec3::new((i as f64).sin(), 1.0, (0.3 * i as f64).cos())).collect();
         let mut a = vec![Vec3::zeros(); model.vertex_count()];
         let mut ws = DynamicsWorkspace::new(&model);
-        model.mass_solver.solve(&f, &mut a, &mut ws.mass);
+        model.mass.solver.solve(&f, &mut a, &mut ws.mass);
         solutions.push(a);
     }
     let scale = solutions[0].iter().map(|a| a.norm()).fold(0.0, f64::max);

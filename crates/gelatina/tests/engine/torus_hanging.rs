@@ -7,8 +7,8 @@ use gelatina::{IntegratorKind, Simulator, Tolerances};
 #[test]
 fn paper_torus_falls_and_swings_with_its_pin_exact() {
     let model = common::hanging_torus(common::torus_material().with_viscosity(0.5, 0.5).unwrap());
-    let pin = model.pinned_vertices[0];
-    let x_pin = model.vertex_rest_x[pin];
+    let pin = model.holds.pinned_vertices[0];
+    let x_pin = model.mesh.vertex_rest_x[pin];
     let fps = 60.0;
     let mut sim = Simulator::new(model.clone(), IntegratorKind::Rkf45, Tolerances::default()).unwrap();
     sim.set_stop_time(1.8);
@@ -21,7 +21,7 @@ fn paper_torus_falls_and_swings_with_its_pin_exact() {
         let x = sim.frame_positions();
         assert_eq!(x[pin], x_pin, "frame {k}: the pinned vertex moved");
         assert!(x.iter().all(|p| p.iter().all(|c| c.is_finite())));
-        for (t, rest) in model.tet_vertices.iter().zip(&model.tet_rest) {
+        for (t, rest) in model.mesh.tet_vertices.iter().zip(&model.mesh.tet_rest) {
             let [a, b, c, d] = t.map(|i| x[i as usize]);
             let volume = (b - a).dot(&(c - a).cross(&(d - a))) / 6.0;
             assert!(volume > 0.0 && volume > 0.05 * rest.volume, "frame {k}: a tet collapsed");

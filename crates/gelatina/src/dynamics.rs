@@ -8,29 +8,13 @@
 //! constraints. Besides the accelerations it returns the power of every force that is not the
 //! gradient of a stored energy, for the energy audit.
 
-use super::external::CallbackFailed;
-use super::tet_loop::tet_forces;
 use crate::collision::ContactWorkspace;
 use crate::constraint::{ConstraintWorkspace, Kinematics};
+use crate::force::{tet_forces, CallbackFailed};
+pub use crate::integrator::StageFailure;
 use crate::mass::MassSolveWorkspace;
 use crate::model::Model;
 use crate::Vec3;
-
-/// Why a stage of an integrator step cannot be used.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum StageFailure {
-    /// A tet reached zero or negative volume (the barrier was jumped over).
-    Inverted {
-        /// The tet.
-        tet: usize,
-    },
-    /// A force or acceleration is NaN or infinite.
-    NonFinite,
-    /// A user force callback failed (it keeps the details).
-    Callback,
-    /// The hard constraints became singular (for instance a distance constraint of length zero).
-    SingularConstraints,
-}
 
 impl From<CallbackFailed> for StageFailure {
     fn from(_: CallbackFailed) -> Self {
@@ -81,11 +65,11 @@ impl DynamicsWorkspace {
     pub fn new(model: &Model) -> Self {
         let n = model.vertex_count();
         let sized = |needed: bool| vec![Vec3::zeros(); if needed { n } else { 0 }];
-        let prescribed = !model.prescribed_vertices.is_empty();
+        let prescribed = !model.holds.prescribed_vertices.is_empty();
         DynamicsWorkspace {
             force: vec![Vec3::zeros(); n],
-            mass: model.mass_solver.workspace(),
-            constraints: model.constraints.workspace(&model.mass_solver),
+            mass: model.mass.solver.workspace(),
+            constraints: model.constraints.workspace(&model.mass.solver),
             contact: ContactWorkspace::default(),
             contact_seconds: 0.0,
             x: sized(prescribed),
@@ -108,7 +92,7 @@ pub fn acceleration(
     ws: &mut DynamicsWorkspace,
     a: &mut [Vec3],
 ) -> Result<Powers, StageFailure> {
-    if model.prescribed_vertices.is_empty() {
+    if model.holds.prescribed_vertices.is_empty() {
         return accelerate(model, t, t_ref, x, v, ws, a);
     }
     // Move the buffers out so they can be read while the rest of the workspace is written.
@@ -133,39 +117,39 @@ fn accelerate(
     ws: &mut DynamicsWorkspace,
     a: &mut [Vec3],
 ) -> Result<Powers, StageFailure> {
-    let summary = tet_forces(model, x, v, &mut ws.force);
+    let summary = tet_forces(&model.elastic, x, v, &mut ws.force);
     if let Some(tet) = summary.inverted_tet {
         return Err(StageFailure::Inverted { tet });
     }
     let mut powers = Powers { viscous_dissipation: summary.dissipated_power, ..Default::default() };
-    for (f, g) in ws.force.iter_mut().zip(&model.vertex_gravity_force) {
+    for (f, g) in ws.force.iter_mut().zip(&model.gravity.vertex_force) {
         *f += g;
     }
     if !model.loads.is_empty() {
-        let p = model.loads.add_forces(t, x, v, &model.mass.lumped, &model.surface_faces, &mut ws.scratch, &mut ws.force)?;
+        let p = model.loads.add_forces(t, x, v, &model.mass.matrix.lumped, &model.mesh.surface_faces, &mut ws.scratch, &mut ws.force)?;
         (powers.drag, powers.external) = (p.drag, p.other);
     }
     if !model.constraints.is_empty() {
         powers.constraint = model.constraints.add_soft_forces(x, v, &mut ws.constraints, &mut ws.force);
     }
-    if model.prescribed_vertices.is_empty() {
-        model.mass_solver.solve(&ws.force, a, &mut ws.mass);
+    if model.holds.prescribed_vertices.is_empty() {
+        model.mass.solver.solve(&ws.force, a, &mut ws.mass);
     } else {
         // F_f − M_fp a_p: the mass is symmetric, so M_fp a_p is scattered from the rows of p.
         ws.rhs.copy_from_slice(&ws.force);
-        let m = &model.mass;
+        let m = &model.mass.matrix;
         model.for_each_prescribed(t, t_ref, |p, k| {
             for e in m.row_start[p]..m.row_start[p + 1] {
                 ws.rhs[m.col[e]] -= k.a * m.val[e];
             }
         });
-        model.mass_solver.solve(&ws.rhs, a, &mut ws.mass);
+        model.mass.solver.solve(&ws.rhs, a, &mut ws.mass);
         model.for_each_prescribed(t, t_ref, |p, k| a[p] = k.a);
     }
     if !model.constraints.is_empty() {
         powers.constraint += model
             .constraints
-            .correct_accelerations(v, &model.mass_solver, &mut ws.constraints, a)
+            .correct_accelerations(v, &model.mass.solver, &mut ws.constraints, a)
             .ok_or(StageFailure::SingularConstraints)?;
     }
     if !ws.contact.contacts.is_empty() {
@@ -173,20 +157,20 @@ fn accelerate(
         // joints exactly (with contacts, the two are coupled by this splitting, not solved as one
         // complementarity problem).
         let start = std::time::Instant::now();
-        powers.contact = ws.contact.resting_forces(x, v, &model.mass_solver, &mut ws.mass, a);
+        powers.contact = ws.contact.resting_forces(x, v, &model.mass.solver, &mut ws.mass, a);
         ws.contact_seconds += start.elapsed().as_secs_f64();
         if !model.constraints.is_empty() {
             let cws = &mut ws.constraints;
             cws.first_pass.copy_from_slice(&cws.lambda);
             powers.constraint +=
-                model.constraints.correct_accelerations(v, &model.mass_solver, cws, a).ok_or(StageFailure::SingularConstraints)?;
+                model.constraints.correct_accelerations(v, &model.mass.solver, cws, a).ok_or(StageFailure::SingularConstraints)?;
             for &row in model.constraints.hard_rows() {
                 cws.lambda[row] += cws.first_pass[row];
             }
         }
     }
-    if !model.prescribed_vertices.is_empty() {
-        powers.prescribed = model.prescribed_vertices.iter().map(|&p| reaction(model, p, a, ws).dot(&v[p])).sum();
+    if !model.holds.prescribed_vertices.is_empty() {
+        powers.prescribed = model.holds.prescribed_vertices.iter().map(|&p| reaction(model, p, a, ws).dot(&v[p])).sum();
     }
     let finite =
         |p: &Powers| [p.viscous_dissipation, p.drag, p.external, p.prescribed, p.constraint, p.contact].iter().all(|c| c.is_finite());
@@ -201,7 +185,7 @@ fn accelerate(
 /// contact between bodies may touch an eliminated vertex: its work is the contacts', counted in
 /// their power, not the path's).
 fn reaction(model: &Model, p: usize, a: &[Vec3], ws: &DynamicsWorkspace) -> Vec3 {
-    let m = &model.mass;
+    let m = &model.mass.matrix;
     let ma: Vec3 = (m.row_start[p]..m.row_start[p + 1]).map(|e| a[m.col[e]] * m.val[e]).sum();
     let mut constraint = Vec3::zeros();
     for (row, lambda) in ws.constraints.rows.iter().zip(&ws.constraints.lambda) {
@@ -221,12 +205,12 @@ fn reaction(model: &Model, p: usize, a: &[Vec3], ws: &DynamicsWorkspace) -> Vec3
 pub fn reactions(model: &Model, t: f64, x: &[Vec3], v: &[Vec3], ws: &mut DynamicsWorkspace) -> Result<Vec<Vec3>, StageFailure> {
     let mut a = vec![Vec3::zeros(); model.vertex_count()];
     acceleration(model, t, t, x, v, ws, &mut a)?;
-    Ok(model.reaction_vertices.iter().map(|&p| reaction(model, p, &a, ws)).collect())
+    Ok(model.holds.reaction_vertices.iter().map(|&p| reaction(model, p, &a, ws)).collect())
 }
 
 /// Kinematics of a prescribed vertex, for callers outside the force loop.
 pub fn prescribed_kinematics(model: &Model, t: f64) -> Vec<(usize, Kinematics)> {
-    let mut out = Vec::with_capacity(model.prescribed_vertices.len());
+    let mut out = Vec::with_capacity(model.holds.prescribed_vertices.len());
     model.for_each_prescribed(t, t, |i, k| out.push((i, k)));
     out
 }

@@ -1,0 +1,17 @@
+//! Why a stage of a step cannot be used: the step is then retried smaller (or the run stops).
+
+/// Why a stage of an integrator step cannot be used.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StageFailure {
+    /// A tet reached zero or negative volume (the barrier was jumped over).
+    Inverted {
+        /// The tet.
+        tet: usize,
+    },
+    /// A force or acceleration is NaN or infinite.
+    NonFinite,
+    /// A user force callback failed (it keeps the details).
+    Callback,
+    /// The hard constraints became singular (for instance a distance constraint of length zero).
+    SingularConstraints,
+}
