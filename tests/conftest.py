@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 from collections.abc import Callable
 from pathlib import Path
@@ -14,14 +15,29 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 #: Real test data nobody on the project wrote (see ../shared/data/README.md).
 SHARED_DATA = ROOT.parent / "shared" / "data"
+#: Set (to 1) where the shared data must be present: `.ci/run` sets it, so CI fails when the data
+#: goes missing, while a clone from a public host (which never has it) skips those tests.
+REQUIRE_SHARED_DATA = "GELATINA_REQUIRE_SHARED_DATA"
+
+
+def shared_data(*parts: str) -> Path:
+    """The path of the shared test data under ../shared/data; where it is absent, the test skips
+    with a reason (or fails, where $GELATINA_REQUIRE_SHARED_DATA is set)."""
+    path = SHARED_DATA.joinpath(*parts)
+    if not path.exists():
+        message = (
+            f"needs the project's shared test data at {path}: check the project out beside its shared/ "
+            "folder (../shared/data, see docs/ARCHITECTURE.md, 'Test data')"
+        )
+        if os.environ.get(REQUIRE_SHARED_DATA, "") not in ("", "0"):
+            pytest.fail(f"{message}; ${REQUIRE_SHARED_DATA} is set, so this data is required here")
+        pytest.skip(message)
+    return path
 
 
 @pytest.fixture
 def shared_meshes() -> Path:
-    path = SHARED_DATA / "meshes"
-    if not path.is_dir():
-        pytest.fail(f"shared test data missing at {path}: tests need ../shared/data beside the project")
-    return path
+    return shared_data("meshes")
 
 
 @pytest.fixture(scope="session")
@@ -33,15 +49,7 @@ def example_run(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], gel
     def run(name: str) -> gel.Recording:
         if name not in runs:
             scene = gel.Scene.from_toml(EXAMPLES / name)
-            s = scene.settings
-            runs[name] = scene.simulate(
-                s.get("duration", 1.0),
-                s.get("fps", 60.0),
-                integrator=s.get("integrator", "rkf45"),
-                rtol=s.get("rtol", 1e-6),
-                atol=s.get("atol", 1e-9),
-                output=tmp_path_factory.mktemp("example") / "out.h5",
-            )
+            runs[name] = scene.simulate(output=tmp_path_factory.mktemp("example") / "out.h5")
         return runs[name]
 
     return run

@@ -34,7 +34,7 @@ def test_errors_are_one_line_without_traceback(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("[simulation]\nfps = -1\n")
     for args, message in [
-        (["run", str(bad)], "simulation.fps: must be > 0"),
+        (["run", str(bad)], "simulation.fps: -1 is invalid (frames per second): use a positive number"),
         (["run", str(tmp_path / "missing.toml")], "no such scene file"),
         (["info", str(bad)], "not an HDF5 file"),
         (["run", str(EXAMPLES / "torus.toml"), "--rtol", "-1", "-o", str(tmp_path / "x.h5")], "rtol = -1 is invalid"),

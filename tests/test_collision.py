@@ -9,16 +9,13 @@ import numpy as np
 import pytest
 
 import gelatina as gel
-from conftest import SHARED_DATA
+from conftest import shared_data
 
-CCD_DATA = SHARED_DATA / "ccd" / "wang2021"
 TRI = [[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, 0.0]]
 
 
 def test_the_whole_benchmark_has_no_false_negatives() -> None:
-    if not CCD_DATA.is_dir():
-        pytest.fail(f"the CCD benchmark is missing at {CCD_DATA}")
-    data = gel.collision.read_benchmark(CCD_DATA)
+    data = gel.collision.read_benchmark(shared_data("ccd", "wang2021"))
     assert sum(len(q) for q, _ in data.values()) > 4800  # about 5,400 queries, 10 scenes
     for kind, (q, truth) in data.items():
         hit, toi = (gel.collision.ccd_vertex_face if kind == "vertex-face" else gel.collision.ccd_edge_edge)(q)

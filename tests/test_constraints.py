@@ -29,7 +29,8 @@ def bar(scene: gel.Scene, name: str, x: float = 0.0, *, viscosity: float = 0.0, 
 
 
 def run(scene: gel.Scene, duration: float, fps: float = 30.0, rtol: float = 1e-6, **kw: object) -> gel.Recording:
-    return scene.simulate(duration, fps, rtol=rtol, **kw)  # type: ignore[arg-type]
+    """Runs `scene` in memory (or to ``output=``), whatever its scene file's output says."""
+    return scene.simulate(duration, fps, rtol=rtol, settings=scene.settings.in_memory(), **kw)  # type: ignore[arg-type]
 
 
 def test_body_hanging_from_pins_comes_to_rest_and_reactions_sum_to_its_weight() -> None:

@@ -58,7 +58,7 @@ def test_drop_example_a_stiff_cube_with_rigid_impacts_bounces_to_e_squared_and_r
     scene = gel.Scene.from_toml(EXAMPLES / "drop.toml")
     # Sampled at 2 ms: the apex is off by at most ½ g (1 ms)² = 5e-6 m; the impact happens at a
     # gap of at most the touching distance (about 4e-5 m here, 1e-4 of the drop).
-    rec = scene.simulate(0.6, 500)
+    rec = scene.simulate(0.6, 500, settings=scene.settings.in_memory())
     drop, e = 0.3, 0.5
     ratios = {}
     for name in ("stiff", "rubber"):
@@ -91,7 +91,7 @@ def test_a_body_that_does_not_collide_falls_through() -> None:
 
 def test_incline_example_sticks_below_tan_theta_and_slides_with_the_analytic_acceleration_above() -> None:
     scene = gel.Scene.from_toml(EXAMPLES / "incline.toml")
-    rec = scene.simulate(1.0, 30)
+    rec = scene.simulate(1.0, 30, settings=scene.settings.in_memory())
     theta = np.arctan(0.6)
     down = np.array([np.cos(theta), 0.0, -np.sin(theta)])
     slid = {

@@ -17,6 +17,6 @@ def test_example_runs(path: Path, example_run: Callable[[str], gel.Recording]) -
     s = gel.Scene.from_toml(path).settings
     rec = example_run(path.name)
     assert rec.complete
-    assert rec.frame_count == int(np.floor(s.get("duration", 1.0) * s.get("fps", 60.0) + 1e-9)) + 1
+    assert rec.frame_count == int(np.floor(s.duration * s.fps + 1e-9)) + 1
     assert np.all(np.isfinite(rec.positions))
     assert rec.energy.relative_drift < 1e-3

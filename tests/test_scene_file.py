@@ -47,8 +47,8 @@ def test_good_scene(tmp_path: Path) -> None:
     assert [b.name for b in scene.bodies] == ["torus", "block"]
     assert scene.bodies[0].pinned == [0]
     assert scene.bodies[1].mesh.tet_count == 40
-    assert scene.settings["duration"] == 0.5
-    assert scene.settings["output"] == str(tmp_path / "out.h5")
+    assert scene.settings.duration == 0.5
+    assert scene.settings.output == str(tmp_path / "out.h5")
 
 
 def test_file_mesh_relative_to_the_scene(tmp_path: Path, shared_meshes: Path) -> None:
@@ -68,7 +68,11 @@ def test_file_mesh_relative_to_the_scene(tmp_path: Path, shared_meshes: Path) ->
             r"scene.toml:8: simulation.speed: unknown key 'speed'; allowed keys are duration",
         ),
         ("fps = 30", 'fps = "fast"', r"scene.toml:7: simulation.fps: expected a finite number"),
-        ("poisson = 0.3", "poisson = 0.7", r"scene.toml:12: materials.jelly.poisson: must be ≤ 0.5"),
+        (
+            "poisson = 0.3",
+            "poisson = 0.7",
+            r"scene.toml:12: materials.jelly.poisson: 0.7 is invalid \(Poisson.s ratio\): use a ratio",
+        ),
         (
             'material = "jelly"\nmesh = { primitive = "torus" }',
             'material = "gum"\nmesh = { primitive = "torus" }',

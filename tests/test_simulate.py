@@ -108,7 +108,7 @@ def test_integrator_error_falls_with_the_tolerance() -> None:
 
 def test_bad_run_arguments_are_named() -> None:
     scene = hanging_torus(benchmark_material())
-    with pytest.raises(gel.GelatinaError, match="unknown integrator 'euler'"):
+    with pytest.raises(gel.GelatinaError, match="integrator = 'euler' is invalid: use 'rkf45', 'dopri5'"):
         scene.simulate(0.1, integrator="euler")
     with pytest.raises(gel.GelatinaError, match="rtol"):
         scene.simulate(0.1, rtol=0.0)

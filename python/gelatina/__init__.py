@@ -17,6 +17,7 @@ from gelatina.material import Material
 from gelatina.model import Model
 from gelatina.recording import Recording, load
 from gelatina.scene import Scene
+from gelatina.settings import RunSettings
 
 __all__ = [
     "GelatinaError",
@@ -24,6 +25,7 @@ __all__ = [
     "Model",
     "Recording",
     "RecordingError",
+    "RunSettings",
     "Scene",
     "SceneError",
     "__version__",

@@ -27,7 +27,6 @@ def check_run_settings(
     max_step: float | None = None,
     fixed_step: float | None = None,
 ) -> None: ...
-
 def validate_mesh(vertices: F64, tets: I64, drop_unreferenced: bool = False) -> tuple[F64, I64]: ...
 def torus_mesh(
     segments: int = 20, sides: int = 8, major_radius: float = 1.0, minor_radius: float = 0.3

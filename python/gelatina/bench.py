@@ -89,7 +89,7 @@ def _stack_row(repeats: int, duration: float | None = None) -> tuple[float, floa
 
     scene = Scene.from_toml(EXAMPLES / "stack.toml")
     model = scene.build()
-    duration = float(scene.settings["duration"]) if duration is None else duration
+    duration = scene.settings.duration if duration is None else duration
     shares: list[float] = []
     stats: dict[str, Any] = {}
 
@@ -97,8 +97,7 @@ def _stack_row(repeats: int, duration: float | None = None) -> tuple[float, floa
         start = time.perf_counter()
         rec = scene.simulate(
             duration,
-            float(scene.settings["fps"]),
-            rtol=float(scene.settings["rtol"]),
+            settings=scene.settings.in_memory(),
             model=model,
             store_velocities=False,
             store_energy_density=False,

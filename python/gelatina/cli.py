@@ -8,11 +8,11 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from gelatina.errors import GelatinaError
+from gelatina.vocabulary import INTEGRATORS
 
 __all__ = ["main"]
 
@@ -45,7 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("-o", "--output", type=Path, help="recording to write (.h5); default: the scene's output")
     run.add_argument("--duration", type=float, help="simulated seconds (overrides the scene)")
     run.add_argument("--fps", type=float, help="frames per second (overrides the scene)")
-    run.add_argument("--integrator", choices=("rkf45", "dopri5"), help="time integrator (overrides the scene)")
+    run.add_argument("--integrator", choices=INTEGRATORS, help="time integrator (overrides the scene)")
     run.add_argument("--rtol", type=float, help="relative tolerance (overrides the scene)")
     run.add_argument("--atol", type=float, help="absolute tolerance (overrides the scene)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -100,30 +100,22 @@ def _run(args: argparse.Namespace) -> int:
 
     console = Console(stderr=True, soft_wrap=True)
     scene = Scene.from_toml(args.scene)
-    s = scene.settings
-    options: dict[str, Any] = {
-        "duration": args.duration if args.duration is not None else s.get("duration", 1.0),
-        "fps": args.fps if args.fps is not None else s.get("fps", 60.0),
-        "integrator": args.integrator or s.get("integrator", "rkf45"),
-        "rtol": args.rtol if args.rtol is not None else s.get("rtol", 1e-6),
-        "atol": args.atol if args.atol is not None else s.get("atol", 1e-9),
-        "max_step": s.get("max_step"),
-        "fixed_step": s.get("fixed_step"),
-        "store_velocities": s.get("store_velocities", True),
-        "store_energy_density": s.get("store_energy_density", True),
-    }
-    output = args.output or (Path(s["output"]) if "output" in s else args.scene.with_suffix(".h5"))
+    settings = scene.settings.replace(
+        duration=args.duration, fps=args.fps, integrator=args.integrator, rtol=args.rtol, atol=args.atol
+    )
+    output = args.output or Path(settings.output or args.scene.with_suffix(".h5"))
+    settings = settings.replace(output=str(output))
     model = scene.build()
     console.print(
         f"[bold]{args.scene}[/]: {len(scene.bodies)} bodies, {model.vertex_count} vertices, {model.tet_count} tets, "
         f"{len(model.pinned_vertices)} pinned"
         + (f", {len(model.prescribed_vertices)} prescribed" if model.prescribed_vertices else "")
         + (f", {len(model.constraint_names)} constraints" if model.constraint_names else "")
-        + f"; {options['integrator']} rtol={options['rtol']:g} "
-        f"for {options['duration']:g} s at {options['fps']:g} fps"
+        + f"; {settings.integrator} rtol={settings.rtol:g} "
+        f"for {settings.duration:g} s at {settings.fps:g} fps"
     )
-    with RunProgress(console, float(options["duration"]), enabled=not args.quiet) as progress:
-        rec = scene.simulate(output=output, progress=progress, model=model, **options)
+    with RunProgress(console, float(settings.duration), enabled=not args.quiet) as progress:
+        rec = scene.simulate(settings=settings, progress=progress, model=model)
     st = rec.stats
     console.print(
         f"[green]done[/]: {rec.frame_count} frames, {st['steps']} steps ({st['rejected']} rejected), "

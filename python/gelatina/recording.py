@@ -15,7 +15,8 @@ forces in N):
   ``/frames/constraint_forces`` (F,c,3), ``/frames/constraint_drift`` (F,c) violation |h| [m],
   ``/frames/energy_density`` (F,k) float32 strain energy density of
   each tet [J/m³] (optional), ``/frames/steps``, ``/frames/rejected`` (F,) cumulative counts,
-  ``/frames/step_size`` (F,) last accepted step
+  ``/frames/step_size`` (F,) last accepted step, ``/frames/inverted_tets`` (F,) tets with zero or
+  negative volume (materials without a volume barrier may pass through zero)
 - ``/contacts/{frame_end (F,), vertex (N,), force (N,3)}``: the contacts in force at each frame
   (rows frame_end[k−1]:frame_end[k]); ``/impulses/{frame_end, vertex, impulse}`` likewise for the
   impact impulses since the frame before [N·s]
@@ -44,6 +45,7 @@ from numpy.typing import NDArray
 
 from gelatina import _core
 from gelatina.errors import RecordingError
+from gelatina.model import BodyInfo
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "EnergyAudit", "Recording", "RecordingWriter", "load"]
 
@@ -114,13 +116,8 @@ class EnergyAudit:
         return float(np.max(np.abs(self.drift)) / max(self.scale, ENERGY_SCALE_FLOOR))
 
 
-@dataclass
-class BodyRecord:
-    name: str
-    vertex_start: int
-    vertex_count: int
-    tet_start: int
-    tet_count: int
+#: A body's range of vertices and tets (the model's own record of it).
+BodyRecord = BodyInfo
 
 
 class Recording:
@@ -154,6 +151,7 @@ class Recording:
         frame_step_size: NDArray[np.float64],
         stats: dict[str, Any],
         complete: bool,
+        frame_inverted_tets: NDArray[np.int64] | None = None,
     ) -> None:
         self.path = path
         self.attrs = attrs
@@ -189,6 +187,10 @@ class Recording:
         self.frame_steps = frame_steps
         self.frame_rejected = frame_rejected
         self.frame_step_size = frame_step_size
+        #: Number of inverted tets (volume ≤ 0) at each frame, (F,).
+        self.frame_inverted_tets = (
+            frame_inverted_tets if frame_inverted_tets is not None else np.zeros(frames, np.int64)
+        )
         self.stats = stats
         self.complete = complete
 
@@ -340,6 +342,7 @@ def load(path: str | Path) -> Recording:
                 frame_steps=frames["steps"][:count],
                 frame_rejected=frames["rejected"][:count],
                 frame_step_size=frames["step_size"][:count],
+                frame_inverted_tets=frames["inverted_tets"][:count] if "inverted_tets" in frames else None,
                 stats=summary,
                 complete=status == 1 and bool(summary),
             )
@@ -441,6 +444,7 @@ class RecordingWriter:
         series(frames, "steps", (), np.int64)
         series(frames, "rejected", (), np.int64)
         series(frames, "step_size", (), np.float64)
+        series(frames, "inverted_tets", (), np.int64)
         energy = f.create_group("energy")
         for key in ENERGY_KEYS:
             series(energy, key, (), np.float64)

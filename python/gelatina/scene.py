@@ -26,19 +26,16 @@ from gelatina.selection import (
     Vertices,
     indices,
 )
+from gelatina.settings import RunSettings
 from gelatina.transforms import rotation_matrix
+from gelatina.vocabulary import IMPACTS, INTEGRATORS, INTERPOLATIONS, MASS_KINDS, MASS_SOLVERS
 
 if TYPE_CHECKING:
     from gelatina.recording import Recording
     from gelatina.simulate import Progress
 
-__all__ = ["INTEGRATORS", "INTERPOLATIONS", "Body", "ForceCallback", "Scene"]
+__all__ = ["IMPACTS", "INTEGRATORS", "INTERPOLATIONS", "Body", "ForceCallback", "Scene"]
 
-#: Integrators the engine provides.
-INTEGRATORS = ("rkf45", "dopri5")
-#: How keyframed paths are interpolated: "linear" (rate jumps at keys) or "smooth" (C¹ cubic,
-#: at rest at the first and last key).
-INTERPOLATIONS = ("linear", "smooth")
 #: Default drift stabilization of hard constraints (the engine's Baumgarte defaults).
 BAUMGARTE_FREQUENCY = 50.0
 BAUMGARTE_DAMPING_RATIO = 1.0
@@ -61,17 +58,13 @@ class Body:
     velocity: tuple[float, float, float]
     angular_velocity: tuple[float, float, float]
     pinned: list[int] = field(default_factory=list)
-    #: Whether the body collides with colliders.
+    #: Whether the body collides at all: with colliders, with other bodies and with itself.
     collide: bool = True
     #: The body's own friction and restitution (None: each collider's own).
     friction: float | None = None
     restitution: float | None = None
     #: How its impacts act: on the touching vertices ("vertex") or on its rigid motion ("rigid").
     impact: str = "vertex"
-
-
-#: The ways a body's impacts can act (see :meth:`Scene.add_body`).
-IMPACTS = ("vertex", "rigid")
 
 
 def _vec3(value: ArrayLike, what: str) -> tuple[float, float, float]:
@@ -181,14 +174,20 @@ class Scene:
     """
 
     def __init__(
-        self, gravity: ArrayLike = (0.0, 0.0, -9.81), *, mass: str = "consistent", mass_solver: str = "auto"
+        self,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
+        *,
+        mass: str = MASS_KINDS[0],
+        mass_solver: str = MASS_SOLVERS[0],
     ) -> None:
         self.gravity = _vec3(gravity, "gravity")
-        if mass not in ("consistent", "lumped"):
-            raise GelatinaError(f"mass = {mass!r} is invalid: use 'consistent' or 'lumped'")
+        if mass not in MASS_KINDS:
+            raise GelatinaError(f"mass = {mass!r} is invalid: use {' or '.join(map(repr, MASS_KINDS))}")
         self.mass = mass
-        if mass_solver not in ("auto", "cholesky", "chebyshev"):
-            raise GelatinaError(f"mass_solver = {mass_solver!r} is invalid: use 'auto', 'cholesky' or 'chebyshev'")
+        if mass_solver not in MASS_SOLVERS:
+            raise GelatinaError(
+                f"mass_solver = {mass_solver!r} is invalid: use one of {', '.join(map(repr, MASS_SOLVERS))}"
+            )
         #: How the consistent mass is solved: "auto" (by size), "cholesky" or "chebyshev".
         self.mass_solver = mass_solver
         self.bodies: list[Body] = []
@@ -214,8 +213,9 @@ class Scene:
         self.baumgarte = (BAUMGARTE_FREQUENCY, BAUMGARTE_DAMPING_RATIO)
         #: The TOML text this scene came from, stored in recordings.
         self.source_text: str | None = None
-        #: Run settings read from a scene file's [simulation] table.
-        self.settings: dict[str, Any] = {}
+        #: How :meth:`simulate` runs by default: the engine's defaults, or a scene file's
+        #: [simulation] table.
+        self.settings = RunSettings()
 
     def add_body(
         self,
@@ -358,10 +358,20 @@ class Scene:
         b.pinned.extend(int(v) for v in idx if int(v) not in b.pinned)
 
     def _name(self, kind: str, name: str | None) -> str:
+        """The constraint's name: the user's, which must be new, or the first free "KIND k"."""
+        taken = {c["name"]: (k, c["kind"]) for k, c in enumerate(self.constraints)}
         if name is None:
-            return f"{kind} {sum(c['name'].startswith(kind + ' ') for c in self.constraints)}"
-        if any(c["name"] == name for c in self.constraints):
-            raise GelatinaError(f"a constraint named '{name}' already exists; constraint names must be unique")
+            k = 0
+            while f"{kind} {k}" in taken or any(n.startswith(f"{kind} {k}/") for n in taken):
+                k += 1
+            return f"{kind} {k}"
+        clash = next((n for n in taken if n == name or n.startswith(name + "/")), None)
+        if clash is not None:
+            index, other = taken[clash]
+            raise GelatinaError(
+                f"a {kind} cannot be named '{name}': constraint {index} ({other}) is already named '{clash}'; "
+                "constraint names must be unique"
+            )
         return name
 
     def _add_constraint(
@@ -720,28 +730,31 @@ class Scene:
 
     def simulate(
         self,
-        duration: float = 1.0,
-        fps: float = 60.0,
+        duration: float | None = None,
+        fps: float | None = None,
         *,
-        integrator: str = "rkf45",
-        rtol: float = 1e-6,
-        atol: float = 1e-9,
+        integrator: str | None = None,
+        rtol: float | None = None,
+        atol: float | None = None,
         max_step: float | None = None,
         fixed_step: float | None = None,
         output: str | Path | None = None,
-        store_velocities: bool = True,
-        store_energy_density: bool = True,
+        store_velocities: bool | None = None,
+        store_energy_density: bool | None = None,
+        settings: RunSettings | None = None,
         progress: Progress | None = None,
         model: Model | None = None,
     ) -> Recording:
-        """Runs the scene and returns the recording; with ``output``, it is written frame by frame
-        to that HDF5 file (a killed run keeps every frame written so far). ``store_velocities`` and
-        ``store_energy_density`` (per-tet strain energy density, float32) add those series."""
+        """Runs the scene and returns the recording. It runs with ``settings`` (default: the
+        scene's :attr:`settings`, that is a scene file's [simulation] table or the engine's
+        defaults), with each keyword given here replacing that field. With an ``output``, the
+        recording is written frame by frame to that HDF5 file (a killed run keeps every frame
+        written so far). ``store_velocities`` and ``store_energy_density`` (per-tet strain energy
+        density, float32) add those series."""
         from gelatina.simulate import run
 
-        return run(
-            self,
-            model or self.build(),
+        base = settings if settings is not None else self.settings
+        run_settings = base.replace(
             duration=duration,
             fps=fps,
             integrator=integrator,
@@ -749,11 +762,11 @@ class Scene:
             atol=atol,
             max_step=max_step,
             fixed_step=fixed_step,
-            output=output,
+            output=None if output is None else str(output),
             store_velocities=store_velocities,
             store_energy_density=store_energy_density,
-            progress=progress,
         )
+        return run(self, model or self.build(), run_settings, progress=progress)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scene:

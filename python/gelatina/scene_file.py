@@ -17,10 +17,20 @@ import tomllib
 
 from gelatina import selection
 from gelatina.errors import GelatinaError, SceneError
-from gelatina.material import MODELS, Material
+from gelatina.material import Material
 from gelatina.mesh import TetMesh, box, load, single_tet, torus
-from gelatina.scene import IMPACTS, INTEGRATORS, INTERPOLATIONS, Scene
+from gelatina.scene import Scene
 from gelatina.selection import Vertices
+from gelatina.settings import RunSettings
+from gelatina.vocabulary import (
+    IMPACTS,
+    INTEGRATORS,
+    INTERPOLATIONS,
+    MASS_KINDS,
+    MASS_SOLVERS,
+    MATERIALS,
+    RANGES,
+)
 
 __all__ = ["load_scene", "parse_scene"]
 
@@ -80,6 +90,21 @@ def _number(lo: float | None = None, hi: float | None = None, *, lo_open: bool =
     return check
 
 
+def _ranged(name: str) -> Check:
+    """A number in the engine's range `name` (:data:`gelatina.vocabulary.RANGES`): the scene
+    file accepts exactly what the engine does."""
+    r = RANGES[name]
+
+    def check(v: Any, what: str) -> float:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ValueError(f"expected a finite number ({what}); got {v!r}")
+        if float(v) not in r:
+            raise ValueError(f"{v!r} is invalid ({what}): use {r.allowed}")
+        return float(v)
+
+    return check
+
+
 def _integer(lo: int) -> Check:
     def check(v: Any, what: str) -> int:
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
@@ -122,30 +147,30 @@ def _index_list(v: Any, what: str) -> list[int]:
 _VEC3 = _vector(3, _number())
 SCENE_KEYS: dict[str, tuple[Check, str]] = {
     "gravity": (_VEC3, "gravitational acceleration [m/s²]"),
-    "mass": (_choice(("consistent", "lumped")), "mass matrix"),
-    "mass_solver": (_choice(("auto", "cholesky", "chebyshev")), "how the consistent mass is solved"),
+    "mass": (_choice(MASS_KINDS), "mass matrix"),
+    "mass_solver": (_choice(MASS_SOLVERS), "how the consistent mass is solved"),
 }
 SIMULATION_KEYS: dict[str, tuple[Check, str]] = {
-    "duration": (_number(0, lo_open=True), "simulated seconds"),
-    "fps": (_number(0, lo_open=True), "frames per second"),
+    "duration": (_ranged("duration"), "simulated seconds"),
+    "fps": (_ranged("fps"), "frames per second"),
     "integrator": (_choice(INTEGRATORS), "time integrator"),
-    "rtol": (_number(0, 1, lo_open=True), "relative tolerance"),
-    "atol": (_number(0, lo_open=True), "absolute tolerance"),
-    "max_step": (_number(0, lo_open=True), "largest step [s]"),
-    "fixed_step": (_number(0, lo_open=True), "fixed step [s]"),
+    "rtol": (_ranged("rtol"), "relative tolerance"),
+    "atol": (_ranged("atol"), "absolute tolerance"),
+    "max_step": (_ranged("max_step"), "largest step [s]"),
+    "fixed_step": (_ranged("fixed_step"), "fixed step [s]"),
     "output": (_string, "recording path, relative to the scene file"),
     "store_velocities": (lambda v, w: _bool(v, w), "store per-frame velocities"),
     "store_energy_density": (lambda v, w: _bool(v, w), "store per-frame strain energy density of each tet"),
 }
 MATERIAL_KEYS: dict[str, tuple[Check, str]] = {
-    "model": (_choice(tuple(MODELS)), "elastic model"),
-    "alpha": (_number(0, lo_open=True), "volume coefficient α [Pa]"),
-    "beta": (_number(0, lo_open=True), "shape coefficient β [Pa]"),
-    "young": (_number(0, lo_open=True), "Young's modulus [Pa]"),
-    "poisson": (_number(-1, 0.5), "Poisson's ratio, below 0.5"),
-    "density": (_number(0, lo_open=True), "density [kg/m³]"),
-    "shear_viscosity": (_number(0), "shear viscosity [Pa·s]"),
-    "bulk_viscosity": (_number(0), "bulk viscosity [Pa·s]"),
+    "model": (_choice(MATERIALS), "elastic model"),
+    "alpha": (_ranged("modulus"), "volume coefficient α [Pa]"),
+    "beta": (_ranged("modulus"), "shape coefficient β [Pa]"),
+    "young": (_ranged("young"), "Young's modulus [Pa]"),
+    "poisson": (_ranged("poisson"), "Poisson's ratio"),
+    "density": (_ranged("density"), "density [kg/m³]"),
+    "shear_viscosity": (_ranged("viscosity"), "shear viscosity [Pa·s]"),
+    "bulk_viscosity": (_ranged("viscosity"), "bulk viscosity [Pa·s]"),
 }
 BODY_KEYS: dict[str, tuple[Check, str]] = {
     "name": (_string, "unique body name"),
@@ -156,8 +181,8 @@ BODY_KEYS: dict[str, tuple[Check, str]] = {
     "velocity": (_VEC3, "initial velocity [m/s]"),
     "angular_velocity": (_VEC3, "initial angular velocity [rad/s]"),
     "pin": (lambda v, w: _vertices(v, w), "vertices held fixed"),
-    "friction": (_number(0), "the body's friction coefficient (combined with each collider's)"),
-    "restitution": (_number(0, 1), "the body's coefficient of restitution"),
+    "friction": (_ranged("friction"), "the body's friction coefficient (combined with each collider's)"),
+    "restitution": (_ranged("restitution"), "the body's coefficient of restitution"),
     "collide": (lambda v, w: _bool(v, w), "whether the body collides"),
     "impact": (_choice(IMPACTS), "how impacts act: on the touching vertices or the body's rigid motion"),
 }
@@ -326,7 +351,7 @@ PLANE_KEYS: dict[str, tuple[Check, str]] = {
     "normal": (_VEC3, "normal, pointing to the free side"),
     "friction": (_number(0), "kinetic friction coefficient"),
     "static_friction": (_number(0), "static friction coefficient (default: friction)"),
-    "restitution": (_number(0, 1), "coefficient of restitution"),
+    "restitution": (_ranged("restitution"), "coefficient of restitution"),
 }
 OBSTACLE_KEYS: dict[str, tuple[Check, str]] = {
     "file": (_string, "surface mesh file (.obj, .ply, .stl, …), relative to the scene file"),
@@ -335,7 +360,7 @@ OBSTACLE_KEYS: dict[str, tuple[Check, str]] = {
     "scale": (_number(0, lo_open=True), "uniform scale factor"),
     "friction": (_number(0), "kinetic friction coefficient"),
     "static_friction": (_number(0), "static friction coefficient (default: friction)"),
-    "restitution": (_number(0, 1), "coefficient of restitution"),
+    "restitution": (_ranged("restitution"), "coefficient of restitution"),
 }
 NO_COLLISION_KEYS: dict[str, tuple[Check, str]] = {
     "bodies": (_body_names, "one body name (no self-collision) or two (no collision between them)"),
@@ -393,13 +418,18 @@ def parse_scene(text: str, path: Path) -> Scene:
         if key not in top:
             raise ctx.error(key, f"unknown table '{key}'; allowed tables are {', '.join(sorted(top))}")
     scene_opts = _table(ctx, data.get("scene", {}), "scene", SCENE_KEYS)
-    settings = _table(ctx, data.get("simulation", {}), "simulation", SIMULATION_KEYS)
-    if "output" in settings:
-        settings["output"] = str((path.parent / settings["output"]).resolve())
+    table = _table(ctx, data.get("simulation", {}), "simulation", SIMULATION_KEYS)
+    if "output" in table:
+        table["output"] = str((path.parent / table["output"]).resolve())
+    try:
+        settings = RunSettings(**table)
+    except GelatinaError as e:
+        # Each value passed its own range; what is left is a combination (none today).
+        raise ctx.error("simulation", str(e)) from None
     scene = Scene(
         gravity=scene_opts.get("gravity", (0.0, 0.0, -9.81)),
-        mass=scene_opts.get("mass", "consistent"),
-        mass_solver=scene_opts.get("mass_solver", "auto"),
+        mass=scene_opts.get("mass", MASS_KINDS[0]),
+        mass_solver=scene_opts.get("mass_solver", MASS_SOLVERS[0]),
     )
     scene.settings = settings
     scene.source_text = text

@@ -16,11 +16,14 @@ from gelatina.recording import ENERGY_KEYS, EnergyAudit, Recording, RecordingWri
 if TYPE_CHECKING:
     from gelatina.model import Model
     from gelatina.scene import Scene
+    from gelatina.settings import RunSettings
 
 __all__ = ["Progress", "frame_times", "run"]
 
 #: Frame times within this fraction of a frame of the duration count as reaching it.
 FRAME_TIME_SLACK = 1e-9
+#: The per-frame series the run's summary is computed from.
+SUMMARY_SERIES = ("frames/constraint_drift", "frames/inverted_tets", *(f"energy/{k}" for k in ENERGY_KEYS))
 
 
 class Progress(Protocol):
@@ -39,33 +42,21 @@ def frame_times(duration: float, fps: float) -> np.ndarray:
     return np.arange(count, dtype=np.float64) / fps
 
 
-def run(
-    scene: Scene,
-    model: Model,
-    *,
-    duration: float,
-    fps: float,
-    integrator: str,
-    rtol: float,
-    atol: float,
-    max_step: float | None,
-    fixed_step: float | None,
-    output: str | Path | None,
-    store_velocities: bool,
-    store_energy_density: bool,
-    progress: Progress | None,
-) -> Recording:
-    """Simulates `model` and returns its recording (written frame by frame to `output` if given)."""
-    times = frame_times(duration, fps)
-    sim = _core.Simulator(model._core, integrator, rtol, atol, max_step, fixed_step)
+def run(scene: Scene, model: Model, settings: RunSettings, *, progress: Progress | None = None) -> Recording:
+    """Simulates `model` as `settings` say and returns its recording (written frame by frame to
+    ``settings.output`` when it is set)."""
+    times = frame_times(settings.duration, settings.fps)
+    sim = _core.Simulator(
+        model._core, settings.integrator, settings.rtol, settings.atol, settings.max_step, settings.fixed_step
+    )
     sim.set_stop_time(float(times[-1]))
     attrs: dict[str, Any] = {
         "scene": scene.source_text or "",
-        "fps": float(fps),
+        "fps": float(settings.fps),
         "duration": float(times[-1]),
-        "integrator": integrator,
-        "rtol": float(rtol),
-        "atol": float(atol),
+        "integrator": settings.integrator,
+        "rtol": float(settings.rtol),
+        "atol": float(settings.atol),
         "mass": scene.mass,
         "gravity": np.asarray(scene.gravity, dtype=np.float64),
     }
@@ -74,10 +65,14 @@ def run(
     constraint_names = model.constraint_names
     constraint_vertices = model._core.constraint_vertices
     surface = model.surface_faces
+    # Contacts and impulses are recorded whenever anything can collide (they are drained from
+    # the simulator at every frame either way).
+    collides = model._core.detects_collisions
+    output = None if settings.output is None else Path(settings.output)
     writer = None
     if output is not None:
         writer = RecordingWriter(
-            Path(output),
+            output,
             rest_positions=model.rest_positions,
             tets=model.tets,
             surface_faces=surface,
@@ -87,8 +82,8 @@ def run(
             reaction_vertices=reaction_vertices,
             constraint_names=constraint_names,
             constraint_vertices=constraint_vertices,
-            store_velocities=store_velocities,
-            store_energy_density=store_energy_density,
+            store_velocities=settings.store_velocities,
+            store_energy_density=settings.store_energy_density,
         )
     series: dict[str, list[Any]] = {}
     start = time.perf_counter()
@@ -102,65 +97,42 @@ def run(
             else:
                 reactions, constraint_forces, constraint_drift = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
             frame: dict[str, Any] = {}
-            if model._core.detects_collisions:
+            if collides:
                 frame["contacts"] = sim.contacts()
                 frame["impulses"] = sim.impulses()
+            positions = sim.positions()
             frame |= {
                 "frames/time": float(t),
-                "frames/positions": sim.positions(),
+                "frames/positions": positions,
                 "frames/reactions": reactions,
                 "frames/constraint_forces": constraint_forces,
                 "frames/constraint_drift": constraint_drift,
                 "frames/steps": int(stats["steps"]),
                 "frames/rejected": int(stats["rejected"]),
                 "frames/step_size": float(stats["last_step"]),
+                "frames/inverted_tets": model._core.inverted_tet_count(positions),
             }
-            if store_velocities:
+            if settings.store_velocities:
                 frame["frames/velocities"] = sim.velocities()
-            if store_energy_density:
-                frame["frames/energy_density"] = model.energy_density(frame["frames/positions"]).astype(np.float32)
+            if settings.store_energy_density:
+                frame["frames/energy_density"] = model.energy_density(positions).astype(np.float32)
             for key in ENERGY_KEYS:
                 frame[f"energy/{key}"] = audit[key]
             if writer is not None:
                 writer.append(frame)
-            else:
-                for name, value in frame.items():
-                    series.setdefault(name, []).append(value)
+            # In memory, every series is kept; with a file, only what the summary needs.
+            for name in frame if writer is None else SUMMARY_SERIES:
+                series.setdefault(name, []).append(frame[name])
             if progress is not None:
                 progress(k, len(times), float(t), stats)
     except BaseException:
         if writer is not None:
             writer.abort()
         raise
-    wall = time.perf_counter() - start
-    stats = sim.stats()
-    summary: dict[str, Any] = {
-        "events": len(model._core.event_times),
-        "steps": int(stats["steps"]),
-        "rejected": int(stats["rejected"]),
-        "rejected_error": int(stats["rejected_error"]),
-        "rejected_stage": int(stats["rejected_stage"]),
-        "rhs_evaluations": int(stats["rhs_evaluations"]),
-        "min_step": float(stats["min_step"]),
-        "max_step": float(stats["max_step"]),
-        "collision_seconds": float(stats["collision_seconds"]),
-        "wall_time": wall,
-        "frames": len(times),
-    }
+    summary = _summary(sim.stats(), series, wall=time.perf_counter() - start, events=len(model._core.event_times))
     if writer is not None:
-        recording = load(Path(output))  # type: ignore[arg-type]
-        energy = recording.energy
-        summary["audit_drift"] = float(np.max(np.abs(energy.drift)))
-        summary["audit_relative_drift"] = energy.relative_drift
-        drift = recording.constraint_drift
-        summary["max_constraint_drift"] = float(drift.max()) if drift.size else 0.0
         writer.finish(summary)
-        return load(Path(output))  # type: ignore[arg-type]
-    energy = EnergyAudit(*(np.asarray(series[f"energy/{k}"], dtype=np.float64) for k in ENERGY_KEYS))
-    summary["audit_drift"] = float(np.max(np.abs(energy.drift)))
-    summary["audit_relative_drift"] = energy.relative_drift
-    drift = np.stack(series["frames/constraint_drift"])
-    summary["max_constraint_drift"] = float(drift.max()) if drift.size else 0.0
+        return load(output)  # type: ignore[arg-type]
     return Recording(
         path=None,
         attrs=attrs,
@@ -168,13 +140,13 @@ def run(
         tets=model.tets,
         surface_faces=surface,
         pinned=np.asarray(pinned, dtype=np.int64),
-        bodies=[_body(b) for b in model._core.bodies],
+        bodies=model.bodies,
         times=np.asarray(series["frames/time"]),
         positions=np.stack(series["frames/positions"]),
-        velocities=np.stack(series["frames/velocities"]) if store_velocities else None,
-        energy_density=np.stack(series["frames/energy_density"]) if store_energy_density else None,
+        velocities=np.stack(series["frames/velocities"]) if settings.store_velocities else None,
+        energy_density=np.stack(series["frames/energy_density"]) if settings.store_energy_density else None,
         reactions=np.stack(series["frames/reactions"]),
-        energy=energy,
+        energy=_energy(series),
         reaction_vertices=np.asarray(reaction_vertices, dtype=np.int64),
         constraint_names=constraint_names,
         constraint_vertices=np.asarray(constraint_vertices, dtype=np.int64),
@@ -185,9 +157,38 @@ def run(
         frame_steps=np.asarray(series["frames/steps"], dtype=np.int64),
         frame_rejected=np.asarray(series["frames/rejected"], dtype=np.int64),
         frame_step_size=np.asarray(series["frames/step_size"]),
+        frame_inverted_tets=np.asarray(series["frames/inverted_tets"], dtype=np.int64),
         stats=summary,
         complete=True,
     )
+
+
+def _energy(series: dict[str, list[Any]]) -> EnergyAudit:
+    return EnergyAudit(*(np.asarray(series[f"energy/{k}"], dtype=np.float64) for k in ENERGY_KEYS))
+
+
+def _summary(stats: dict[str, float], series: dict[str, list[Any]], *, wall: float, events: int) -> dict[str, Any]:
+    """The run's summary (stored in the recording and printed by ``gelatina run``), from the
+    engine's counters and the per-frame series."""
+    energy = _energy(series)
+    drift = np.stack(series["frames/constraint_drift"])
+    return {
+        "events": events,
+        "steps": int(stats["steps"]),
+        "rejected": int(stats["rejected"]),
+        "rejected_error": int(stats["rejected_error"]),
+        "rejected_stage": int(stats["rejected_stage"]),
+        "rhs_evaluations": int(stats["rhs_evaluations"]),
+        "min_step": float(stats["min_step"]),
+        "max_step": float(stats["max_step"]),
+        "collision_seconds": float(stats["collision_seconds"]),
+        "wall_time": wall,
+        "frames": len(series["frames/inverted_tets"]),
+        "audit_drift": float(np.max(np.abs(energy.drift))),
+        "audit_relative_drift": energy.relative_drift,
+        "max_constraint_drift": float(drift.max()) if drift.size else 0.0,
+        "max_inverted_tets": int(max(series["frames/inverted_tets"])),
+    }
 
 
 def _ragged(
@@ -200,9 +201,3 @@ def _ragged(
     vertices = np.concatenate([np.asarray(v, np.int64) for v, _ in frames]) if count else np.zeros(0, np.int64)
     values = np.concatenate([np.asarray(x).reshape(-1, 3) for _, x in frames]) if count else np.zeros((0, 3))
     return end, vertices, values
-
-
-def _body(b: tuple[str, int, int, int, int]) -> Any:
-    from gelatina.recording import BodyRecord
-
-    return BodyRecord(*b)

@@ -4,6 +4,7 @@
 mod common;
 
 mod body_contact;
+mod builder_validation;
 
 mod conservation;
 mod constraints;

@@ -1,0 +1,77 @@
+"""One run's settings as one typed value. The defaults are the engine's
+(``gelatina._core.RUN_SETTINGS_DEFAULTS``); a scene file's ``[simulation]`` table parses into a
+:class:`RunSettings`, :meth:`Scene.simulate` runs with the scene's and takes overrides, and the
+command line and the benchmarks replace fields of the same value."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from gelatina import _core
+from gelatina.errors import GelatinaError
+
+__all__ = ["DEFAULTS", "RunSettings"]
+
+_D = _core.RUN_SETTINGS_DEFAULTS
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How long to simulate, how many frames, with which integrator and tolerances, and what each
+    frame stores."""
+
+    #: Simulated seconds.
+    duration: float = _D["duration"]
+    #: Frames per second (frames at t = k / fps).
+    fps: float = _D["fps"]
+    #: Time integrator (see :data:`gelatina.vocabulary.INTEGRATORS`).
+    integrator: str = _D["integrator"]
+    #: Relative tolerance of the local error.
+    rtol: float = _D["rtol"]
+    #: Absolute tolerance of the local error [m, m/s].
+    atol: float = _D["atol"]
+    #: Largest step [s] (None: no limit).
+    max_step: float | None = _D["max_step"]
+    #: Every step of this size [s], no error control (None: adaptive).
+    fixed_step: float | None = _D["fixed_step"]
+    #: Where the recording is written (None: kept in memory).
+    output: str | None = None
+    #: Whether frames store vertex velocities.
+    store_velocities: bool = _D["store_velocities"]
+    #: Whether frames store each tet's strain energy density (float32).
+    store_energy_density: bool = _D["store_energy_density"]
+
+    def __post_init__(self) -> None:
+        try:
+            _core.check_run_settings(
+                float(self.duration),
+                float(self.fps),
+                str(self.integrator),
+                float(self.rtol),
+                float(self.atol),
+                None if self.max_step is None else float(self.max_step),
+                None if self.fixed_step is None else float(self.fixed_step),
+            )
+        except (TypeError, ValueError) as e:
+            if isinstance(e, GelatinaError):
+                raise
+            raise GelatinaError(f"run settings: {e}") from None
+
+    def replace(self, **changes: Any) -> RunSettings:
+        """A copy with the given fields changed; a change of None keeps the field as it is (so
+        unset command-line flags and keyword arguments pass straight through)."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            valid = ", ".join(f.name for f in dataclasses.fields(self))
+            raise GelatinaError(f"unknown run setting(s) {', '.join(sorted(unknown))}; valid ones are {valid}")
+        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+    def in_memory(self) -> RunSettings:
+        """A copy that writes no file (the recording stays in memory)."""
+        return dataclasses.replace(self, output=None)
+
+
+#: The engine's defaults.
+DEFAULTS = RunSettings()

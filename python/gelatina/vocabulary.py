@@ -1,0 +1,58 @@
+"""The engine's names for every choice and the valid range of every user-set scalar, defined
+once in the engine (``crates/gelatina/src/vocabulary.rs``, ``limits.rs``) and used here by the
+Python API, the scene file and the command line alike."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from gelatina import _core
+
+__all__ = [
+    "IMPACTS",
+    "INTEGRATORS",
+    "INTERPOLATIONS",
+    "MASS_KINDS",
+    "MASS_SOLVERS",
+    "MATERIALS",
+    "RANGES",
+    "Range",
+]
+
+_V = _core.VOCABULARIES
+#: Time integrators.
+INTEGRATORS: tuple[str, ...] = tuple(_V["integrators"])
+#: How keyframed paths are interpolated: "linear" (rate jumps at keys) or "smooth" (C¹ cubic,
+#: at rest at the first and last key).
+INTERPOLATIONS: tuple[str, ...] = tuple(_V["interpolations"])
+#: How a body's impacts act: on the touching vertices or on its rigid motion.
+IMPACTS: tuple[str, ...] = tuple(_V["impacts"])
+#: Mass matrices.
+MASS_KINDS: tuple[str, ...] = tuple(_V["mass_kinds"])
+#: How the consistent mass is solved.
+MASS_SOLVERS: tuple[str, ...] = tuple(_V["mass_solvers"])
+#: Elastic models.
+MATERIALS: tuple[str, ...] = tuple(_V["materials"])
+
+
+@dataclass(frozen=True)
+class Range:
+    """An interval of valid values; either end open or closed, possibly infinite."""
+
+    lo: float
+    hi: float
+    lo_open: bool
+    hi_open: bool
+    #: What is valid, in words (for messages).
+    allowed: str
+
+    def __contains__(self, value: float) -> bool:
+        above = value > self.lo if self.lo_open else value >= self.lo
+        below = value < self.hi if self.hi_open else value <= self.hi
+        return above and below and (math.isfinite(value) or (value == self.hi and not self.hi_open))
+
+
+#: Every named range of the engine: "rtol", "atol", "max_step", "fixed_step", "duration", "fps",
+#: "young", "poisson", "modulus", "density", "viscosity", "friction", "restitution".
+RANGES: dict[str, Range] = {name: Range(*r) for name, r in _core.RANGES.items()}
