@@ -69,7 +69,7 @@ def test_drop_example_a_stiff_cube_with_rigid_impacts_bounces_to_e_squared_and_r
     assert abs(ratios["stiff"] - e**2) < 1e-3, ratios
     # The soft cube's stopped bottom is run into by the rest, which springs back: higher.
     assert ratios["rubber"] > e**2 + 0.05, ratios
-    whole = scene.simulate(2.0, 20)
+    whole = scene.simulate(2.0, 20, settings=scene.settings.in_memory())
     assert np.abs(whole.velocities[-1]).max() < 1e-2
     assert whole.energy.contact_dissipated[-1] > 0
 
