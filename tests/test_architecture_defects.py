@@ -96,7 +96,7 @@ def test_inverted_tets_are_counted_per_frame_and_pass_for_stable_neo_hookean() -
     assert rec.frame_inverted_tets.max() > 0
     assert rec.stats["max_inverted_tets"] == rec.frame_inverted_tets.max()
     # The paper's energy has a volume barrier: the same push cannot go through.
-    with pytest.raises(gel.GelatinaError, match="inverts tet|step size fell|non-finite"):
+    with pytest.raises(gel.GelatinaError, match=r"inverts tet|step size fell|non-finite"):
         crushed_beam("liesenfeld-stolfi").simulate(0.15, 100)
 
 

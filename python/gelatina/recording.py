@@ -47,6 +47,9 @@ from gelatina import _core
 from gelatina.errors import RecordingError
 from gelatina.model import BodyInfo
 
+#: Per-frame series a writer's caller may leave out, with the value stored then.
+SERIES_DEFAULTS: dict[str, Any] = {"frames/inverted_tets": 0}
+
 __all__ = ["FORMAT", "FORMAT_VERSION", "EnergyAudit", "Recording", "RecordingWriter", "load"]
 
 FORMAT = "gelatina-recording"
@@ -471,7 +474,7 @@ class RecordingWriter:
             if name == "frames/time":
                 continue
             ds.resize(k + 1, axis=0)
-            ds[k] = values[name]
+            ds[k] = values[name] if name in values or name not in SERIES_DEFAULTS else SERIES_DEFAULTS[name]
         for group, (end, vertex, value) in self._ragged.items():
             vs, xs = values.get(group, (np.zeros(0, np.int64), np.zeros((0, 3))))
             rows = vertex.shape[0]
