@@ -1,42 +1,14 @@
-//! Contact response (DESIGN §9): impulses through the mass matrix at impacts, and unilateral
-//! constraint forces with Coulomb friction while contacts stay closed.
-//!
-//! A contact is a point of a body surface against a static collider (one vertex, weight 1), or
-//! a vertex–face or edge–edge pair between two surfaces: its relative position is
+//! A contact (DESIGN §9): a point of a body surface against a static collider (one vertex,
+//! weight 1), or a vertex–face or edge–edge pair between two surfaces. Its relative position is
 //! `u = Σ w_i x_i` (the vertex minus the face point at barycentrics (α, β, γ), or the points at
 //! (s, t) of two edges: Σ w_i = 0, so contact forces conserve momentum) and its gap
-//! `g = n·u − offset` along the normal n, both fixed for the step. A force f at the contact acts
-//! as `w_i f` on each of its vertices. The mass is scalar per coordinate, so with `W = M_ff⁻¹`
-//! the Delassus operator between contacts k and l is the scalar `D_kl = Σ_ij w_ki w_lj W_ij`
-//! (columns of W computed once per vertex by a mass solve, and cached). Both levels are solved
-//! together for all contacts by projected Gauss–Seidel, a small complementarity problem:
-//!
-//! - impacts (velocities): `j_n ≥ 0`, `u̇_n⁺ ≥ −e u̇_n⁻` (e = 0 below `RESTING_SPEED`), tangential
-//!   impulse towards zero slip within `μ_k j_n`; then `Δv = M⁻¹ Gᵀ j`;
-//! - closed contacts (accelerations): `f_n ≥ 0`, `ü_n + 2ζω ġ + ω² g ≥ 0` (drift stabilized as
-//!   for bilateral constraints), complementary; sliding contacts feel `μ_k f_n` against their
-//!   slip (the force that would stop the slip at a fast rate, capped at `μ_k f_n`: continuous in
-//!   the state, so it does not jump inside a step as a slip reverses), sticking ones a
-//!   tangential force within `μ_s f_n` that drives the slip to zero; then
-//!   `Δa = M⁻¹ Gᵀ f`. A contact that would pull gets `f_n = 0`: it is released.
+//! `g = n·u − offset` along the normal n, both fixed for the step; a force f at the contact acts
+//! as `w_i f` on each of its vertices. How contacts are solved is in `contact_solve.rs`.
 
-use std::collections::HashMap;
-
+use super::contact_solve::CONTACT_FREQUENCY;
 use super::plane::ContactMaterial;
-use super::rigid_impact::RigidImpactWorkspace;
-use super::CollisionModel;
-use crate::mass::Mass;
-use crate::mass::{MassSolveWorkspace, MassSolver};
 use crate::Vec3;
 
-/// Sweeps of projected Gauss–Seidel over the contacts.
-pub const PGS_SWEEPS: usize = 40;
-/// A sweep whose largest change of force (or impulse) is below this fraction of the largest
-/// value ends the iteration early.
-const PGS_TOLERANCE: f64 = 1e-7;
-/// Normal approach speed [m/s] below which an impact is perfectly inelastic: slow contacts come
-/// to rest instead of bouncing forever with ever smaller bounces (Zeno).
-pub const RESTING_SPEED: f64 = 0.1;
 /// A touching vertex approaching its collider faster than this [m/s] gets an impulse (inelastic
 /// below [`RESTING_SPEED`]): contact forces alone would stop it only over the stabilization
 /// time, about a millimetre deep at 0.1 m/s.
@@ -46,31 +18,14 @@ pub const APPROACH_SPEED: f64 = 1e-3;
 /// apart, takes an impulse: `e ω thickness` (ω = [`CONTACT_FREQUENCY`]). From zero gap, the
 /// stabilized force (critically damped) stops an approach at speed u within `u / (e ω)`, so a
 /// slower pair stops within one thickness, before its surfaces meet, and needs no impulse.
-/// Impulses on slower pairs (from 1 mm/s) kept the stack of examples/stack.toml rocking: each
-/// stopped a few touching vertices of a loaded contact, the body sprang back, its contacts did
-/// positive work lifting it, and it fell onto them again (≈ 0.1 J/s through the cycle, for good).
+/// (Impulses on slower pairs keep a loaded stack rocking, pumping energy through the cycle:
+/// docs/benchmarks.md, session 11.)
 pub fn pair_approach_speed(thickness: f64) -> f64 {
     (std::f64::consts::E * CONTACT_FREQUENCY * thickness).max(APPROACH_SPEED)
 }
-/// Slip speed [m/s] below which a sliding contact starts sticking (static friction).
-pub const STICK_SPEED: f64 = 1e-4;
-/// Slip speed [m/s] above which a sticking contact starts sliding (its static friction could not
-/// hold it): ten times [`STICK_SPEED`], so that contacts do not flip at every step.
-pub const SLIP_SPEED: f64 = 1e-3;
-/// Rate [1/s] at which a sticking contact's slip is driven to zero.
-pub const STICK_RATE: f64 = 50.0;
-/// Rate [1/s] at which the friction of a sliding contact would stop its slip, were it not
-/// capped at `μ_k f_n`: a slip faster than about `μ_k g / SLIDE_RATE` (5 mm/s for μ = 0.5)
-/// feels the full kinetic friction; a slower one is stopped smoothly within about a millisecond.
-pub const SLIDE_RATE: f64 = 1000.0;
 /// A contact between surfaces takes its new normal and weights when they moved by more than
 /// this (a unit normal's change, a weight's change) since they were last set.
 pub const GEOMETRY_REFRESH: f64 = 1e-6;
-/// Drift stabilization of closed contacts: ω [rad/s] and ζ, as `Baumgarte::default`.
-pub const CONTACT_FREQUENCY: f64 = 50.0;
-/// See [`CONTACT_FREQUENCY`].
-pub const CONTACT_DAMPING_RATIO: f64 = 1.0;
-
 /// What a contact touches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ContactSource {
@@ -90,6 +45,38 @@ pub enum ContactSource {
     EdgeEdge,
 }
 
+/// When a contact touches (impacts and contact forces act on it) for one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Touch {
+    /// Touches whatever its gap, for the whole step: a static collider's contact that touched
+    /// when the step started, or a contact that continuous detection found hitting.
+    Held,
+    /// Does not touch this step: a static collider's contact within reach but apart when the
+    /// step started (continuous detection watches it).
+    Apart,
+    /// Touches while its gap is at most this [m]; between surfaces, the force fades from full at
+    /// zero gap to none there (see [`Contact::share`]).
+    Within(f64),
+}
+
+impl Touch {
+    /// The largest gap [m] at which it touches: +∞ held, −∞ apart.
+    #[inline]
+    pub fn limit(self) -> f64 {
+        match self {
+            Touch::Held => f64::INFINITY,
+            Touch::Apart => f64::NEG_INFINITY,
+            Touch::Within(gap) => gap,
+        }
+    }
+
+    /// Whether a contact with gap `gap` [m] touches.
+    #[inline]
+    pub fn touches(self, gap: f64) -> bool {
+        gap <= self.limit()
+    }
+}
+
 /// A contact, with its normal and weights fixed for the step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Contact {
@@ -101,12 +88,10 @@ pub struct Contact {
     pub normal: Vec3,
     /// The gap is `normal·u − offset` [m].
     pub offset: f64,
-    /// At or below this gap [m] the contact touches: impacts and contact forces act on it.
-    /// Above it (within reach, not touching yet) nothing does; continuous detection watches it.
-    /// Against static colliders the detector decides at each step's start and holds it over
-    /// the step: ∞ (touching) or −∞ (not). Between surfaces the force fades with the gap, from
-    /// full at zero to none at `touch` (see [`Contact::share`]).
-    pub touch: f64,
+    /// When the contact touches: impacts and contact forces act on it then; otherwise (within
+    /// reach, not touching yet) nothing does and continuous detection watches it. Against static
+    /// colliders the detector decides at each step's start and holds it over the step.
+    pub touch: Touch,
     /// A touching contact approaching faster than this [m/s] takes an impulse at a step's start.
     pub approach: f64,
     /// The combined contact material.
@@ -121,7 +106,7 @@ impl Contact {
         vertex: usize,
         point: Vec3,
         normal: Vec3,
-        touch: f64,
+        touch: Touch,
         material: ContactMaterial,
         source: ContactSource,
     ) -> Contact {
@@ -140,27 +125,28 @@ impl Contact {
     /// Whether the contact touches at positions `x` and approaches at velocities `v` faster
     /// than its `approach` speed: an impact is due.
     pub fn impacting(&self, x: &[Vec3], v: &[Vec3]) -> bool {
-        self.gap(x) <= self.touch && self.normal.dot(&self.relative(v)) < -self.approach
+        self.touch.touches(self.gap(x)) && self.normal.dot(&self.relative(v)) < -self.approach
     }
 
     /// The share of its force a touching contact takes at positions `x`: 1 at zero gap and
     /// below, fading to 0 at the touching gap along the cubic `(1 − s)²(1 + 2s)`, s = gap/touch
-    /// (flat at both ends). A pair whose force switched on or off as a stage's gap crossed the
-    /// touching distance made the derivative jump inside a step: in the landings of
-    /// examples/stack.toml 95 % of the rejected steps had one (24,388 steps, 20,870 rejected in
-    /// its first 0.4 s, against 2,300 and 700 with the fade). Static colliders (touching held
-    /// for the step, `touch` = ±∞) take all or nothing.
+    /// (flat at both ends), so the force never jumps inside a step as a stage's gap crosses the
+    /// touching distance (a jump there makes the error estimate reject steps over and over:
+    /// docs/benchmarks.md, session 11). Static colliders (touching held or apart for the step)
+    /// take all or nothing.
     #[inline]
     pub fn share(&self, x: &[Vec3]) -> f64 {
         let gap = self.gap(x);
-        if gap > self.touch {
+        if !self.touch.touches(gap) {
             return 0.0;
         }
-        if !self.touch.is_finite() || gap <= 0.0 {
-            return 1.0;
+        match self.touch {
+            Touch::Within(touch) if gap > 0.0 => {
+                let s = gap / touch;
+                (1.0 - s) * (1.0 - s) * (1.0 + 2.0 * s)
+            }
+            _ => 1.0,
         }
-        let s = gap / self.touch;
-        (1.0 - s) * (1.0 - s) * (1.0 + 2.0 * s)
     }
 
     /// What identifies the contact's pair across steps: its vertices and what it touches.
@@ -201,338 +187,5 @@ impl Contact {
     /// The vertices with non-zero weight, with their weights.
     pub fn terms(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
         self.vertices.iter().zip(&self.weights).filter(|(_, &w)| w != 0.0).map(|(&i, &w)| (i, w))
-    }
-}
-
-/// Scratch of the contact solves, and the cached columns of the inverse mass.
-#[derive(Debug, Default)]
-pub struct ContactWorkspace {
-    /// The contacts in force (closed at the start of the current step).
-    pub contacts: Vec<Contact>,
-    /// Force (or, after an impact, impulse) of each contact from the last solve [N or N·s].
-    pub force: Vec<Vec3>,
-    /// The forces every resting solve of a step starts from [N]: those of the last accepted
-    /// step's final evaluation (zero for contacts new to the set).
-    warm: Vec<Vec3>,
-    /// Scratch of `set_contacts`: the warm forces of the previous set, by pair.
-    previous_warm: HashMap<([usize; 4], ContactSource), Vec3>,
-    /// Whether each contact sticks (static friction) for the current step.
-    sticking: Vec<bool>,
-    /// Scratch of a resting solve: each contact's slip times its friction rate [m/s²] and its
-    /// friction coefficient.
-    friction: Vec<(Vec3, f64)>,
-    /// Slot in `column_store` of each vertex whose inverse-mass column is cached.
-    column_slot: HashMap<usize, usize>,
-    /// The cached columns: `W e_i` for vertex i (one coordinate; the mass is scalar per
-    /// coordinate), each of the model's vertex count.
-    column_store: Vec<Vec<f64>>,
-    /// Each contact's terms as (weight, column slot), zero weight past its count.
-    term_slots: Vec<[(f64, usize); 4]>,
-    /// The Delassus operator by rows, its non-zeros only (contacts on different bodies do not
-    /// couple: the inverse mass has no entries between bodies): (column, D_kl).
-    coupling_start: Vec<usize>,
-    coupling: Vec<(usize, f64)>,
-    /// D_kk.
-    diag: Vec<f64>,
-    /// Scratch of a solve: the least normal value of each contact, the share of its force it
-    /// takes (see [`Contact::share`]), and its current value.
-    target: Vec<f64>,
-    share: Vec<f64>,
-    values: Vec<Vec3>,
-    scatter: Vec<Vec3>,
-    response: Vec<Vec3>,
-    base: Vec<Vec3>,
-    /// Impacts of rigid-impact bodies: their pass, which contacts it took, and its impulses.
-    rigid: RigidImpactWorkspace,
-}
-
-impl ContactWorkspace {
-    /// Sets the contacts in force and prepares their Delassus block (computing inverse-mass
-    /// columns not yet cached).
-    pub fn set_contacts(&mut self, contacts: &[Contact], solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, n: usize) {
-        // A pair that stays in the set keeps its warm start: the set changes at most steps of a
-        // moving stack (normals and weights follow the bodies), and solves started from zero
-        // there fell short of the force redundant pairs need.
-        self.previous_warm.clear();
-        self.previous_warm.extend(self.contacts.iter().zip(&self.warm).map(|(c, &f)| (c.pair(), f)));
-        self.contacts.clear();
-        self.contacts.extend_from_slice(contacts);
-        self.force.resize(contacts.len(), Vec3::zeros());
-        self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
-        self.warm.clear();
-        self.warm.extend(contacts.iter().map(|c| self.previous_warm.get(&c.pair()).copied().unwrap_or_else(Vec3::zeros)));
-        self.sticking.clear();
-        self.sticking.resize(contacts.len(), false);
-        if self.scatter.len() != n {
-            self.scatter = vec![Vec3::zeros(); n];
-            self.response = vec![Vec3::zeros(); n];
-        }
-        for &vertex in contacts.iter().flat_map(|c| &c.vertices) {
-            if let std::collections::hash_map::Entry::Vacant(entry) = self.column_slot.entry(vertex) {
-                self.scatter[vertex] = Vec3::new(1.0, 0.0, 0.0);
-                solver.solve(&self.scatter, &mut self.response, mass_ws);
-                self.scatter[vertex] = Vec3::zeros();
-                entry.insert(self.column_store.len());
-                self.column_store.push(self.response.iter().map(|r| r.x).collect());
-            }
-        }
-        let m = contacts.len();
-        self.coupling_start.clear();
-        self.coupling.clear();
-        self.diag.clear();
-        // Each contact's inverse-mass columns, looked up once rather than for every pair.
-        self.term_slots.clear();
-        for c in contacts {
-            let mut slots = [(0.0, 0); 4];
-            for (slot, (j, w_j)) in slots.iter_mut().zip(c.terms()) {
-                *slot = (w_j, self.column_slot[&j]);
-            }
-            self.term_slots.push(slots);
-        }
-        for (k, ck) in contacts.iter().enumerate() {
-            self.coupling_start.push(self.coupling.len());
-            for (l, terms_l) in self.term_slots.iter().enumerate() {
-                let mut d = 0.0;
-                for &(w_j, slot) in terms_l.iter().take_while(|(w, _)| *w != 0.0) {
-                    let column = &self.column_store[slot];
-                    d += w_j * ck.terms().map(|(i, w_i)| w_i * column[i]).sum::<f64>();
-                }
-                if d != 0.0 {
-                    self.coupling.push((l, d));
-                }
-                if k == l {
-                    self.diag.push(d);
-                }
-            }
-        }
-        self.coupling_start.push(self.coupling.len());
-        self.base.resize(m, Vec3::zeros());
-        self.target.resize(m, 0.0);
-        self.share.resize(m, 1.0);
-    }
-
-    /// Projected Gauss–Seidel on the current contacts, starting from `force`. `base[k]` is the
-    /// relative velocity (or acceleration) of contact k without contact forces, `target[k]` the
-    /// least normal component allowed; `tangential(k, value_t, f_n, D_kk)` returns the
-    /// tangential force that the contact takes given its tangential value without it and its
-    /// normal force. Contact k takes `share[k]` of the force that would meet its target. The
-    /// contacts' values are kept up to date as each force changes (one sparse row of D per
-    /// update).
-    fn pgs(&mut self, contacts: &[Contact], tangential: impl Fn(usize, Vec3, f64, f64) -> Vec3) {
-        let m = contacts.len();
-        self.values.clear();
-        self.values.extend_from_slice(&self.base[..m]);
-        for l in 0..m {
-            let f = self.force[l];
-            if f != Vec3::zeros() {
-                for &(k, d) in &self.coupling[self.coupling_start[l]..self.coupling_start[l + 1]] {
-                    self.values[k] += f * d;
-                }
-            }
-        }
-        for _ in 0..PGS_SWEEPS {
-            let (mut change, mut largest) = (0.0f64, 0.0f64);
-            for (k, c) in contacts.iter().enumerate() {
-                let n = c.normal;
-                let w_kk = self.diag[k];
-                let value = self.values[k] - self.force[k] * w_kk;
-                let f_n = ((self.target[k] - n.dot(&value)) / w_kk).max(0.0);
-                let value_t = value - n * n.dot(&value);
-                let f = (n * f_n + tangential(k, value_t, f_n, w_kk)) * self.share[k];
-                let delta = f - self.force[k];
-                if delta != Vec3::zeros() {
-                    for &(l, d) in &self.coupling[self.coupling_start[k]..self.coupling_start[k + 1]] {
-                        self.values[l] += delta * d;
-                    }
-                }
-                // Squared norms: the test below compares their largest (no root per contact).
-                change = change.max(delta.norm_squared());
-                largest = largest.max(f.norm_squared());
-                self.force[k] = f;
-            }
-            if change <= PGS_TOLERANCE * PGS_TOLERANCE * largest {
-                break;
-            }
-        }
-    }
-
-    /// Adds `M⁻¹ Σ f` to `values` (accelerations or velocities).
-    fn apply(&mut self, solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, values: &mut [Vec3]) {
-        for (c, f) in self.contacts.iter().zip(&self.force) {
-            for (i, w) in c.terms() {
-                self.scatter[i] += f * w;
-            }
-        }
-        solver.solve(&self.scatter, &mut self.response, mass_ws);
-        for (v, r) in values.iter_mut().zip(&self.response) {
-            *v += r;
-        }
-        for c in &self.contacts {
-            for (i, _) in c.terms() {
-                self.scatter[i] = Vec3::zeros();
-            }
-        }
-    }
-
-    /// Decides for each contact whether it sticks or slides during the next step, at velocities
-    /// `v`: it stays so within the step, so that the friction force is smooth there. A sliding
-    /// contact sticks once its slip is below [`STICK_SPEED`], a sticking one slides once above
-    /// [`SLIP_SPEED`]. Returns whether any contact changed.
-    pub fn classify_friction(&mut self, v: &[Vec3]) -> bool {
-        let mut changed = false;
-        for (c, sticking) in self.contacts.iter().zip(&mut self.sticking) {
-            let u = c.relative(v);
-            let speed = (u - c.normal * c.normal.dot(&u)).norm();
-            let stick = if *sticking { speed <= SLIP_SPEED } else { speed <= STICK_SPEED };
-            changed |= stick != *sticking;
-            *sticking = stick;
-        }
-        changed
-    }
-
-    /// Contact forces on the closed contacts at state (x, v) with accelerations `a` (every other
-    /// force included); adds their effect to `a` and returns their power [W].
-    pub fn resting_forces(&mut self, x: &[Vec3], v: &[Vec3], solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, a: &mut [Vec3]) -> f64 {
-        if self.contacts.is_empty() {
-            return 0.0;
-        }
-        let (omega, zeta) = (CONTACT_FREQUENCY, CONTACT_DAMPING_RATIO);
-        for (b, c) in self.base.iter_mut().zip(&self.contacts) {
-            *b = c.relative(a);
-        }
-        // Every solve of a step starts from the same forces, so that within the step they are a
-        // function of the state: started from the last evaluation's (another stage's), the
-        // iteration's unconverged part (redundant pairs between two faces in contact) made them
-        // depend on the order of the evaluations, and the error estimate saw it
-        // (examples/stack.toml: 53,300 steps in 3 s against 4,400, both with the fade of
-        // `Contact::share`). Started from zero instead, the unconverged part was force missing
-        // from redundant pairs: cubes stacked face on face with their edges aligned sank into
-        // each other.
-        self.force.copy_from_slice(&self.warm);
-        for ((t, w), c) in self.target.iter_mut().zip(&mut self.share).zip(&self.contacts) {
-            *w = c.share(x);
-            // A contact not touching takes no force: holding its gap on the stabilization curve
-            // would push a separating pair apart (positive work) or hold one hovering.
-            let gap = c.gap(x);
-            *t = if gap <= c.touch { -2.0 * zeta * omega * c.normal.dot(&c.relative(v)) - omega * omega * gap } else { f64::NEG_INFINITY };
-        }
-        // The force that would bring the slip to rest at the contact's rate, within its cone: a
-        // sticking contact holds within μ_s f_n; a sliding one feels μ_k f_n against its slip,
-        // turning smoothly with it (a direction fixed for the step, or the slip's own, would
-        // jump inside a step where the slip reverses or passes through zero, and the error
-        // estimate would reject the step over and over: in examples/stack.toml, 55k steps with
-        // 53k rejections in 3 s against 28k and 23k with this law). The slip term and the
-        // cone's coefficient are fixed for the solve: computed once, not in every sweep.
-        self.friction.clear();
-        self.friction.extend(self.contacts.iter().zip(&self.sticking).map(|(c, &sticking)| {
-            let (n, u) = (c.normal, c.relative(v));
-            let slip = u - n * n.dot(&u);
-            let (limit, rate) = if sticking { (c.material.static_friction, STICK_RATE) } else { (c.material.kinetic_friction, SLIDE_RATE) };
-            (slip * rate, limit)
-        }));
-        // Moved out so that the closure can read them while the solve writes the forces.
-        let contacts = std::mem::take(&mut self.contacts);
-        let friction = std::mem::take(&mut self.friction);
-        let tangential = |k: usize, a_t: Vec3, f_n: f64, w_kk: f64| {
-            let (drive, limit) = friction[k];
-            within_cone(-(a_t + drive) / w_kk, limit * f_n)
-        };
-        self.pgs(&contacts, tangential);
-        self.contacts = contacts;
-        self.friction = friction;
-        self.apply(solver, mass_ws, a);
-        self.contacts.iter().zip(&self.force).map(|(c, f)| f.dot(&c.relative(v))).sum()
-    }
-
-    /// After an accepted step: the next step's resting solves start from the forces of its last
-    /// evaluation.
-    pub fn accept_step(&mut self) {
-        self.warm.copy_from_slice(&self.force);
-    }
-
-    /// The force (or impulse) of the last solve on vertex `i` [N or N·s]: `Σ_k w_ki f_k`.
-    pub fn force_on(&self, i: usize) -> Vec3 {
-        let mut total = Vec3::zeros();
-        for (c, f) in self.contacts.iter().zip(&self.force) {
-            for (j, w) in c.terms() {
-                if j == i {
-                    total += f * w;
-                }
-            }
-        }
-        total
-    }
-
-    /// The force (or impulse) of the last solve on each vertex it acts on, `w_i f` summed over
-    /// the contacts, appended to `out` as (vertex, force).
-    pub fn nodal_forces(&self, out: &mut Vec<(usize, Vec3)>) {
-        let start = out.len();
-        for (c, f) in self.contacts.iter().zip(&self.force) {
-            if *f != Vec3::zeros() {
-                out.extend(c.terms().map(|(i, w)| (i, f * w)));
-            }
-        }
-        out[start..].sort_unstable_by_key(|&(i, _)| i);
-        let mut merged = start;
-        for k in start..out.len() {
-            if merged > start && out[merged - 1].0 == out[k].0 {
-                let f = out[k].1;
-                out[merged - 1].1 += f;
-            } else {
-                out[merged] = out[k];
-                merged += 1;
-            }
-        }
-        out.truncate(merged);
-    }
-
-    /// Impact impulses on the touching contacts at positions `x` and velocities `v`, applied to `v` (the caller
-    /// accounts for the kinetic energy they remove). Contacts that separate get no impulse.
-    /// Contacts of rigid-impact bodies (with static colliders or with each other) first take
-    /// their restitution on those bodies' rigid motion (see `rigid_impact`); the vertex
-    /// impulses then only stop what still approaches there.
-    pub fn impact_impulses(&mut self, model: &CollisionModel, mass: &Mass, x: &[Vec3], mass_ws: &mut MassSolveWorkspace, v: &mut [Vec3]) {
-        if self.contacts.is_empty() {
-            return;
-        }
-        for (b, c) in self.base.iter_mut().zip(&self.contacts) {
-            *b = c.relative(v);
-        }
-        self.rigid.apply(model, &mass.matrix, &self.contacts, x, v);
-        for (k, (t, (c, u))) in self.target.iter_mut().zip(self.contacts.iter().zip(&self.base)).enumerate() {
-            let vn = c.normal.dot(u);
-            let e = if -vn > RESTING_SPEED && !self.rigid.handled[k] { c.material.restitution } else { 0.0 };
-            // Approaching contacts leave at e times their speed; the others must not approach;
-            // those not touching yet take no impulse (continuous detection watches them).
-            *t = if c.gap(x) <= c.touch { (-e * vn).max(0.0) } else { f64::NEG_INFINITY };
-        }
-        if self.rigid.handled.iter().any(|&h| h) {
-            for (b, c) in self.base.iter_mut().zip(&self.contacts) {
-                *b = c.relative(v);
-            }
-        }
-        // An impact starts from no impulse (the last forces are of another kind); every touching
-        // contact takes its whole impulse.
-        self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
-        self.share.iter_mut().for_each(|w| *w = 1.0);
-        let contacts = std::mem::take(&mut self.contacts);
-        let tangential = |k: usize, v_t: Vec3, j_n: f64, w_kk: f64| within_cone(-v_t / w_kk, contacts[k].material.kinetic_friction * j_n);
-        self.pgs(&contacts, tangential);
-        self.contacts = contacts;
-        self.apply(&mass.solver, mass_ws, v);
-        // What the contacts record: both passes' impulses.
-        for (f, r) in self.force.iter_mut().zip(&self.rigid.impulses) {
-            *f += r;
-        }
-    }
-}
-
-/// The tangential force (or impulse) `wanted`, shortened to the Coulomb limit `limit` if longer.
-fn within_cone(wanted: Vec3, limit: f64) -> Vec3 {
-    let norm = wanted.norm();
-    if norm > limit {
-        wanted * (limit / norm)
-    } else {
-        wanted
     }
 }

@@ -6,7 +6,7 @@
 use std::collections::HashSet;
 
 use super::ccd::{ccd, CcdOptions, PairKind};
-use super::contact::{pair_approach_speed, Contact, ContactSource};
+use super::contact::{pair_approach_speed, Contact, ContactSource, Touch};
 use super::distance::{point_triangle, segment_segment};
 use super::plane::BodyContact;
 use super::surfaces::{Candidate, SurfaceWorkspace};
@@ -106,8 +106,8 @@ impl Detector {
                 let gap = p.gap(x[vertex]);
                 if gap <= reach || is_flagged {
                     let material = p.material.combine(model.bodies[body].contact);
-                    let touch = if is_flagged { f64::INFINITY } else { touching };
-                    self.in_contact[vertex] |= gap <= touch;
+                    let touch = if is_flagged { Touch::Held } else { Touch::Within(touching) };
+                    self.in_contact[vertex] |= touch.touches(gap);
                     out.push(Contact::static_collider(vertex, p.point, p.normal, touch, material, source));
                 }
             }
@@ -130,8 +130,8 @@ impl Detector {
                     continue;
                 }
                 let material = obstacle.material.combine(model.bodies[body].contact);
-                let touch = if flagged_face.is_some() { f64::INFINITY } else { touching };
-                self.in_contact[vertex] |= gap <= touch;
+                let touch = if flagged_face.is_some() { Touch::Held } else { Touch::Within(touching) };
+                self.in_contact[vertex] |= touch.touches(gap);
                 out.push(Contact::static_collider(vertex, a, normal, touch, material, ContactSource::Obstacle { obstacle: k, face }));
             }
         }
@@ -175,9 +175,9 @@ impl Detector {
                 };
                 if is_flagged {
                     // Detected hitting: it touches for this step whatever its gap now.
-                    contact.touch = f64::INFINITY;
+                    contact.touch = Touch::Held;
                 }
-                if contact.gap(x) <= contact.touch {
+                if contact.touch.touches(contact.gap(x)) {
                     self.current.insert(candidate);
                 }
                 found_flagged |= is_flagged;
@@ -196,19 +196,19 @@ impl Detector {
         self.surfaces.candidates = candidates;
         if let (Some(candidate), false) = (flagged_pair, found_flagged) {
             self.current.insert(candidate);
-            out.extend(self.pair_contact(model, candidate, &points, f64::INFINITY).map(|(c, _)| Contact { touch: f64::INFINITY, ..c }));
+            out.extend(self.pair_contact(model, candidate, &points, f64::INFINITY).map(|(c, _)| Contact { touch: Touch::Held, ..c }));
         }
         self.points[0] = points;
         // Whether a contact with a static collider touches is decided here, at the step's
         // start, and held over the step: a contact force that switched on or off inside a step,
         // as a stage's gap crossed the touching distance, would make the derivative jump there,
-        // and the error estimate reject the step over and over until it shrank onto the switch
-        // (examples/drop.toml: 4.4 s → 1.8 s of wall time). Surface pairs keep the test per
-        // stage, but their force fades to nothing at the touching distance (`Contact::share`),
-        // so it does not jump there either: held per step instead, a rising pair was held up
-        // across the band and the contacts pumped energy into examples/stack.toml.
+        // and the error estimate reject the step over and over until it shrank onto the switch.
+        // Surface pairs keep the test per stage, but their force fades to nothing at the
+        // touching distance (`Contact::share`), so it does not jump there either (held per step,
+        // a rising pair would be held up across the band, and contacts would pump energy in).
+        // Measurements: docs/benchmarks.md, "contact switching inside steps".
         for c in out.iter_mut().filter(|c| matches!(c.source, ContactSource::Plane(_) | ContactSource::Obstacle { .. })) {
-            c.touch = if c.gap(x) <= c.touch { f64::INFINITY } else { f64::NEG_INFINITY };
+            c.touch = if c.touch.touches(c.gap(x)) { Touch::Held } else { Touch::Apart };
         }
     }
 
@@ -261,7 +261,7 @@ impl Detector {
             Some(o) => model.obstacles[o].material.combine(model.bodies[self.vertex_body[body_vertex]].contact),
             None => BodyContact::between(model.bodies[self.vertex_body[v[0]]].contact, model.bodies[self.vertex_body[v[3]]].contact),
         };
-        let touch = PAIR_TOUCH_THICKNESSES * model.thickness;
+        let touch = Touch::Within(PAIR_TOUCH_THICKNESSES * model.thickness);
         let approach = pair_approach_speed(model.thickness);
         Some((Contact { vertices: v, weights, normal, offset, touch, approach, material, source }, on_boundary))
     }

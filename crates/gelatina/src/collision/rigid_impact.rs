@@ -25,7 +25,8 @@
 //! friction can, in rare configurations, give back more energy than it took; then the pass is
 //! solved again with `e = 0`, which only takes energy.
 
-use super::contact::{Contact, RESTING_SPEED};
+use super::contact::Contact;
+use super::contact_solve::RESTING_SPEED;
 use super::CollisionModel;
 use crate::mass::MassKind;
 use crate::mass::MassMatrix;
@@ -124,7 +125,7 @@ impl RigidImpactWorkspace {
         self.impulses.clear();
         self.impulses.resize(contacts.len(), Vec3::zeros());
         for (k, c) in contacts.iter().enumerate() {
-            if c.gap(x) > c.touch {
+            if !c.touch.touches(c.gap(x)) {
                 continue;
             }
             let mut bodies = [(usize::MAX, 0.0, Vec3::zeros()); 2];

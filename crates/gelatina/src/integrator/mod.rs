@@ -4,11 +4,13 @@
 mod dense_output;
 mod embedded_rk;
 mod stage_failure;
+mod step_controller;
 mod tableau;
 
 pub use dense_output::{hermite_cubic, hermite_quintic};
 pub use embedded_rk::{initial_step, EmbeddedRk, OdeSystem, StepOutcome};
 pub use stage_failure::StageFailure;
+pub use step_controller::{StepControl, StepController};
 pub use tableau::{ButcherTableau, DOPRI5, RKF45};
 
 use crate::error::{GelatinaError, Result};

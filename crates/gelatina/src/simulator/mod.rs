@@ -10,16 +10,32 @@
 //! Velocities jump at events (impulses, keys of linear prescribed paths): a step never crosses
 //! one; the jump is applied through the mass matrix when the next step starts, so a frame at the
 //! event's time shows the state just before it.
+//!
+//! Layout: `system.rs` (the equations as an ODE system, the typed view of y), `report.rs` (what a
+//! run reports), this file (the stepping). It stays whole at about 550 lines: steps, contact
+//! updates, events and frames all move the same `(t, y, f)` and its previous step, and read
+//! best together. An implicit family goes in `integrator/` beside `embedded_rk.rs` and is driven
+//! from here, sharing the frames, events and audit; its steps are proposed by the same
+//! [`crate::integrator::StepController`].
 
 use std::sync::Arc;
 
+mod report;
+mod system;
+
+pub use report::{EnergyAudit, FrameConstraints, StepStats};
+use system::{
+    place_prescribed, ElasticSystem, StateVector, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED,
+    AUDIT_VISCOUS,
+};
+
 use crate::collision::{Contact, Detector};
-use crate::dynamics::{acceleration, reactions, DynamicsWorkspace, StageFailure};
+use crate::dynamics::{reactions, DynamicsWorkspace, StageFailure};
 use crate::error::{GelatinaError, Result};
 use crate::force::{elastic_energy, PARALLEL_MIN_TETS};
 use crate::integrator::{
-    hermite_cubic, hermite_quintic, initial_step, EmbeddedRk, IntegratorKind, OdeSystem, StepOutcome, Tolerances, MIN_STEP_RELATIVE,
-    STAGE_FAILURE_SHRINK, STEP_MAX_FACTOR, STEP_MIN_FACTOR, STEP_SAFETY,
+    hermite_cubic, hermite_quintic, initial_step, EmbeddedRk, IntegratorKind, OdeSystem, StepControl, StepController, StepOutcome,
+    Tolerances, MIN_STEP_RELATIVE,
 };
 use crate::model::Model;
 use crate::state::State;
@@ -28,133 +44,6 @@ use crate::Vec3;
 /// A step within this fraction of the remaining time to the stop time is stretched to reach it.
 const STOP_SNAP_RELATIVE: f64 = 1e-9;
 
-/// Audit integrals after x and v in y, in this order.
-const AUDIT_VISCOUS: usize = 0;
-const AUDIT_DRAG: usize = 1;
-const AUDIT_EXTERNAL: usize = 2;
-const AUDIT_PRESCRIBED: usize = 3;
-const AUDIT_CONSTRAINT: usize = 4;
-const AUDIT_CONTACT: usize = 5;
-const AUDIT_COMPONENTS: usize = 6;
-
-/// The equations of motion of a model as a first-order system.
-struct ElasticSystem {
-    model: Arc<Model>,
-    ws: DynamicsWorkspace,
-    n: usize,
-    /// Start of the step being taken (paths take their left limit at a key that ends it).
-    t_ref: f64,
-}
-
-impl OdeSystem for ElasticSystem {
-    fn dim(&self) -> usize {
-        6 * self.n + AUDIT_COMPONENTS
-    }
-    fn error_dim(&self) -> usize {
-        6 * self.n
-    }
-    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> std::result::Result<(), StageFailure> {
-        let n3 = 3 * self.n;
-        let x: &[Vec3] = bytemuck::cast_slice(&y[..n3]);
-        let v: &[Vec3] = bytemuck::cast_slice(&y[n3..2 * n3]);
-        let (dx, rest) = dy.split_at_mut(n3);
-        let (dv, de) = rest.split_at_mut(n3);
-        dx.copy_from_slice(&y[n3..2 * n3]);
-        let a: &mut [Vec3] = bytemuck::cast_slice_mut(dv);
-        let p = acceleration(&self.model, t, self.t_ref, x, v, &mut self.ws, a)?;
-        let dx: &mut [Vec3] = bytemuck::cast_slice_mut(dx);
-        self.model.for_each_prescribed(t, self.t_ref, |i, k| dx[i] = k.v);
-        de[AUDIT_VISCOUS] = p.viscous_dissipation;
-        de[AUDIT_DRAG] = -p.drag;
-        de[AUDIT_EXTERNAL] = p.external;
-        de[AUDIT_PRESCRIBED] = p.prescribed;
-        de[AUDIT_CONSTRAINT] = p.constraint;
-        de[AUDIT_CONTACT] = -p.contact;
-        Ok(())
-    }
-}
-
-/// Puts the prescribed vertices of `y` on their paths at time t.
-fn place_prescribed(model: &Model, n: usize, t: f64, t_ref: f64, y: &mut [f64]) {
-    let (x, v) = y[..6 * n].split_at_mut(3 * n);
-    let (x, v): (&mut [Vec3], &mut [Vec3]) = (bytemuck::cast_slice_mut(x), bytemuck::cast_slice_mut(v));
-    model.for_each_prescribed(t, t_ref, |i, k| {
-        x[i] = k.x;
-        v[i] = k.v;
-    });
-}
-
-/// Counters of a run.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct StepStats {
-    /// Accepted steps.
-    pub steps: u64,
-    /// Steps rejected by the error test.
-    pub rejected_error: u64,
-    /// Steps rejected because a stage inverted a tet or produced a non-finite value.
-    pub rejected_stage: u64,
-    /// Evaluations of the force loop and mass solve.
-    pub rhs_evaluations: u64,
-    /// Size of the last accepted step [s].
-    pub last_step: f64,
-    /// Smallest accepted step [s].
-    pub min_step: f64,
-    /// Largest accepted step [s].
-    pub max_step: f64,
-    /// Wall time spent on collisions [s]: detection, impacts and contact forces.
-    pub collision_seconds: f64,
-}
-
-impl StepStats {
-    /// All rejected steps.
-    pub fn rejected(&self) -> u64 {
-        self.rejected_error + self.rejected_stage
-    }
-}
-
-/// The energy audit at one instant [J]:
-/// `total = kinetic + elastic + gravitational + dissipated + drag_dissipated − external_work −
-/// prescribed_work − constraint_work` is constant up to the integration error.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct EnergyAudit {
-    /// Time [s].
-    pub time: f64,
-    /// ½vᵀMv.
-    pub kinetic: f64,
-    /// Σ V0 ψ(C).
-    pub elastic: f64,
-    /// −Σ m_i g·x_i.
-    pub gravitational: f64,
-    /// Energy dissipated by internal viscosity since the start.
-    pub dissipated: f64,
-    /// Energy taken by drag since the start (negative when wind does net work).
-    pub drag_dissipated: f64,
-    /// Work done by point forces, impulses, springs and callbacks since the start.
-    pub external_work: f64,
-    /// Work done by prescribed motion since the start.
-    pub prescribed_work: f64,
-    /// Work done by constraint forces since the start (Baumgarte corrections, soft constraints).
-    pub constraint_work: f64,
-    /// Energy taken by contacts since the start: impacts (restitution below 1) and friction.
-    pub contact_dissipated: f64,
-    /// The balance: stored energies plus losses minus work done.
-    pub total: f64,
-}
-
-/// What the constraints do at a frame.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct FrameConstraints {
-    /// Reaction forces [N] at pinned then prescribed vertices ([`Model::reaction_vertices`]).
-    pub reactions: Vec<Vec3>,
-    /// Force [N] each constraint exerts on its first vertex.
-    pub forces: Vec<Vec3>,
-    /// Violation |h| [m] of each constraint.
-    pub drift: Vec<f64>,
-    /// (vertex, force [N]) on each vertex that contacts in force push at the frame (a contact
-    /// between surfaces acts on the vertices of both primitives, weighted).
-    pub contacts: Vec<(usize, Vec3)>,
-}
-
 /// Drives one run of a model.
 pub struct Simulator {
     model: Arc<Model>,
@@ -162,6 +51,8 @@ pub struct Simulator {
     rk: EmbeddedRk,
     kind: IntegratorKind,
     tol: Tolerances,
+    /// Proposes each next step from the last one's error.
+    controller: StepController,
     t: f64,
     y: Vec<f64>,
     f: Vec<f64>,
@@ -204,26 +95,24 @@ impl Simulator {
                 state.v.len()
             )));
         }
-        let mut system = ElasticSystem { ws: DynamicsWorkspace::new(&model), model: model.clone(), n, t_ref: state.t };
-        let mut y = vec![0.0; system.dim()];
-        y[..3 * n].copy_from_slice(bytemuck::cast_slice(&state.x));
-        y[3 * n..6 * n].copy_from_slice(bytemuck::cast_slice(&state.v));
+        let layout = StateVector { n };
+        let mut system = ElasticSystem { ws: DynamicsWorkspace::new(&model), model: model.clone(), layout, t_ref: state.t };
+        let mut y = layout.vector_of(&state.x, &state.v);
         for &p in &model.holds.pinned_vertices {
             if state.v[p] != Vec3::zeros() {
                 return Err(GelatinaError::InvalidArgument(format!("pinned vertex {p} has a non-zero initial velocity")));
             }
         }
-        place_prescribed(&model, n, state.t, state.t, &mut y);
+        place_prescribed(&model, layout, state.t, state.t, &mut y);
         // Initial velocities that violate the constraints are projected onto them (an impulse
         // through the mass matrix); the kinetic energy it removes is constraint work.
         if !model.constraints.is_empty() {
-            let (x, v) = y[..6 * n].split_at_mut(3 * n);
-            let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
+            let (x, v) = layout.x_v_mut(&mut y);
             let before = model.mass.matrix.kinetic_energy(v);
             if !model.constraints.project_velocities(x, &model.mass.solver, &mut system.ws.constraints, v) {
                 return Err(GelatinaError::Model("the constraints are singular in the initial configuration".into()));
             }
-            y[6 * n + AUDIT_CONSTRAINT] = model.mass.matrix.kinetic_energy(bytemuck::cast_slice(&y[3 * n..6 * n])) - before;
+            y[layout.audit_index(AUDIT_CONSTRAINT)] = model.mass.matrix.kinetic_energy(layout.v(&y)) - before;
         }
         let mut f = vec![0.0; system.dim()];
         system
@@ -240,6 +129,7 @@ impl Simulator {
             rk,
             kind,
             tol,
+            controller: StepController::new(kind.tableau().error_order, StepControl::default()),
             t: state.t,
             y_prev: y.clone(),
             f_prev: f.clone(),
@@ -258,7 +148,7 @@ impl Simulator {
             detector: model.collision.is_active().then(|| Detector::new(&model.collision, &state.x)),
             next_contacts: Vec::new(),
             impulses: Vec::new(),
-            scratch_y: vec![0.0; 6 * n + AUDIT_COMPONENTS],
+            scratch_y: vec![0.0; layout.dim()],
             model,
         })
     }
@@ -333,7 +223,6 @@ impl Simulator {
             self.next_event += 1;
         }
         let fixed = self.tol.fixed_step.is_some();
-        let exponent = 1.0 / (self.kind.tableau().error_order as f64 + 1.0);
         let mut after_rejection = false;
         // Steps end on the stop time and on every event.
         let barrier = self.model.event_times.get(self.next_event).map_or(self.stop_time, |&e| e.min(self.stop_time));
@@ -364,7 +253,7 @@ impl Simulator {
                     std::mem::swap(&mut self.f, &mut self.rk.f_new);
                     self.t_prev = self.t;
                     self.t = if lands_on_stop { barrier } else { self.t + h };
-                    place_prescribed(&self.model, self.system.n, self.t, self.t_prev, &mut self.y);
+                    place_prescribed(&self.model, self.system.layout, self.t, self.t_prev, &mut self.y);
                     self.system.ws.contact.accept_step();
                     if self.detector.is_some() {
                         let (start, solved) = (std::time::Instant::now(), self.system.ws.contact_seconds);
@@ -376,16 +265,14 @@ impl Simulator {
                     self.stats.min_step = self.stats.min_step.min(h);
                     self.stats.max_step = self.stats.max_step.max(h);
                     if !fixed {
-                        let grow = if error_norm == 0.0 { STEP_MAX_FACTOR } else { STEP_SAFETY * error_norm.powf(-exponent) };
-                        let limit = if after_rejection { 1.0 } else { STEP_MAX_FACTOR };
-                        self.h = h * grow.clamp(STEP_MIN_FACTOR, limit);
+                        self.h = self.controller.after_accept(h, error_norm, after_rejection);
                     }
                     return Ok(());
                 }
                 StepOutcome::Rejected { error_norm } => {
                     self.stats.rejected_error += 1;
                     after_rejection = true;
-                    self.h = h * (STEP_SAFETY * error_norm.powf(-exponent)).clamp(STEP_MIN_FACTOR, 1.0);
+                    self.h = self.controller.after_reject(h, error_norm);
                 }
                 StepOutcome::StageFailed(failure) => {
                     if fixed {
@@ -396,7 +283,7 @@ impl Simulator {
                     }
                     self.stats.rejected_stage += 1;
                     after_rejection = true;
-                    self.h = h * STAGE_FAILURE_SHRINK;
+                    self.h = self.controller.after_stage_failure(h);
                 }
             }
         }
@@ -405,13 +292,13 @@ impl Simulator {
     /// The contacts in force for the next step (see [`Detector::contacts`]). When the set
     /// changes, or impacts are due, the derivative is evaluated again (a step of zero length).
     fn update_contacts(&mut self) -> Result<()> {
-        let (model, n) = (self.model.clone(), self.system.n);
-        let x: &[Vec3] = bytemuck::cast_slice(&self.y[..3 * n]);
+        let (model, layout) = (self.model.clone(), self.system.layout);
+        let x = layout.x(&self.y);
         let detector = self.detector.as_mut().expect("update_contacts runs with a detector");
         detector.contacts(&model.collision, x, &mut self.next_contacts);
         // A touching vertex that approaches needs an impulse, not only a contact force (which
         // would stop it only over the stabilization time, inside the collider).
-        let v: &[Vec3] = bytemuck::cast_slice(&self.y[3 * n..6 * n]);
+        let v = layout.v(&self.y);
         if self.next_contacts.iter().any(|c| c.impacting(x, v)) {
             self.pending_impact = true;
         }
@@ -422,35 +309,39 @@ impl Simulator {
             && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.same_pair(b) && a.nearly_same_geometry(b));
         let same = same_pairs && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.touch == b.touch);
         if !same_pairs {
-            ws.contact.set_contacts(&self.next_contacts, &model.mass.solver, &mut ws.mass, n);
+            ws.contact.set_contacts(&self.next_contacts, &model.mass.solver, &mut ws.mass, layout.n);
         } else if !same {
             // Only which of them touch changed: the Delassus block stays.
             ws.contact.contacts.iter_mut().zip(&self.next_contacts).for_each(|(a, b)| a.touch = b.touch);
         }
         let impact = std::mem::take(&mut self.pending_impact);
         if impact {
-            let before = model.mass.matrix.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
-            let (x, v) = self.y[..6 * n].split_at_mut(3 * n);
-            let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
+            let before = model.mass.matrix.kinetic_energy(layout.v(&self.y));
+            let (x, v) = layout.x_v_mut(&mut self.y);
             ws.contact.impact_impulses(&model.collision, &model.mass, x, &mut ws.mass, v);
             ws.contact.nodal_forces(&mut self.impulses);
             if !model.constraints.project_velocities(x, &model.mass.solver, &mut ws.constraints, v) {
                 return Err(GelatinaError::IntegrationFailed { time: self.t, reason: "the constraints are singular at an impact".into() });
             }
-            let after = model.mass.matrix.kinetic_energy(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
-            self.y[6 * n + AUDIT_CONTACT] += before - after;
+            let after = model.mass.matrix.kinetic_energy(layout.v(&self.y));
+            self.y[layout.audit_index(AUDIT_CONTACT)] += before - after;
         }
         // Whether each contact sticks or slides is decided here, for the whole step, so that the
         // friction force is smooth within a step.
-        let friction_changed = ws.contact.classify_friction(bytemuck::cast_slice(&self.y[3 * n..6 * n]));
+        let friction_changed = ws.contact.classify_friction(layout.v(&self.y));
         if same && !impact && !friction_changed {
             return Ok(());
         }
         let t = self.t;
+        self.restart_at(t, "the state at a contact")
+    }
+
+    /// Restarts the integration at the current state, at time `t` (after its velocities
+    /// jumped): the derivative is evaluated anew and the last step becomes one of zero length,
+    /// so frames at this time interpolate from the new state. `what` names the state in errors.
+    fn restart_at(&mut self, t: f64, what: &str) -> Result<()> {
         self.system.t_ref = t;
-        self.system
-            .rhs(t, &self.y, &mut self.f)
-            .map_err(|e| GelatinaError::IntegrationFailed { time: t, reason: describe(e, "the state at a contact") })?;
+        self.system.rhs(t, &self.y, &mut self.f).map_err(|e| GelatinaError::IntegrationFailed { time: t, reason: describe(e, what) })?;
         self.stats.rhs_evaluations += 1;
         self.t_prev = t;
         self.y_prev.copy_from_slice(&self.y);
@@ -464,9 +355,8 @@ impl Simulator {
     /// from dense output; the impact is applied when the next step starts. The step-size
     /// controller keeps its proposal: contacts do not reset it.
     fn stop_at_new_contact(&mut self) -> Result<()> {
-        let (model, n) = (self.model.clone(), self.system.n);
-        let x0: &[Vec3] = bytemuck::cast_slice(&self.y_prev[..3 * n]);
-        let x1: &[Vec3] = bytemuck::cast_slice(&self.y[..3 * n]);
+        let (model, layout) = (self.model.clone(), self.system.layout);
+        let (x0, x1) = (layout.x(&self.y_prev), layout.x(&self.y));
         let detector = self.detector.as_mut().expect("stop_at_new_contact runs with a detector");
         let Some((s, flag)) = detector.earliest_new_contact(&model.collision, x0, x1) else { return Ok(()) };
         detector.flagged = Some(flag);
@@ -502,17 +392,17 @@ impl Simulator {
     fn dense_output(&self, target: f64, out: &mut [f64]) {
         let h = self.t - self.t_prev;
         let s = (target - self.t_prev) / h;
-        let n3 = 3 * self.system.n;
+        let n3 = 3 * self.system.layout.n;
         let (y0, y1, f0, f1) = (&self.y_prev, &self.y, &self.f_prev, &self.f);
         for m in 0..n3 {
             let (x, v) = hermite_quintic(s, h, [y0[m], y1[m]], [y0[n3 + m], y1[n3 + m]], [f0[n3 + m], f1[n3 + m]]);
             out[m] = x;
             out[n3 + m] = v;
         }
-        for d in 2 * n3..2 * n3 + AUDIT_COMPONENTS {
+        for d in 2 * n3..self.system.layout.dim() {
             out[d] = hermite_cubic(s, h, [y0[d], y1[d]], [f0[d], f1[d]]);
         }
-        place_prescribed(&self.model, self.system.n, target, self.t_prev, out);
+        place_prescribed(&self.model, self.system.layout, target, self.t_prev, out);
     }
 
     /// Impact impulses applied since the last call: (vertex, impulse [N·s]).
@@ -525,15 +415,14 @@ impl Simulator {
     /// `Δv_f = −M_ff⁻¹ M_fp Δv_p`), then impulses act (`Δv_f = M_ff⁻¹ J_f`), each followed by a
     /// projection onto the constraints. The kinetic energy each adds is work done.
     fn apply_event(&mut self) -> Result<()> {
-        let (model, n, t) = (self.model.clone(), self.system.n, self.t);
+        let (model, layout, t) = (self.model.clone(), self.system.layout, self.t);
         let failed = || GelatinaError::IntegrationFailed { time: t, reason: "the constraints are singular at an event".into() };
         let m = &model.mass.matrix;
-        let kinetic = |y: &[f64]| m.kinetic_energy(bytemuck::cast_slice(&y[3 * n..6 * n]));
+        let kinetic = |y: &[f64]| m.kinetic_energy(layout.v(y));
         for phase in [AUDIT_PRESCRIBED, AUDIT_EXTERNAL] {
             let before = kinetic(&self.y);
             self.event_force.iter_mut().for_each(|f| *f = Vec3::zeros());
-            let (x, v) = self.y[..6 * n].split_at_mut(3 * n);
-            let (x, v): (&[Vec3], &mut [Vec3]) = (bytemuck::cast_slice(x), bytemuck::cast_slice_mut(v));
+            let (x, v) = layout.x_v_mut(&mut self.y);
             if phase == AUDIT_PRESCRIBED {
                 let force = &mut self.event_force;
                 model.for_each_prescribed(t, t, |p, k| {
@@ -557,18 +446,9 @@ impl Simulator {
             if !model.constraints.project_velocities(x, &model.mass.solver, &mut self.system.ws.constraints, v) {
                 return Err(failed());
             }
-            self.y[6 * n + phase] += kinetic(&self.y) - before;
+            self.y[layout.audit_index(phase)] += kinetic(&self.y) - before;
         }
-        self.system.t_ref = t;
-        self.system
-            .rhs(t, &self.y, &mut self.f)
-            .map_err(|e| GelatinaError::IntegrationFailed { time: t, reason: describe(e, "the state after an event") })?;
-        self.stats.rhs_evaluations += 1;
-        // A step of zero length: frames at this time interpolate from the new state.
-        self.t_prev = t;
-        self.y_prev.copy_from_slice(&self.y);
-        self.f_prev.copy_from_slice(&self.f);
-        Ok(())
+        self.restart_at(t, "the state after an event")
     }
 
     fn interpolate_frame(&mut self, target: f64) {
@@ -590,17 +470,17 @@ impl Simulator {
 
     /// Vertex positions at the frame [m], shape (vertex_count, 3).
     pub fn frame_positions(&self) -> &[Vec3] {
-        bytemuck::cast_slice(&self.frame_y[..3 * self.system.n])
+        self.system.layout.x(&self.frame_y)
     }
 
     /// Vertex velocities at the frame [m/s], shape (vertex_count, 3).
     pub fn frame_velocities(&self) -> &[Vec3] {
-        bytemuck::cast_slice(&self.frame_y[3 * self.system.n..6 * self.system.n])
+        self.system.layout.v(&self.frame_y)
     }
 
     /// Energy dissipated by viscosity up to the frame [J].
     pub fn frame_dissipated(&self) -> f64 {
-        self.frame_y[6 * self.system.n + AUDIT_VISCOUS]
+        self.system.layout.audit(&self.frame_y)[AUDIT_VISCOUS]
     }
 
     /// The energy audit at the frame.
@@ -609,7 +489,7 @@ impl Simulator {
         let kinetic = self.model.mass.matrix.kinetic_energy(v);
         let elastic = elastic_energy(&self.model.elastic, x);
         let gravitational = self.model.gravitational_energy(x);
-        let e = &self.frame_y[6 * self.system.n..];
+        let e = self.system.layout.audit(&self.frame_y);
         let [dissipated, drag_dissipated, external_work, prescribed_work, constraint_work, contact_dissipated] =
             [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED, AUDIT_CONSTRAINT, AUDIT_CONTACT].map(|k| e[k]);
         EnergyAudit {
@@ -632,9 +512,8 @@ impl Simulator {
 
     /// Reactions at pinned and prescribed vertices, constraint forces and drift at the frame.
     pub fn frame_constraints(&mut self) -> Result<FrameConstraints> {
-        let n3 = 3 * self.system.n;
-        let x: Vec<Vec3> = bytemuck::cast_slice(&self.frame_y[..n3]).to_vec();
-        let v: Vec<Vec3> = bytemuck::cast_slice(&self.frame_y[n3..2 * n3]).to_vec();
+        let x = self.frame_positions().to_vec();
+        let v = self.frame_velocities().to_vec();
         let ws = &mut self.system.ws;
         let reactions = reactions(&self.model, self.frame_time, &x, &v, ws)
             .map_err(|e| GelatinaError::IntegrationFailed { time: self.frame_time, reason: describe(e, "the frame") })?;
