@@ -132,3 +132,32 @@ def test_no_import_cycles_among_the_python_modules() -> None:
 
     for module in sorted(graph):
         visit(module, [])
+
+
+def test_tunables_are_values_settable_from_python_and_the_scene_file(tmp_path: Path) -> None:
+    text = (EXAMPLES / "torus.toml").read_text().replace("duration = 1.8", "duration = 0.1")
+    path = tmp_path / "tuned.toml"
+    path.write_text(
+        text.replace("[simulation]", "[simulation]\nstep_control = { max_factor = 1.5, safety = 0.8 }").replace(
+            "[scene]", "[scene]\ncollision = { thickness_relative = 2e-4 }"
+        )
+    )
+    scene = gel.Scene.from_toml(path)
+    assert scene.settings.step_control == gel.StepControl(max_factor=1.5, safety=0.8)
+    assert scene.collision == gel.CollisionParameters(thickness_relative=2e-4)
+    tuned = scene.simulate(settings=scene.settings.in_memory())
+    plain = scene.simulate(settings=scene.settings.in_memory().replace(step_control=gel.StepControl()))
+    # A slower-growing, more cautious controller takes more steps for the same run.
+    assert tuned.stats["steps"] > plain.stats["steps"]
+    for bad, message in (
+        ("step_control = { max_factor = 0.5 }", r"simulation.step_control: .*max_factor = 0.5 is invalid"),
+        ("step_control = { speed = 2 }", r"simulation.step_control: unknown key 'speed'"),
+    ):
+        path.write_text(text.replace("[simulation]", "[simulation]\n" + bad))
+        with pytest.raises(gel.SceneError, match=rf"tuned.toml:\d+: {message}"):
+            gel.Scene.from_toml(path)
+    path.write_text(text.replace("[scene]", "[scene]\ncollision = { thickness_relative = 2.0 }"))
+    with pytest.raises(gel.SceneError, match=r"scene.collision: .*thickness_relative = 2 is invalid"):
+        gel.Scene.from_toml(path)
+    with pytest.raises(gel.GelatinaError, match="contact_gap_relative = -1"):
+        gel.CollisionParameters(contact_gap_relative=-1.0)

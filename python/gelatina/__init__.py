@@ -17,9 +17,10 @@ from gelatina.material import Material
 from gelatina.model import Model
 from gelatina.recording import Recording, load
 from gelatina.scene import Scene
-from gelatina.settings import RunSettings
+from gelatina.settings import CollisionParameters, RunSettings, StepControl
 
 __all__ = [
+    "CollisionParameters",
     "GelatinaError",
     "Material",
     "Model",
@@ -28,6 +29,7 @@ __all__ = [
     "RunSettings",
     "Scene",
     "SceneError",
+    "StepControl",
     "__version__",
     "collision",
     "load",

@@ -17,7 +17,14 @@ RANGES: dict[str, tuple[float, float, bool, bool, str]]
 #: "integrators", "interpolations", "impacts", "mass_kinds", "mass_solvers", "materials" -> names
 VOCABULARIES: dict[str, list[str]]
 RUN_SETTINGS_DEFAULTS: dict[str, Any]
+#: (safety, min_factor, max_factor, stage_failure_shrink)
+STEP_CONTROL_DEFAULTS: tuple[float, float, float, float]
+#: (thickness_relative, contact_gap_relative, capture_depth_relative)
+COLLISION_DEFAULTS: tuple[float, float, float]
 
+def check_collision_parameters(
+    thickness_relative: float, contact_gap_relative: float, capture_depth_relative: float
+) -> None: ...
 def check_run_settings(
     duration: float,
     fps: float,
@@ -26,6 +33,7 @@ def check_run_settings(
     atol: float,
     max_step: float | None = None,
     fixed_step: float | None = None,
+    step_control: tuple[float, float, float, float] | None = None,
 ) -> None: ...
 def validate_mesh(vertices: F64, tets: I64, drop_unreferenced: bool = False) -> tuple[F64, I64]: ...
 def torus_mesh(
@@ -80,6 +88,7 @@ class Model:
         body_contacts: list[tuple[int, bool, float | None, float | None, str]] = ...,
         obstacles: list[tuple[F64, I64, tuple[float, float, float]]] = ...,
         no_collisions: list[tuple[int, int]] = ...,
+        collision: tuple[float, float, float] | None = None,
     ) -> None: ...
     @property
     def detects_collisions(self) -> bool: ...
@@ -141,6 +150,7 @@ class Simulator:
         fixed_step: float | None = None,
         x: F64 | None = None,
         v: F64 | None = None,
+        step_control: tuple[float, float, float, float] | None = None,
     ) -> None: ...
     def set_stop_time(self, t: float) -> None: ...
     def advance_to(self, t: float) -> None: ...

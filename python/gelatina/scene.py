@@ -26,7 +26,7 @@ from gelatina.selection import (
     Vertices,
     indices,
 )
-from gelatina.settings import RunSettings
+from gelatina.settings import CollisionParameters, RunSettings
 from gelatina.transforms import rotation_matrix
 from gelatina.vocabulary import IMPACTS, INTEGRATORS, INTERPOLATIONS, MASS_KINDS, MASS_SOLVERS
 
@@ -179,6 +179,7 @@ class Scene:
         *,
         mass: str = MASS_KINDS[0],
         mass_solver: str = MASS_SOLVERS[0],
+        collision: CollisionParameters | None = None,
     ) -> None:
         self.gravity = _vec3(gravity, "gravity")
         if mass not in MASS_KINDS:
@@ -190,6 +191,10 @@ class Scene:
             )
         #: How the consistent mass is solved: "auto" (by size), "cholesky" or "chebyshev".
         self.mass_solver = mass_solver
+        if collision is not None and not isinstance(collision, CollisionParameters):
+            raise GelatinaError(f"collision must be a gelatina.CollisionParameters; got {collision!r}")
+        #: How far apart surfaces are kept and when they touch (fractions of the scene's size).
+        self.collision = collision or CollisionParameters()
         self.bodies: list[Body] = []
         #: Named vertex selections: name -> (body name, local indices).
         self.selections: dict[str, tuple[str, NDArray[np.int64]]] = {}
@@ -725,6 +730,7 @@ class Scene:
             [(b.index, b.collide, b.friction, b.restitution, b.impact) for b in self.bodies],
             self.obstacles,
             self.no_collisions,
+            self.collision.as_tuple(),
         )
         return Model(core)
 

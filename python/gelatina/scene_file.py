@@ -6,6 +6,7 @@ wrong key, type or value raises :class:`SceneError` naming where it is and what 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Callable
@@ -21,7 +22,7 @@ from gelatina.material import Material
 from gelatina.mesh import TetMesh, box, load, single_tet, torus
 from gelatina.scene import Scene
 from gelatina.selection import Vertices
-from gelatina.settings import RunSettings
+from gelatina.settings import CollisionParameters, RunSettings, StepControl
 from gelatina.vocabulary import (
     IMPACTS,
     INTEGRATORS,
@@ -144,11 +145,31 @@ def _index_list(v: Any, what: str) -> list[int]:
     return list(v)
 
 
+def _fields(cls: Any, item: Check) -> Check:
+    """A table whose keys are the fields of the dataclass `cls`, each checked by `item`; the
+    dataclass itself checks the values against the engine's rules."""
+    names = [f.name for f in dataclasses.fields(cls)]
+
+    def check(v: Any, what: str) -> Any:
+        if not isinstance(v, dict):
+            raise ValueError(f"expected a table of {', '.join(names)} ({what}); got {v!r}")
+        unknown = [k for k in v if k not in names]
+        if unknown:
+            raise ValueError(f"unknown key '{unknown[0]}' ({what}); allowed keys are {', '.join(names)}")
+        try:
+            return cls(**{k: item(x, f"{what}: {k}") for k, x in v.items()})
+        except GelatinaError as e:
+            raise ValueError(str(e)) from None
+
+    return check
+
+
 _VEC3 = _vector(3, _number())
 SCENE_KEYS: dict[str, tuple[Check, str]] = {
     "gravity": (_VEC3, "gravitational acceleration [m/s²]"),
     "mass": (_choice(MASS_KINDS), "mass matrix"),
     "mass_solver": (_choice(MASS_SOLVERS), "how the consistent mass is solved"),
+    "collision": (_fields(CollisionParameters, _number()), "surface thickness and touching distances"),
 }
 SIMULATION_KEYS: dict[str, tuple[Check, str]] = {
     "duration": (_ranged("duration"), "simulated seconds"),
@@ -161,6 +182,7 @@ SIMULATION_KEYS: dict[str, tuple[Check, str]] = {
     "output": (_string, "recording path, relative to the scene file"),
     "store_velocities": (lambda v, w: _bool(v, w), "store per-frame velocities"),
     "store_energy_density": (lambda v, w: _bool(v, w), "store per-frame strain energy density of each tet"),
+    "step_control": (_fields(StepControl, _number()), "step-size controller factors"),
 }
 MATERIAL_KEYS: dict[str, tuple[Check, str]] = {
     "model": (_choice(MATERIALS), "elastic model"),
@@ -430,6 +452,7 @@ def parse_scene(text: str, path: Path) -> Scene:
         gravity=scene_opts.get("gravity", (0.0, 0.0, -9.81)),
         mass=scene_opts.get("mass", MASS_KINDS[0]),
         mass_solver=scene_opts.get("mass_solver", MASS_SOLVERS[0]),
+        collision=scene_opts.get("collision"),
     )
     scene.settings = settings
     scene.source_text = text

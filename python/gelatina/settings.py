@@ -12,9 +12,64 @@ from typing import Any
 from gelatina import _core
 from gelatina.errors import GelatinaError
 
-__all__ = ["DEFAULTS", "RunSettings"]
+__all__ = ["DEFAULTS", "CollisionParameters", "RunSettings", "StepControl"]
 
 _D = _core.RUN_SETTINGS_DEFAULTS
+_STEP = _core.STEP_CONTROL_DEFAULTS
+_COLLISION = _core.COLLISION_DEFAULTS
+
+
+@dataclass(frozen=True)
+class StepControl:
+    """The adaptive step-size controller's factors (Hairer, Nørsett & Wanner); the defaults are
+    the engine's. The next step is ``h · clamp(safety · err^(−1/(q+1)), min_factor, max_factor)``."""
+
+    #: Safety factor on the optimal step estimate, in (0, 1].
+    safety: float = _STEP[0]
+    #: The step shrinks at most by this factor after a rejection, in (0, 1].
+    min_factor: float = _STEP[1]
+    #: The step grows at most by this factor after an acceptance, ≥ 1.
+    max_factor: float = _STEP[2]
+    #: Shrink factor after a stage that inverted a barrier material's tet or was not finite, in (0, 1).
+    stage_failure_shrink: float = _STEP[3]
+
+    def __post_init__(self) -> None:
+        # The engine's rules, through its run-settings check with every other field at its default.
+        try:
+            _core.check_run_settings(
+                _D["duration"], _D["fps"], _D["integrator"], _D["rtol"], _D["atol"], None, None, self.as_tuple()
+            )
+        except (TypeError, ValueError) as e:
+            if isinstance(e, GelatinaError):
+                raise
+            raise GelatinaError(f"step control: {e}") from None
+
+    def as_tuple(self) -> tuple[float, float, float, float]:
+        return (float(self.safety), float(self.min_factor), float(self.max_factor), float(self.stage_failure_shrink))
+
+
+@dataclass(frozen=True)
+class CollisionParameters:
+    """How far apart surfaces are kept and when they touch, as fractions of the model's size (the
+    diagonal of its bounding box); the defaults are the engine's."""
+
+    #: Separation surfaces keep between them (between bodies and within one).
+    thickness_relative: float = _COLLISION[0]
+    #: A vertex within this of a plane or obstacle touches it.
+    contact_gap_relative: float = _COLLISION[1]
+    #: A vertex this far behind an obstacle face is still pushed back out.
+    capture_depth_relative: float = _COLLISION[2]
+
+    def __post_init__(self) -> None:
+        try:
+            _core.check_collision_parameters(*self.as_tuple())
+        except (TypeError, ValueError) as e:
+            if isinstance(e, GelatinaError):
+                raise
+            raise GelatinaError(f"collision parameters: {e}") from None
+
+    def as_tuple(self) -> tuple[float, float, float]:
+        return (float(self.thickness_relative), float(self.contact_gap_relative), float(self.capture_depth_relative))
 
 
 @dataclass(frozen=True)
@@ -42,6 +97,8 @@ class RunSettings:
     store_velocities: bool = _D["store_velocities"]
     #: Whether frames store each tet's strain energy density (float32).
     store_energy_density: bool = _D["store_energy_density"]
+    #: The step-size controller's factors.
+    step_control: StepControl = StepControl()
 
     def __post_init__(self) -> None:
         try:
@@ -53,6 +110,7 @@ class RunSettings:
                 float(self.atol),
                 None if self.max_step is None else float(self.max_step),
                 None if self.fixed_step is None else float(self.fixed_step),
+                self.step_control.as_tuple(),
             )
         except (TypeError, ValueError) as e:
             if isinstance(e, GelatinaError):

@@ -47,7 +47,13 @@ def run(scene: Scene, model: Model, settings: RunSettings, *, progress: Progress
     ``settings.output`` when it is set)."""
     times = frame_times(settings.duration, settings.fps)
     sim = _core.Simulator(
-        model._core, settings.integrator, settings.rtol, settings.atol, settings.max_step, settings.fixed_step
+        model._core,
+        settings.integrator,
+        settings.rtol,
+        settings.atol,
+        settings.max_step,
+        settings.fixed_step,
+        step_control=settings.step_control.as_tuple(),
     )
     sim.set_stop_time(float(times[-1]))
     attrs: dict[str, Any] = {

@@ -5,6 +5,7 @@ use std::sync::Arc;
 use gelatina::collision::{BodyContact, ContactMaterial};
 use gelatina::dynamics::{reactions, DynamicsWorkspace};
 use gelatina::force::{elastic_energy, inverted_tet_count, tet_forces};
+use gelatina::model::CollisionParameters;
 use gelatina::{vocabulary, ModelBuilder, Vec3};
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
@@ -46,7 +47,7 @@ pub fn read_positions(a: &PyReadonlyArray2<'_, f64>, n: usize, what: &str) -> Py
 #[pymethods]
 impl Model {
     #[new]
-    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto", prescriptions=vec![], constraints=vec![], loads=None, planes=vec![], body_contacts=vec![], obstacles=vec![], no_collisions=vec![]))]
+    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto", prescriptions=vec![], constraints=vec![], loads=None, planes=vec![], body_contacts=vec![], obstacles=vec![], no_collisions=vec![], collision=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -62,8 +63,14 @@ impl Model {
         body_contacts: Vec<BodyContactSpec>,
         obstacles: Vec<ObstacleSpec<'_>>,
         no_collisions: Vec<(usize, usize)>,
+        collision: Option<(f64, f64, f64)>,
     ) -> PyResult<Self> {
         let mut builder = ModelBuilder::new(gravity);
+        if let Some((thickness_relative, contact_gap_relative, capture_depth_relative)) = collision {
+            builder
+                .collision_parameters(CollisionParameters { thickness_relative, contact_gap_relative, capture_depth_relative })
+                .map_err(to_py)?;
+        }
         builder.mass_kind(vocabulary::parse("mass", mass, &vocabulary::MASS_KINDS).map_err(to_py)?);
         builder.mass_solve(vocabulary::parse("mass_solver", mass_solver, &vocabulary::MASS_SOLVERS).map_err(to_py)?);
         for (name, vertices, tets, material, velocity, angular_velocity) in &bodies {

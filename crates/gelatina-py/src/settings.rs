@@ -1,7 +1,8 @@
 //! The engine's definitions that the Python layer checks against: the valid range of every
 //! user-set scalar, the names of every choice, and the run settings' defaults.
 
-use gelatina::integrator::Tolerances;
+use gelatina::integrator::{StepControl, Tolerances};
+use gelatina::model::CollisionParameters;
 use gelatina::{limits, vocabulary, RunSettings};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -10,7 +11,7 @@ use crate::errors::to_py;
 
 /// Checks one run's settings with the engine's rules; raises GelatinaError naming the bad one.
 #[pyfunction]
-#[pyo3(signature = (duration, fps, integrator, rtol, atol, max_step=None, fixed_step=None))]
+#[pyo3(signature = (duration, fps, integrator, rtol, atol, max_step=None, fixed_step=None, step_control=None))]
 #[allow(clippy::too_many_arguments)]
 fn check_run_settings(
     duration: f64,
@@ -20,10 +21,20 @@ fn check_run_settings(
     atol: f64,
     max_step: Option<f64>,
     fixed_step: Option<f64>,
+    step_control: Option<(f64, f64, f64, f64)>,
 ) -> PyResult<()> {
     let integrator = vocabulary::parse("integrator", integrator, &vocabulary::INTEGRATORS).map_err(to_py)?;
     let tolerances = Tolerances { rtol, atol, max_step: max_step.unwrap_or(f64::INFINITY), fixed_step };
-    RunSettings { duration, fps, integrator, tolerances, ..RunSettings::default() }.validate().map_err(to_py)
+    let step_control = step_control
+        .map(|(safety, min_factor, max_factor, stage_failure_shrink)| StepControl { safety, min_factor, max_factor, stage_failure_shrink })
+        .unwrap_or_default();
+    RunSettings { duration, fps, integrator, tolerances, step_control, ..RunSettings::default() }.validate().map_err(to_py)
+}
+
+/// Checks collision parameters (fractions of the model's size); raises GelatinaError naming the bad one.
+#[pyfunction]
+fn check_collision_parameters(thickness_relative: f64, contact_gap_relative: f64, capture_depth_relative: f64) -> PyResult<()> {
+    CollisionParameters { thickness_relative, contact_gap_relative, capture_depth_relative }.validate().map_err(to_py)
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -50,6 +61,11 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     defaults.set_item("store_velocities", d.store_velocities)?;
     defaults.set_item("store_energy_density", d.store_energy_density)?;
     m.add("RUN_SETTINGS_DEFAULTS", defaults)?;
+    let c = d.step_control;
+    m.add("STEP_CONTROL_DEFAULTS", (c.safety, c.min_factor, c.max_factor, c.stage_failure_shrink))?;
+    let p = CollisionParameters::default();
+    m.add("COLLISION_DEFAULTS", (p.thickness_relative, p.contact_gap_relative, p.capture_depth_relative))?;
     m.add_function(wrap_pyfunction!(check_run_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(check_collision_parameters, m)?)?;
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! A running simulation: advance to frame times (without the GIL), read frames and the audit.
 
+use gelatina::integrator::StepControl;
 use gelatina::{IntegratorKind, State, Tolerances};
 use numpy::{PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -32,7 +33,7 @@ impl Simulator {
 #[pymethods]
 impl Simulator {
     #[new]
-    #[pyo3(signature = (model, integrator="rkf45", rtol=1e-6, atol=1e-9, max_step=None, fixed_step=None, x=None, v=None))]
+    #[pyo3(signature = (model, integrator="rkf45", rtol=1e-6, atol=1e-9, max_step=None, fixed_step=None, x=None, v=None, step_control=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -44,6 +45,7 @@ impl Simulator {
         fixed_step: Option<f64>,
         x: Option<PyReadonlyArray2<'_, f64>>,
         v: Option<PyReadonlyArray2<'_, f64>>,
+        step_control: Option<(f64, f64, f64, f64)>,
     ) -> PyResult<Self> {
         let kind = IntegratorKind::from_name(integrator).map_err(to_py)?;
         let tol = Tolerances { rtol, atol, max_step: max_step.unwrap_or(f64::INFINITY), fixed_step };
@@ -59,7 +61,12 @@ impl Simulator {
         let state = State { t: 0.0, ..state };
         let callbacks = model.callbacks.clone();
         match py.detach(|| gelatina::Simulator::with_state(m, kind, tol, &state)) {
-            Ok(inner) => Ok(Simulator { inner, callbacks }),
+            Ok(mut inner) => {
+                if let Some((safety, min_factor, max_factor, stage_failure_shrink)) = step_control {
+                    inner.set_step_control(StepControl { safety, min_factor, max_factor, stage_failure_shrink }).map_err(to_py)?;
+                }
+                Ok(Simulator { inner, callbacks })
+            }
             Err(err) => {
                 let e = to_py(err);
                 match callbacks.iter().find_map(|c| c.take_error()) {

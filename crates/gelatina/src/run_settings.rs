@@ -4,7 +4,7 @@
 //! line and the benchmarks replace fields of the same value.
 
 use crate::error::Result;
-use crate::integrator::{check, IntegratorKind, Tolerances};
+use crate::integrator::{check, IntegratorKind, StepControl, Tolerances};
 use crate::limits;
 
 /// What one run does. Where the recording goes is the Python layer's (the engine writes no files).
@@ -18,6 +18,8 @@ pub struct RunSettings {
     pub integrator: IntegratorKind,
     /// Error tolerances and step limits.
     pub tolerances: Tolerances,
+    /// The step-size controller's factors.
+    pub step_control: StepControl,
     /// Whether each frame stores vertex velocities.
     pub store_velocities: bool,
     /// Whether each frame stores every tet's strain energy density.
@@ -31,6 +33,7 @@ impl Default for RunSettings {
             fps: 60.0,
             integrator: IntegratorKind::Rkf45,
             tolerances: Tolerances::default(),
+            step_control: StepControl::default(),
             store_velocities: true,
             store_energy_density: true,
         }
@@ -42,7 +45,8 @@ impl RunSettings {
     pub fn validate(&self) -> Result<()> {
         check("duration", self.duration, &limits::DURATION)?;
         check("fps", self.fps, &limits::FPS)?;
-        self.tolerances.validate()
+        self.tolerances.validate()?;
+        self.step_control.validate()
     }
 }
 

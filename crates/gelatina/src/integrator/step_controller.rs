@@ -26,6 +26,29 @@ impl Default for StepControl {
     }
 }
 
+impl StepControl {
+    /// Checks the factors: safety in (0, 1], min factor in (0, 1], max factor ≥ 1, stage-failure
+    /// shrink in (0, 1); the message names the bad one.
+    pub fn validate(&self) -> crate::error::Result<()> {
+        let ok = |v: f64, lo: f64, hi: f64, lo_open: bool, hi_open: bool| {
+            v.is_finite() && (if lo_open { v > lo } else { v >= lo }) && (if hi_open { v < hi } else { v <= hi })
+        };
+        for (name, value, good, allowed) in [
+            ("safety", self.safety, ok(self.safety, 0.0, 1.0, true, false), "a factor in (0, 1]"),
+            ("min_factor", self.min_factor, ok(self.min_factor, 0.0, 1.0, true, false), "a factor in (0, 1]"),
+            ("max_factor", self.max_factor, ok(self.max_factor, 1.0, f64::MAX, false, false), "a finite factor ≥ 1"),
+            ("stage_failure_shrink", self.stage_failure_shrink, ok(self.stage_failure_shrink, 0.0, 1.0, true, true), "a factor in (0, 1)"),
+        ] {
+            if !good {
+                return Err(crate::error::GelatinaError::InvalidArgument(format!(
+                    "step control {name} = {value} is invalid: use {allowed}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Proposes step sizes for a method whose error estimate has order `error_order`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepController {

@@ -4,6 +4,7 @@
 
 use std::sync::Arc;
 
+use super::collision_setup::CollisionParameters;
 use super::validation::{check_constraint, check_material};
 use super::Body;
 use crate::collision::{BodyContact, ContactMaterial, Obstacle, PlaneCollider};
@@ -32,6 +33,8 @@ pub struct ModelBuilder {
     pub(super) obstacles: Vec<Obstacle>,
     /// Body pairs (a ≤ b) that do not collide with each other; (a, a): no self-collision.
     pub(super) no_collision: Vec<(usize, usize)>,
+    /// How far apart surfaces are kept and when they touch.
+    pub(super) collision_parameters: CollisionParameters,
 }
 
 impl ModelBuilder {
@@ -50,6 +53,7 @@ impl ModelBuilder {
             planes: Vec::new(),
             obstacles: Vec::new(),
             no_collision: Vec::new(),
+            collision_parameters: CollisionParameters::default(),
         }
     }
 

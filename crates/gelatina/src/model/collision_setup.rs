@@ -6,7 +6,7 @@ use super::builder::ModelBuilder;
 use super::{Body, Holds};
 use crate::collision::{CollisionBody, CollisionModel, CollisionSurface, CollisionSurfaces};
 use crate::constraint::ConstraintKind;
-use crate::error::Result;
+use crate::error::{GelatinaError, Result};
 use crate::mesh::Surface;
 use crate::Vec3;
 
@@ -21,7 +21,54 @@ pub const CONTACT_GAP_RELATIVE: f64 = 1e-6;
 /// out (deeper ones are taken to be on the far side of a thin obstacle).
 pub const CAPTURE_DEPTH_RELATIVE: f64 = 1e-2;
 
+/// How far apart surfaces are kept and when they touch, as fractions of the model's size (the
+/// diagonal of its bounding box): a tunable value whose defaults are the constants above.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollisionParameters {
+    /// Separation surfaces keep between them, relative to the model's size.
+    pub thickness_relative: f64,
+    /// A vertex within this of a static collider touches it, relative to the model's size.
+    pub contact_gap_relative: f64,
+    /// A vertex this far behind an obstacle face is still pushed out, relative to the model's size.
+    pub capture_depth_relative: f64,
+}
+
+impl Default for CollisionParameters {
+    fn default() -> Self {
+        CollisionParameters {
+            thickness_relative: THICKNESS_RELATIVE,
+            contact_gap_relative: CONTACT_GAP_RELATIVE,
+            capture_depth_relative: CAPTURE_DEPTH_RELATIVE,
+        }
+    }
+}
+
+impl CollisionParameters {
+    /// Checks that each is a finite fraction in (0, 1); the message names the bad one.
+    pub fn validate(&self) -> Result<()> {
+        for (name, value) in [
+            ("thickness_relative", self.thickness_relative),
+            ("contact_gap_relative", self.contact_gap_relative),
+            ("capture_depth_relative", self.capture_depth_relative),
+        ] {
+            if !(value.is_finite() && value > 0.0 && value < 1.0) {
+                return Err(GelatinaError::Model(format!(
+                    "collision {name} = {value} is invalid: use a fraction of the model's size between 0 and 1"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl ModelBuilder {
+    /// Sets how far apart surfaces are kept and when they touch.
+    pub fn collision_parameters(&mut self, parameters: CollisionParameters) -> Result<&mut Self> {
+        parameters.validate()?;
+        self.collision_parameters = parameters;
+        Ok(self)
+    }
+
     /// The collision view of the model with rest positions `x`, surface faces `surface_faces`
     /// and size `extent` [m]; errors when a body starts inside a collider or another body.
     pub(super) fn collision_model(
@@ -54,10 +101,10 @@ impl ModelBuilder {
             planes: self.planes.clone(),
             obstacles: self.obstacles.clone(),
             vertices,
-            contact_gap: CONTACT_GAP_RELATIVE * extent,
-            capture_depth: CAPTURE_DEPTH_RELATIVE * extent,
+            contact_gap: self.collision_parameters.contact_gap_relative * extent,
+            capture_depth: self.collision_parameters.capture_depth_relative * extent,
             surfaces,
-            thickness: THICKNESS_RELATIVE * extent,
+            thickness: self.collision_parameters.thickness_relative * extent,
         })
     }
 

@@ -16,7 +16,7 @@ mod holds;
 mod validation;
 
 pub use builder::ModelBuilder;
-pub use collision_setup::{CAPTURE_DEPTH_RELATIVE, CONTACT_GAP_RELATIVE, THICKNESS_RELATIVE};
+pub use collision_setup::{CollisionParameters, CAPTURE_DEPTH_RELATIVE, CONTACT_GAP_RELATIVE, THICKNESS_RELATIVE};
 pub use holds::Holds;
 
 use crate::collision::{BodyContact, CollisionModel};

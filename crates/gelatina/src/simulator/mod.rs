@@ -153,6 +153,13 @@ impl Simulator {
         })
     }
 
+    /// Sets the step-size controller's factors (before the run; the defaults are the engine's).
+    pub fn set_step_control(&mut self, control: StepControl) -> Result<()> {
+        control.validate()?;
+        self.controller.control = control;
+        Ok(())
+    }
+
     /// Steps never go past `stop_time` [s] (the end of the run).
     pub fn set_stop_time(&mut self, stop_time: f64) {
         self.stop_time = stop_time;

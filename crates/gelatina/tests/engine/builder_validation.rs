@@ -93,3 +93,18 @@ fn bodies_pins_and_colliders_reject_bad_input() {
     let e = message(b.disable_collision(0, 7).unwrap_err());
     assert!(e.contains("there is no body 7"), "{e}");
 }
+
+#[test]
+fn tunables_are_checked_and_change_the_model() {
+    use gelatina::integrator::StepControl;
+    use gelatina::model::CollisionParameters;
+    let mut b = builder();
+    let e = message(b.collision_parameters(CollisionParameters { thickness_relative: 0.0, ..Default::default() }).unwrap_err());
+    assert!(e.contains("thickness_relative = 0"), "{e}");
+    b.collision_parameters(CollisionParameters { thickness_relative: 2e-4, ..Default::default() }).unwrap();
+    let model = b.finalize().unwrap();
+    let default = builder().finalize().unwrap();
+    assert!((model.collision.thickness / default.collision.thickness - 2.0).abs() < 1e-12);
+    assert!(StepControl { max_factor: 0.5, ..Default::default() }.validate().is_err());
+    assert!(StepControl::default().validate().is_ok());
+}
