@@ -43,7 +43,7 @@ def test_an_automatic_constraint_name_never_takes_one_the_user_gave() -> None:
         gel.GelatinaError, match=r"cannot be named 'joint 0': constraint 1 \(joint\) is already named 'joint 0'"
     ):
         scene.joint(a, 6, b, 1, name="joint 0")
-    assert len({c["name"] for c in scene.constraints}) == len(scene.constraints)
+    assert len({c.name for c in scene.constraints}) == len(scene.constraints)
 
 
 def test_the_scene_file_takes_exactly_the_ranges_the_engine_takes(tmp_path: Path) -> None:

@@ -334,7 +334,8 @@ stabilization_frequency = 30.0
 """
     path.write_text(text + extra)
     scene = gel.Scene.from_toml(path)
-    assert scene.drag == (0.1, 0.0, 0.0, (1.0, 0.0, 0.0)) and scene.baumgarte == (30.0, 1.0)
+    assert scene.drag == gel.specs.DragSpec(0.1, 0.0, 0.0, (1.0, 0.0, 0.0))
+    assert scene.stabilization == gel.specs.StabilizationSpec(30.0, 1.0)
     assert len(scene.point_forces) == 1 and len(scene.springs) == 1 and len(scene.constraints) == 5
     rec = run(scene, 0.1)
     assert rec.energy.external_work[-1] != 0

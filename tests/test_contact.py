@@ -190,7 +190,11 @@ def test_scene_files_take_planes_and_obstacles(tmp_path: Path) -> None:
         gel.Scene.from_toml(path)
     path.write_text(text)
     scene = gel.Scene.from_toml(path)
-    assert len(scene.obstacles) == 1 and len(scene.planes) == 1 and scene.planes[0][2] == (0.5, 0.5, 0.5)
+    assert (
+        len(scene.obstacles) == 1
+        and len(scene.planes) == 1
+        and scene.planes[0].material == gel.specs.ColliderMaterial(0.5, 0.5, 0.5)
+    )
 
 
 def test_a_body_starting_inside_an_obstacle_is_reported() -> None:

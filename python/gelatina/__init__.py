@@ -9,7 +9,7 @@
 (4, 180, 3)
 """
 
-from gelatina import collision, mesh
+from gelatina import collision, mesh, specs
 from gelatina import selection as select
 from gelatina._core import __version__
 from gelatina.errors import GelatinaError, RecordingError, SceneError
@@ -35,4 +35,5 @@ __all__ = [
     "load",
     "mesh",
     "select",
+    "specs",
 ]

@@ -74,22 +74,7 @@ class Material:
     def stress(self, c: F64) -> F64: ...
 
 class Model:
-    def __init__(
-        self,
-        bodies: list[tuple[str, F64, I64, Material, list[float], list[float]]],
-        pins: list[tuple[int, list[int]]],
-        gravity: list[float] = ...,
-        mass: str = "consistent",
-        mass_solver: str = "auto",
-        prescriptions: list[dict[str, Any]] = ...,
-        constraints: list[dict[str, Any]] = ...,
-        loads: dict[str, Any] | None = None,
-        planes: list[tuple[list[float], list[float], tuple[float, float, float]]] = ...,
-        body_contacts: list[tuple[int, bool, float | None, float | None, str]] = ...,
-        obstacles: list[tuple[F64, I64, tuple[float, float, float]]] = ...,
-        no_collisions: list[tuple[int, int]] = ...,
-        collision: tuple[float, float, float] | None = None,
-    ) -> None: ...
+    def __init__(self, spec: Any) -> None: ...  # a gelatina.specs.ModelSpec
     @property
     def detects_collisions(self) -> bool: ...
     @property

@@ -7,7 +7,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,6 +27,26 @@ from gelatina.selection import (
     indices,
 )
 from gelatina.settings import CollisionParameters, RunSettings
+from gelatina.specs import (
+    AttachSpec,
+    BodySpec,
+    ColliderMaterial,
+    ConstraintSpec,
+    DistanceSpec,
+    DragSpec,
+    ImpulseSpec,
+    JointSpec,
+    LineSpec,
+    ModelSpec,
+    ObstacleSpec,
+    PlaneColliderSpec,
+    PlaneSpec,
+    PointForceSpec,
+    PrescriptionSpec,
+    RotationSpec,
+    SpringSpec,
+    StabilizationSpec,
+)
 from gelatina.transforms import rotation_matrix
 from gelatina.vocabulary import IMPACTS, INTEGRATORS, INTERPOLATIONS, MASS_KINDS, MASS_SOLVERS
 
@@ -125,6 +145,11 @@ def _read_triangles(path: Path, what: str) -> tuple[NDArray[np.float64], NDArray
     return np.asarray(m.points[:, :3], dtype=np.float64), np.concatenate(triangles).astype(np.int64)
 
 
+def _keys(keys: list[tuple[float, list[float]]]) -> tuple[tuple[float, tuple[float, float, float]], ...]:
+    """Keyframes as the specs hold them."""
+    return tuple((t, (v[0], v[1], v[2])) for t, v in keys)
+
+
 def _restitution(value: float, what: str) -> float:
     e = _scalar(value, f"{what}: restitution")
     if e > 1.0:
@@ -199,23 +224,23 @@ class Scene:
         #: Named vertex selections: name -> (body name, local indices).
         self.selections: dict[str, tuple[str, NDArray[np.int64]]] = {}
         #: Constraints as given to the engine (global vertex indices).
-        self.constraints: list[dict[str, Any]] = []
+        self.constraints: list[ConstraintSpec] = []
         #: Prescribed motions (global vertex indices).
-        self.prescriptions: list[dict[str, Any]] = []
-        #: Drag: (linear rate [1/s], quadratic coefficient, medium density [kg/m³], wind [m/s]).
-        self.drag: tuple[float, float, float, tuple[float, float, float]] = (0.0, 0.0, 0.0, (0.0, 0.0, 0.0))
-        self.point_forces: list[tuple[list[int], list[tuple[float, list[float]]], str]] = []
-        self.impulses: list[tuple[list[int], tuple[float, float, float], float]] = []
-        self.springs: list[tuple[int, list[tuple[float, list[float]]], str, float, float]] = []
+        self.prescriptions: list[PrescriptionSpec] = []
+        #: Resistance of the medium.
+        self.drag = DragSpec()
+        self.point_forces: list[PointForceSpec] = []
+        self.impulses: list[ImpulseSpec] = []
+        self.springs: list[SpringSpec] = []
         self.force_callbacks: list[ForceCallback] = []
-        #: Triangle-mesh obstacles: (vertices (n, 3), triangles (m, 3), (μ_s, μ_k, e)).
-        self.obstacles: list[tuple[NDArray[np.float64], NDArray[np.int64], tuple[float, float, float]]] = []
+        #: Triangle-mesh obstacles, placed.
+        self.obstacles: list[ObstacleSpec] = []
         #: Body pairs (index a ≤ b) that do not collide with each other; (a, a): no self-collision.
         self.no_collisions: list[tuple[int, int]] = []
-        #: Plane colliders: (point, unit normal, (static friction, kinetic friction, restitution)).
-        self.planes: list[tuple[list[float], list[float], tuple[float, float, float]]] = []
-        #: Drift stabilization of hard constraints: (ω [rad/s], ζ).
-        self.baumgarte = (BAUMGARTE_FREQUENCY, BAUMGARTE_DAMPING_RATIO)
+        #: Plane colliders.
+        self.planes: list[PlaneColliderSpec] = []
+        #: Drift stabilization of hard constraints.
+        self.stabilization = StabilizationSpec(BAUMGARTE_FREQUENCY, BAUMGARTE_DAMPING_RATIO)
         #: The TOML text this scene came from, stored in recordings.
         self.source_text: str | None = None
         #: How :meth:`simulate` runs by default: the engine's defaults, or a scene file's
@@ -360,11 +385,12 @@ class Scene:
         for the whole run."""
         b = self._body(body)
         idx = self.vertices(b, vertices, "pin")
-        b.pinned.extend(int(v) for v in idx if int(v) not in b.pinned)
+        # A set union, not a membership test per vertex: linear on large bodies.
+        b.pinned = sorted(set(b.pinned).union(int(v) for v in idx))
 
     def _name(self, kind: str, name: str | None) -> str:
         """The constraint's name: the user's, which must be new, or the first free "KIND k"."""
-        taken = {c["name"]: (k, c["kind"]) for k, c in enumerate(self.constraints)}
+        taken = {c.name: (k, c.KIND) for k, c in enumerate(self.constraints)}
         if name is None:
             k = 0
             while f"{kind} {k}" in taken or any(n.startswith(f"{kind} {k}/") for n in taken):
@@ -379,19 +405,9 @@ class Scene:
             )
         return name
 
-    def _add_constraint(
-        self, kind: str, name: str, vertices: list[int], params: Sequence[float], compliance: float
-    ) -> str:
-        self.constraints.append(
-            {
-                "name": name,
-                "kind": kind,
-                "vertices": vertices,
-                "params": [float(p) for p in params],
-                "compliance": _scalar(compliance, f"constraint '{name}': compliance"),
-            }
-        )
-        return name
+    def _add_constraint(self, spec: ConstraintSpec) -> str:
+        self.constraints.append(spec)
+        return spec.name
 
     def _coincident(self, b: Body, point: NDArray[np.float64], what: str) -> int:
         extent = float(np.linalg.norm(np.ptp(np.vstack([x.mesh.vertices for x in self.bodies]), axis=0)))
@@ -425,7 +441,8 @@ class Scene:
             if vertex_b is None
             else self._vertex(b, vertex_b, f"joint '{name}': vertex_b")
         )
-        return self._add_constraint("joint", name, self._global(a, va) + self._global(b, vb), [], compliance)
+        ga, gb = self._global(a, va)[0], self._global(b, vb)[0]
+        return self._add_constraint(JointSpec(name, ga, gb, _scalar(compliance, f"constraint '{name}': compliance")))
 
     def attach(
         self,
@@ -459,8 +476,15 @@ class Scene:
                 raise GelatinaError(
                     f"attach '{name}': barycentric must be 4 finite numbers summing to 1; got {barycentric!r}"
                 )
+        host = self._global(h, corners.astype(np.int64))
         return self._add_constraint(
-            "attach", name, self._global(b, v) + self._global(h, corners.astype(np.int64)), w.tolist(), compliance
+            AttachSpec(
+                name,
+                self._global(b, v)[0],
+                (host[0], host[1], host[2], host[3]),
+                (float(w[0]), float(w[1]), float(w[2]), float(w[3])),
+                _scalar(compliance, f"constraint '{name}': compliance"),
+            )
         )
 
     def slide(
@@ -489,7 +513,15 @@ class Scene:
         d = d / np.linalg.norm(d)
         names = []
         for v in self.vertices(b, vertices, f"slide '{base}'"):
-            names.append(self._add_constraint(kind, f"{base}/v{int(v)}", self._global(b, int(v)), [*p, *d], compliance))
+            vertex, where = self._global(b, int(v))[0], f"{base}/v{int(v)}"
+            stiffness = _scalar(compliance, f"constraint '{where}': compliance")
+            direction = (float(d[0]), float(d[1]), float(d[2]))
+            spec: ConstraintSpec = (
+                PlaneSpec(where, vertex, p, direction, stiffness)
+                if kind == "plane"
+                else LineSpec(where, vertex, p, direction, stiffness)
+            )
+            names.append(self._add_constraint(spec))
         return names
 
     def distance(
@@ -507,7 +539,8 @@ class Scene:
         name = self._name("distance", name)
         va = self._vertex(a, vertex_a, f"distance '{name}': vertex_a")
         vb = self._vertex(b, vertex_b, f"distance '{name}': vertex_b")
-        return self._add_constraint("distance", name, self._global(a, va) + self._global(b, vb), [], compliance)
+        ga, gb = self._global(a, va)[0], self._global(b, vb)[0]
+        return self._add_constraint(DistanceSpec(name, ga, gb, _scalar(compliance, f"constraint '{name}': compliance")))
 
     def prescribe(
         self,
@@ -535,19 +568,13 @@ class Scene:
             except (TypeError, ValueError):
                 raise GelatinaError(f"{what}: rotation must be (pivot, axis, [(t, degrees), ...])") from None
             keys = _keyframes([(t, (a, 0.0, 0.0)) for t, a in angles], f"{what}: rotation keyframes")
-            rot = (
-                list(_vec3(pivot, f"{what}: pivot")),
-                list(_vec3(axis, f"{what}: axis")),
-                [(t, math.radians(v[0])) for t, v in keys],
+            rot = RotationSpec(
+                _vec3(pivot, f"{what}: pivot"),
+                _vec3(axis, f"{what}: axis"),
+                tuple((t, math.radians(v[0])) for t, v in keys),
             )
         self.prescriptions.append(
-            {
-                "name": what,
-                "vertices": self._global(b, idx),
-                "translation": translation,
-                "interpolation": interpolation,
-                "rotation": rot,
-            }
+            PrescriptionSpec(what, tuple(self._global(b, idx)), _keys(translation), interpolation, rot)
         )
 
     def add_drag(
@@ -562,14 +589,14 @@ class Scene:
         force −c·m_i·(v_i − wind) on every vertex (m_i its lumped mass): terminal speed g/c.
         ``quadratic=C_d`` with ``medium_density=ρ`` [kg/m³] pushes each surface triangle moving
         into the medium with ½ρC_d·A·v_n² against its normal. Later calls change only what they give."""
-        lin, quad, rho, w = self.drag
+        lin, quad, rho, w = self.drag.linear, self.drag.quadratic, self.drag.medium_density, self.drag.wind
         lin = _scalar(linear, "linear drag") if linear is not None else lin
         quad = _scalar(quadratic, "quadratic drag") if quadratic is not None else quad
         rho = _scalar(medium_density, "medium density") if medium_density is not None else rho
         w = _vec3(wind, "wind") if wind is not None else w
         if quad > 0 and rho == 0:
             raise GelatinaError("quadratic drag needs medium_density (for air, about 1.2 kg/m³)")
-        self.drag = (lin, quad, rho, w)
+        self.drag = DragSpec(lin, quad, rho, w)
 
     def add_force(
         self,
@@ -590,10 +617,12 @@ class Scene:
         if impulse_at is not None:
             if force is None or keyframes is not None:
                 raise GelatinaError(f"{what}: an impulse needs force=(Jx, Jy, Jz) [N·s] and no keyframes")
-            self.impulses.append((g, _vec3(force, f"{what}: impulse"), _scalar(impulse_at, f"{what}: impulse_at")))
+            self.impulses.append(
+                ImpulseSpec(tuple(g), _vec3(force, f"{what}: impulse"), _scalar(impulse_at, f"{what}: impulse_at"))
+            )
             return
         keys = _constant_or_keyframes(force, keyframes, what, "force", "keyframes")
-        self.point_forces.append((g, keys, _interpolation(interpolation, what)))
+        self.point_forces.append(PointForceSpec(tuple(g), _keys(keys), _interpolation(interpolation, what)))
 
     def add_spring(
         self,
@@ -613,12 +642,12 @@ class Scene:
         v = self._vertex(b, vertex, f"{what}: vertex")
         keys = _constant_or_keyframes(anchor, anchor_keyframes, what, "anchor", "anchor_keyframes")
         self.springs.append(
-            (
+            SpringSpec(
                 self._global(b, v)[0],
-                keys,
-                _interpolation(interpolation, what),
+                _keys(keys),
                 _scalar(stiffness, f"{what}: stiffness"),
                 _scalar(damping, f"{what}: damping"),
+                _interpolation(interpolation, what),
             )
         )
 
@@ -640,7 +669,10 @@ class Scene:
         if not np.linalg.norm(n) > 0:
             raise GelatinaError(f"plane {k}: the normal must be a non-zero vector")
         coefficients = _coefficients(friction, static_friction, restitution, f"plane {k}")
-        self.planes.append((list(p), (n / np.linalg.norm(n)).tolist(), coefficients))
+        unit = n / np.linalg.norm(n)
+        self.planes.append(
+            PlaneColliderSpec(p, (float(unit[0]), float(unit[1]), float(unit[2])), ColliderMaterial(*coefficients))
+        )
         return k
 
     def add_obstacle(
@@ -672,7 +704,8 @@ class Scene:
             raise GelatinaError(f"{what}: needs vertices (n, 3) and at least one triangle (m, 3)")
         s = _scalar(scale, f"{what}: scale")
         placed = (vertices * s) @ rotation_matrix(rotation).T + np.asarray(_vec3(position, f"{what}: position"))
-        self.obstacles.append((placed, faces, _coefficients(friction, static_friction, restitution, what)))
+        coefficients = _coefficients(friction, static_friction, restitution, what)
+        self.obstacles.append(ObstacleSpec(placed, faces, ColliderMaterial(*coefficients)))
         return k
 
     def disable_collision(self, a: Body | str, b: Body | str | None = None) -> None:
@@ -701,37 +734,46 @@ class Scene:
         """Baumgarte stabilization of hard constraints: drift h obeys ḧ + 2ζω ḣ + ω² h = 0, with
         ω = ``frequency`` [rad/s] and ζ = ``damping_ratio``. Higher ω holds tighter but needs
         smaller steps (keep ω·step ≲ 1)."""
-        self.baumgarte = (_scalar(frequency, "frequency"), _scalar(damping_ratio, "damping_ratio"))
+        self.stabilization = StabilizationSpec(_scalar(frequency, "frequency"), _scalar(damping_ratio, "damping_ratio"))
 
     def build(self) -> Model:
         """Finalizes the scene into a read-only :class:`Model` (mass matrix factorized once)."""
         if not self.bodies:
             raise GelatinaError("the scene has no bodies; add one with scene.add_body(...)")
-        core = _core.Model(
-            [
-                (b.name, b.mesh.vertices, b.mesh.tets, b.material._core, list(b.velocity), list(b.angular_velocity))
+        spec = ModelSpec(
+            bodies=tuple(
+                BodySpec(
+                    b.name,
+                    b.mesh.vertices,
+                    b.mesh.tets,
+                    b.material._core,
+                    b.velocity,
+                    b.angular_velocity,
+                    tuple(b.pinned),
+                    b.collide,
+                    b.friction,
+                    b.restitution,
+                    b.impact,
+                )
                 for b in self.bodies
-            ],
-            [(b.index, b.pinned) for b in self.bodies if b.pinned],
-            list(self.gravity),
-            self.mass,
-            self.mass_solver,
-            self.prescriptions,
-            self.constraints,
-            {
-                "drag": (self.drag[0], self.drag[1], self.drag[2], list(self.drag[3])),
-                "point_forces": self.point_forces,
-                "impulses": [(v, list(j), t) for v, j, t in self.impulses],
-                "springs": self.springs,
-                "callbacks": list(self.force_callbacks),
-                "baumgarte": self.baumgarte,
-            },
-            self.planes,
-            [(b.index, b.collide, b.friction, b.restitution, b.impact) for b in self.bodies],
-            self.obstacles,
-            self.no_collisions,
-            self.collision.as_tuple(),
+            ),
+            gravity=self.gravity,
+            mass=self.mass,
+            mass_solver=self.mass_solver,
+            collision=self.collision.as_tuple(),
+            prescriptions=tuple(self.prescriptions),
+            constraints=tuple(self.constraints),
+            stabilization=self.stabilization,
+            drag=self.drag,
+            point_forces=tuple(self.point_forces),
+            impulses=tuple(self.impulses),
+            springs=tuple(self.springs),
+            callbacks=tuple(self.force_callbacks),
+            planes=tuple(self.planes),
+            obstacles=tuple(self.obstacles),
+            no_collisions=tuple(self.no_collisions),
         )
+        core = _core.Model(spec)
         return Model(core)
 
     def simulate(

@@ -521,194 +521,64 @@ def _require(ctx: _Context, where: str, opts: dict[str, Any], *keys: str) -> Non
             raise ctx.error(where, f"missing key '{key}'")
 
 
+#: Array tables that are calls of a Scene method, in the order they run (so that later tables can
+#: use the selections' names): table name, its keys, the method, the keys it must have, and the
+#: keys whose method keyword differs. Every other key is the method's keyword of the same name,
+#: and a key left out takes the method's own default (defaults are not restated here).
+_CALLS: tuple[tuple[str, dict[str, tuple[Check, str]], str, tuple[str, ...], dict[str, str]], ...] = (
+    ("selections", SELECTION_KEYS, "select", ("name", "body", "vertices"), {}),
+    ("pins", PIN_KEYS, "pin", ("body", "vertices"), {}),
+    ("joints", JOINT_KEYS, "joint", ("body_a", "vertex_a", "body_b"), {}),
+    ("attachments", ATTACH_KEYS, "attach", ("body", "vertex", "host", "tet"), {"host": "host_body", "tet": "host_tet"}),
+    ("slides", SLIDE_KEYS, "slide", ("body", "vertices"), {}),
+    ("distances", DISTANCE_KEYS, "distance", ("body_a", "vertex_a", "body_b", "vertex_b"), {}),
+    ("prescribed", PRESCRIBE_KEYS, "prescribe", ("body", "vertices"), {}),
+    ("forces", FORCE_KEYS, "add_force", ("body", "vertices"), {}),
+    ("springs", SPRING_KEYS, "add_spring", ("body", "vertex", "stiffness"), {}),
+    ("planes", PLANE_KEYS, "add_plane", (), {}),
+    ("obstacles", OBSTACLE_KEYS, "add_obstacle", ("file",), {"file": "mesh"}),
+    ("no_collisions", NO_COLLISION_KEYS, "disable_collision", ("bodies",), {}),
+)
+#: Single tables that are one call of a Scene method: table name, keys, method, renamed keys.
+_SETTINGS_CALLS: tuple[tuple[str, dict[str, tuple[Check, str]], str, dict[str, str]], ...] = (
+    ("drag", DRAG_KEYS, "add_drag", {}),
+    (
+        "constraints",
+        CONSTRAINTS_KEYS,
+        "constraint_stabilization",
+        {"stabilization_frequency": "frequency", "stabilization_damping": "damping_ratio"},
+    ),
+)
+
+
+def _arguments(ctx: _Context, where: str, table: str, o: dict[str, Any]) -> dict[str, Any]:
+    """A table's values as keyword arguments, for the few keys whose values need the file's
+    context: paths relative to the scene file, a nested rotation table, a list of bodies."""
+    if table == "obstacles":
+        o = o | {"file": ctx.path.parent / o["file"]}
+    if table == "prescribed" and "rotation" in o:
+        r = _table(ctx, o["rotation"], f"{where}.rotation", ROTATION_KEYS)
+        _require(ctx, f"{where}.rotation", r, "pivot", "axis", "keyframes")
+        o = o | {"rotation": (r["pivot"], r["axis"], r["keyframes"])}
+    return o
+
+
 def _interactions(ctx: _Context, data: dict[str, Any], scene: Scene) -> None:
-    """Selections, constraints, prescribed motion and external forces, in that order (so that
-    later tables can use the selections' names)."""
+    """Selections, constraints, prescribed motion, external forces and colliders, each table
+    a call of the Scene method of the same meaning."""
     steps: list[tuple[str, Callable[[], Any]]] = []
-    for where, o in _entries(ctx, data, "selections", SELECTION_KEYS):
-        _require(ctx, where, o, "name", "body", "vertices")
-        steps.append((where, partial(scene.select, o["name"], o["body"], o["vertices"])))
-    for where, o in _entries(ctx, data, "pins", PIN_KEYS):
-        _require(ctx, where, o, "body", "vertices")
-        steps.append((where, partial(scene.pin, o["body"], o["vertices"])))
-    for where, o in _entries(ctx, data, "joints", JOINT_KEYS):
-        _require(ctx, where, o, "body_a", "vertex_a", "body_b")
-        steps.append(
-            (
-                where,
-                partial(
-                    scene.joint,
-                    o["body_a"],
-                    o["vertex_a"],
-                    o["body_b"],
-                    o.get("vertex_b"),
-                    name=o.get("name"),
-                    compliance=o.get("compliance", 0.0),
-                ),
-            )
-        )
-    for where, o in _entries(ctx, data, "attachments", ATTACH_KEYS):
-        _require(ctx, where, o, "body", "vertex", "host", "tet")
-        steps.append(
-            (
-                where,
-                partial(
-                    scene.attach,
-                    o["body"],
-                    o["vertex"],
-                    o["host"],
-                    o["tet"],
-                    o.get("barycentric"),
-                    name=o.get("name"),
-                    compliance=o.get("compliance", 0.0),
-                ),
-            )
-        )
-    for where, o in _entries(ctx, data, "slides", SLIDE_KEYS):
-        _require(ctx, where, o, "body", "vertices")
-        steps.append(
-            (
-                where,
-                partial(
-                    scene.slide,
-                    o["body"],
-                    o["vertices"],
-                    plane=o.get("plane"),
-                    line=o.get("line"),
-                    name=o.get("name"),
-                    compliance=o.get("compliance", 0.0),
-                ),
-            )
-        )
-    for where, o in _entries(ctx, data, "distances", DISTANCE_KEYS):
-        _require(ctx, where, o, "body_a", "vertex_a", "body_b", "vertex_b")
-        steps.append(
-            (
-                where,
-                partial(
-                    scene.distance,
-                    o["body_a"],
-                    o["vertex_a"],
-                    o["body_b"],
-                    o["vertex_b"],
-                    name=o.get("name"),
-                    compliance=o.get("compliance", 0.0),
-                ),
-            )
-        )
-    for where, o in _entries(ctx, data, "prescribed", PRESCRIBE_KEYS):
-        _require(ctx, where, o, "body", "vertices")
-        rotation = None
-        if "rotation" in o:
-            r = _table(ctx, o["rotation"], f"{where}.rotation", ROTATION_KEYS)
-            _require(ctx, f"{where}.rotation", r, "pivot", "axis", "keyframes")
-            rotation = (r["pivot"], r["axis"], r["keyframes"])
-        steps.append(
-            (
-                where,
-                partial(
-                    scene.prescribe,
-                    o["body"],
-                    o["vertices"],
-                    o.get("keyframes"),
-                    interpolation=o.get("interpolation", "linear"),
-                    rotation=rotation,
-                ),
-            )
-        )
-    if "drag" in data:
-        d = _table(ctx, data["drag"], "drag", DRAG_KEYS)
-        steps.append(
-            (
-                "drag",
-                partial(
-                    scene.add_drag,
-                    d.get("linear"),
-                    quadratic=d.get("quadratic"),
-                    medium_density=d.get("medium_density"),
-                    wind=d.get("wind"),
-                ),
-            )
-        )
-    for where, o in _entries(ctx, data, "forces", FORCE_KEYS):
-        _require(ctx, where, o, "body", "vertices")
-        steps.append(
-            (
-                where,
-                partial(
-                    scene.add_force,
-                    o["body"],
-                    o["vertices"],
-                    o.get("force"),
-                    keyframes=o.get("keyframes"),
-                    impulse_at=o.get("impulse_at"),
-                    interpolation=o.get("interpolation", "linear"),
-                ),
-            )
-        )
-    for where, o in _entries(ctx, data, "springs", SPRING_KEYS):
-        _require(ctx, where, o, "body", "vertex", "stiffness")
-        steps.append(
-            (
-                where,
-                partial(
-                    scene.add_spring,
-                    o["body"],
-                    o["vertex"],
-                    o.get("anchor"),
-                    stiffness=o["stiffness"],
-                    damping=o.get("damping", 0.0),
-                    anchor_keyframes=o.get("anchor_keyframes"),
-                    interpolation=o.get("interpolation", "linear"),
-                ),
-            )
-        )
-    for where, o in _entries(ctx, data, "planes", PLANE_KEYS):
-        steps.append(
-            (
-                where,
-                partial(
-                    scene.add_plane,
-                    o.get("point", (0.0, 0.0, 0.0)),
-                    o.get("normal", (0.0, 0.0, 1.0)),
-                    friction=o.get("friction", 0.5),
-                    static_friction=o.get("static_friction"),
-                    restitution=o.get("restitution", 0.0),
-                ),
-            )
-        )
-    for where, o in _entries(ctx, data, "obstacles", OBSTACLE_KEYS):
-        _require(ctx, where, o, "file")
-        steps.append(
-            (
-                where,
-                partial(
-                    scene.add_obstacle,
-                    ctx.path.parent / o["file"],
-                    position=o.get("position", (0.0, 0.0, 0.0)),
-                    rotation=o.get("rotation"),
-                    scale=o.get("scale", 1.0),
-                    friction=o.get("friction", 0.5),
-                    static_friction=o.get("static_friction"),
-                    restitution=o.get("restitution", 0.0),
-                ),
-            )
-        )
-    for where, o in _entries(ctx, data, "no_collisions", NO_COLLISION_KEYS):
-        _require(ctx, where, o, "bodies")
-        steps.append((where, partial(scene.disable_collision, *o["bodies"])))
-    if "constraints" in data:
-        c = _table(ctx, data["constraints"], "constraints", CONSTRAINTS_KEYS)
-        steps.append(
-            (
-                "constraints",
-                partial(
-                    scene.constraint_stabilization,
-                    c.get("stabilization_frequency", 50.0),
-                    c.get("stabilization_damping", 1.0),
-                ),
-            )
-        )
+    for table, keys, method, required, renamed in _CALLS:
+        for where, o in _entries(ctx, data, table, keys):
+            _require(ctx, where, o, *required)
+            args = {renamed.get(k, k): v for k, v in _arguments(ctx, where, table, o).items()}
+            if table == "no_collisions":
+                steps.append((where, partial(scene.disable_collision, *args["bodies"])))
+            else:
+                steps.append((where, partial(getattr(scene, method), **args)))
+    for table, keys, method, renamed in _SETTINGS_CALLS:
+        if table in data:
+            o = _table(ctx, data[table], table, keys)
+            steps.append((table, partial(getattr(scene, method), **{renamed.get(k, k): v for k, v in o.items()})))
     for where, step in steps:
         try:
             step()

@@ -5,14 +5,15 @@
 use pyo3::prelude::*;
 
 mod bench;
+mod callback;
 mod collision;
 mod errors;
-mod interactions;
 mod material;
 mod mesh;
 mod model;
 mod settings;
 mod simulator;
+mod specs;
 
 /// The compiled core of gelatina.
 #[pymodule]

@@ -2,30 +2,17 @@
 
 use std::sync::Arc;
 
-use gelatina::collision::{BodyContact, ContactMaterial};
 use gelatina::dynamics::{reactions, DynamicsWorkspace};
 use gelatina::force::{elastic_energy, inverted_tet_count, tet_forces};
-use gelatina::model::CollisionParameters;
-use gelatina::{vocabulary, ModelBuilder, Vec3};
+use gelatina::Vec3;
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 use crate::errors::{to_py, GelatinaError};
-use crate::interactions::{add_to_builder, ConstraintSpec, LoadSpec, PrescriptionSpec, PyForceCallback};
-use crate::material::Material;
-use crate::mesh::{index_array, mesh_from_arrays, vec3_array};
-
-/// A plane collider: point [m], normal, (static friction, kinetic friction, restitution).
-type PlaneSpec = ([f64; 3], [f64; 3], (f64, f64, f64));
-/// A triangle-mesh obstacle: vertices (n,3) [m], triangles (m,3), (static friction, kinetic
-/// friction, restitution).
-type ObstacleSpec<'py> = (PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>, (f64, f64, f64));
-/// A body's contact settings: body index, whether it collides, its own friction and restitution.
-type BodyContactSpec = (usize, bool, Option<f64>, Option<f64>, String);
-/// One body as given to the model: name, vertices (n,3), tets (k,4), material, velocity,
-/// angular velocity.
-type BodySpec<'py> = (String, PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>, Material, [f64; 3], [f64; 3]);
+use crate::callback::PyForceCallback;
+use crate::specs::ModelSpec;
+use crate::mesh::{index_array, vec3_array};
 
 /// A built, read-only model.
 #[pyclass(module = "gelatina._core", frozen)]
@@ -46,73 +33,10 @@ pub fn read_positions(a: &PyReadonlyArray2<'_, f64>, n: usize, what: &str) -> Py
 
 #[pymethods]
 impl Model {
+    /// Builds the model of a `gelatina.specs.ModelSpec` (the engine checks every index and value).
     #[new]
-    #[pyo3(signature = (bodies, pins, gravity=[0.0, 0.0, -9.81], mass="consistent", mass_solver="auto", prescriptions=vec![], constraints=vec![], loads=None, planes=vec![], body_contacts=vec![], obstacles=vec![], no_collisions=vec![], collision=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        py: Python<'_>,
-        bodies: Vec<BodySpec<'_>>,
-        pins: Vec<(usize, Vec<usize>)>,
-        gravity: [f64; 3],
-        mass: &str,
-        mass_solver: &str,
-        prescriptions: Vec<PrescriptionSpec>,
-        constraints: Vec<ConstraintSpec>,
-        loads: Option<LoadSpec>,
-        planes: Vec<PlaneSpec>,
-        body_contacts: Vec<BodyContactSpec>,
-        obstacles: Vec<ObstacleSpec<'_>>,
-        no_collisions: Vec<(usize, usize)>,
-        collision: Option<(f64, f64, f64)>,
-    ) -> PyResult<Self> {
-        let mut builder = ModelBuilder::new(gravity);
-        if let Some((thickness_relative, contact_gap_relative, capture_depth_relative)) = collision {
-            builder
-                .collision_parameters(CollisionParameters { thickness_relative, contact_gap_relative, capture_depth_relative })
-                .map_err(to_py)?;
-        }
-        builder.mass_kind(vocabulary::parse("mass", mass, &vocabulary::MASS_KINDS).map_err(to_py)?);
-        builder.mass_solve(vocabulary::parse("mass_solver", mass_solver, &vocabulary::MASS_SOLVERS).map_err(to_py)?);
-        for (name, vertices, tets, material, velocity, angular_velocity) in &bodies {
-            let raw = mesh_from_arrays(vertices, tets)?;
-            let mesh = gelatina::TetMesh::new(raw.vertex_x, raw.tet_vertices)
-                .map_err(|source| to_py(gelatina::GelatinaError::Mesh { body: Some(name.clone()), source }))?;
-            let index = builder.add_body(name, mesh, material.inner).map_err(to_py)?;
-            builder.set_initial_motion(index, *velocity, *angular_velocity).map_err(to_py)?;
-        }
-        for (body, vertices) in &pins {
-            builder.pin(*body, vertices).map_err(to_py)?;
-        }
-        for (point, normal, (static_friction, kinetic_friction, restitution)) in planes {
-            builder.add_plane(point, normal, ContactMaterial { static_friction, kinetic_friction, restitution }).map_err(to_py)?;
-        }
-        for (vertices, faces, (static_friction, kinetic_friction, restitution)) in &obstacles {
-            let v = vertices.as_array();
-            let f = faces.as_array();
-            if v.ncols() != 3 || f.ncols() != 3 {
-                return Err(GelatinaError::new_err("an obstacle needs vertices of shape (n, 3) and triangles of shape (m, 3)"));
-            }
-            let verts: Vec<Vec3> = v.rows().into_iter().map(|r| Vec3::new(r[0], r[1], r[2])).collect();
-            let mut tris = Vec::with_capacity(f.nrows());
-            for (k, r) in f.rows().into_iter().enumerate() {
-                if r.iter().any(|&i| i < 0) {
-                    return Err(GelatinaError::new_err(format!("obstacle triangle {k} has a negative vertex index")));
-                }
-                tris.push([r[0] as usize, r[1] as usize, r[2] as usize]);
-            }
-            let material =
-                ContactMaterial { static_friction: *static_friction, kinetic_friction: *kinetic_friction, restitution: *restitution };
-            builder.add_obstacle(verts, tris, material).map_err(to_py)?;
-        }
-        for (body, collides, friction, restitution, impact) in body_contacts {
-            let impact = vocabulary::parse("impact", &impact, &vocabulary::IMPACTS).map_err(to_py)?;
-            builder.set_contact(body, collides, BodyContact { friction, restitution, impact }).map_err(to_py)?;
-        }
-        for (a, b) in no_collisions {
-            builder.disable_collision(a, b).map_err(to_py)?;
-        }
-        let loads = loads.unwrap_or_default();
-        let callbacks = add_to_builder(&mut builder, &prescriptions, &constraints, &loads)?;
+    fn new(py: Python<'_>, spec: ModelSpec<'_>) -> PyResult<Self> {
+        let (builder, callbacks) = spec.builder(py)?;
         let model = py.detach(|| builder.finalize()).map_err(to_py)?;
         Ok(Model { inner: Arc::new(model), callbacks })
     }

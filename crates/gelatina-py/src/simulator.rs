@@ -14,7 +14,7 @@ use crate::model::{read_positions, Model};
 #[pyclass(module = "gelatina._core")]
 pub struct Simulator {
     inner: gelatina::Simulator,
-    callbacks: Vec<std::sync::Arc<crate::interactions::PyForceCallback>>,
+    callbacks: Vec<std::sync::Arc<crate::callback::PyForceCallback>>,
 }
 
 impl Simulator {

@@ -1,0 +1,303 @@
+//! The Python layer's specs (`python/gelatina/specs.py`), read by attribute, and turned into
+//! the engine's builder calls. Every check of indices, names and values is the engine's.
+
+use std::sync::{Arc, Mutex};
+
+use gelatina::collision::{BodyContact, ContactMaterial};
+use gelatina::constraint::{Baumgarte, Constraint, ConstraintKind, Keyframes, Motion};
+use gelatina::force::{Drag, Spring};
+use gelatina::model::CollisionParameters;
+use gelatina::{vocabulary, ModelBuilder, Vec3};
+use nalgebra::Unit;
+use numpy::PyReadonlyArray2;
+use pyo3::prelude::*;
+
+use crate::errors::{to_py, GelatinaError};
+use crate::callback::PyForceCallback;
+use crate::material::Material;
+use crate::mesh::mesh_from_arrays;
+
+/// Keyframes as (time, [x, y, z]) pairs.
+type Keys = Vec<(f64, [f64; 3])>;
+
+fn keyframes(keys: &Keys, interpolation: &str, what: &str) -> PyResult<Keyframes> {
+    let keys: Vec<(f64, Vec3)> = keys.iter().map(|(t, v)| (*t, Vec3::from(*v))).collect();
+    let interpolation = vocabulary::parse("interpolation", interpolation, &vocabulary::INTERPOLATIONS).map_err(to_py)?;
+    Keyframes::new(&keys, interpolation, what).map_err(to_py)
+}
+
+#[derive(FromPyObject)]
+struct JointSpec {
+    name: String,
+    a: usize,
+    b: usize,
+    compliance: f64,
+}
+
+#[derive(FromPyObject)]
+struct AttachSpec {
+    name: String,
+    vertex: usize,
+    host: [usize; 4],
+    weights: [f64; 4],
+    compliance: f64,
+}
+
+#[derive(FromPyObject)]
+struct PlaneSpec {
+    name: String,
+    vertex: usize,
+    point: [f64; 3],
+    normal: [f64; 3],
+    compliance: f64,
+}
+
+#[derive(FromPyObject)]
+struct LineSpec {
+    name: String,
+    vertex: usize,
+    point: [f64; 3],
+    direction: [f64; 3],
+    compliance: f64,
+}
+
+#[derive(FromPyObject)]
+struct RotationSpec {
+    pivot: [f64; 3],
+    axis: [f64; 3],
+    angles: Vec<(f64, f64)>,
+}
+
+#[derive(FromPyObject)]
+struct PrescriptionSpec {
+    name: String,
+    vertices: Vec<usize>,
+    translation: Keys,
+    interpolation: String,
+    rotation: Option<RotationSpec>,
+}
+
+#[derive(FromPyObject)]
+struct DragSpec {
+    linear: f64,
+    quadratic: f64,
+    medium_density: f64,
+    wind: [f64; 3],
+}
+
+#[derive(FromPyObject)]
+struct PointForceSpec {
+    vertices: Vec<usize>,
+    force: Keys,
+    interpolation: String,
+}
+
+#[derive(FromPyObject)]
+struct ImpulseSpec {
+    vertices: Vec<usize>,
+    impulse: [f64; 3],
+    time: f64,
+}
+
+#[derive(FromPyObject)]
+struct SpringSpec {
+    vertex: usize,
+    anchor: Keys,
+    stiffness: f64,
+    damping: f64,
+    interpolation: String,
+}
+
+#[derive(FromPyObject)]
+struct StabilizationSpec {
+    frequency: f64,
+    damping_ratio: f64,
+}
+
+#[derive(FromPyObject, Clone, Copy)]
+struct ColliderMaterial {
+    static_friction: f64,
+    kinetic_friction: f64,
+    restitution: f64,
+}
+
+impl From<ColliderMaterial> for ContactMaterial {
+    fn from(m: ColliderMaterial) -> Self {
+        ContactMaterial { static_friction: m.static_friction, kinetic_friction: m.kinetic_friction, restitution: m.restitution }
+    }
+}
+
+#[derive(FromPyObject)]
+struct PlaneColliderSpec {
+    point: [f64; 3],
+    normal: [f64; 3],
+    material: ColliderMaterial,
+}
+
+#[derive(FromPyObject)]
+struct ObstacleSpec<'py> {
+    vertices: PyReadonlyArray2<'py, f64>,
+    faces: PyReadonlyArray2<'py, i64>,
+    material: ColliderMaterial,
+}
+
+#[derive(FromPyObject)]
+struct BodySpec<'py> {
+    name: String,
+    vertices: PyReadonlyArray2<'py, f64>,
+    tets: PyReadonlyArray2<'py, i64>,
+    material: PyRef<'py, Material>,
+    velocity: [f64; 3],
+    angular_velocity: [f64; 3],
+    pinned: Vec<usize>,
+    collide: bool,
+    friction: Option<f64>,
+    restitution: Option<f64>,
+    impact: String,
+}
+
+/// Everything a model is built from (`gelatina.specs.ModelSpec`).
+#[derive(FromPyObject)]
+pub struct ModelSpec<'py> {
+    bodies: Vec<BodySpec<'py>>,
+    gravity: [f64; 3],
+    mass: String,
+    mass_solver: String,
+    collision: (f64, f64, f64),
+    prescriptions: Vec<PrescriptionSpec>,
+    constraints: Vec<Bound<'py, PyAny>>,
+    stabilization: StabilizationSpec,
+    drag: DragSpec,
+    point_forces: Vec<PointForceSpec>,
+    impulses: Vec<ImpulseSpec>,
+    springs: Vec<SpringSpec>,
+    callbacks: Vec<Py<PyAny>>,
+    planes: Vec<PlaneColliderSpec>,
+    obstacles: Vec<ObstacleSpec<'py>>,
+    no_collisions: Vec<(usize, usize)>,
+}
+
+/// Adds one constraint spec (a JointSpec, AttachSpec, PlaneSpec, LineSpec or DistanceSpec, told
+/// apart by its `KIND`).
+fn add_constraint(builder: &mut ModelBuilder, spec: &Bound<'_, PyAny>) -> PyResult<()> {
+    let kind: String = spec.getattr("KIND").and_then(|k| k.extract()).map_err(|_| {
+        GelatinaError::new_err(format!("a constraint must be a gelatina.specs constraint spec; got {}", spec.get_type().name().map(|n| n.to_string()).unwrap_or_default()))
+    })?;
+    let add = |builder: &mut ModelBuilder, name: String, kind: ConstraintKind, compliance: f64| {
+        builder.add_constraint(Constraint { name, kind, compliance }).map(|_| ()).map_err(to_py)
+    };
+    match kind.as_str() {
+        "joint" => {
+            let s: JointSpec = spec.extract()?;
+            add(builder, s.name, ConstraintKind::Joint { a: s.a, b: s.b }, s.compliance)
+        }
+        "attach" => {
+            let s: AttachSpec = spec.extract()?;
+            add(builder, s.name, ConstraintKind::Attach { vertex: s.vertex, host: s.host, weights: s.weights }, s.compliance)
+        }
+        "plane" => {
+            let s: PlaneSpec = spec.extract()?;
+            let plane = ConstraintKind::plane(s.vertex, Vec3::from(s.point), Vec3::from(s.normal)).ok_or_else(|| {
+                GelatinaError::new_err(format!("constraint '{}': the normal {:?} must be a non-zero vector", s.name, s.normal))
+            })?;
+            add(builder, s.name, plane, s.compliance)
+        }
+        "line" => {
+            let s: LineSpec = spec.extract()?;
+            builder.add_line(&s.name, s.vertex, Vec3::from(s.point), Vec3::from(s.direction), s.compliance).map_err(to_py)?;
+            Ok(())
+        }
+        "distance" => {
+            let s: JointSpec = spec.extract()?;
+            builder.add_distance(&s.name, s.a, s.b, s.compliance).map_err(to_py)?;
+            Ok(())
+        }
+        other => Err(GelatinaError::new_err(format!("unknown constraint kind '{other}'; use joint, attach, plane, line or distance"))),
+    }
+}
+
+fn motion(p: &PrescriptionSpec) -> PyResult<Motion> {
+    let translation = keyframes(&p.translation, &p.interpolation, &p.name)?;
+    let Some(r) = &p.rotation else { return Ok(Motion::Displacement(translation)) };
+    let axis = Vec3::from(r.axis);
+    if !(axis.norm().is_finite() && axis.norm() > 0.0) {
+        return Err(GelatinaError::new_err(format!("{}: the rotation axis must be a non-zero vector", p.name)));
+    }
+    let keys: Keys = r.angles.iter().map(|(t, a)| (*t, [*a, 0.0, 0.0])).collect();
+    Ok(Motion::Rigid { pivot: Vec3::from(r.pivot), axis: Unit::new_normalize(axis), angle: keyframes(&keys, &p.interpolation, &p.name)?, translation })
+}
+
+impl ModelSpec<'_> {
+    /// The builder of this spec, and the model's Python force callbacks (so that their errors can
+    /// be raised).
+    pub fn builder(&self, py: Python<'_>) -> PyResult<(ModelBuilder, Vec<Arc<PyForceCallback>>)> {
+        let mut b = ModelBuilder::new(self.gravity);
+        let (thickness_relative, contact_gap_relative, capture_depth_relative) = self.collision;
+        b.collision_parameters(CollisionParameters { thickness_relative, contact_gap_relative, capture_depth_relative }).map_err(to_py)?;
+        b.mass_kind(vocabulary::parse("mass", &self.mass, &vocabulary::MASS_KINDS).map_err(to_py)?);
+        b.mass_solve(vocabulary::parse("mass_solver", &self.mass_solver, &vocabulary::MASS_SOLVERS).map_err(to_py)?);
+        for spec in &self.bodies {
+            let raw = mesh_from_arrays(&spec.vertices, &spec.tets)?;
+            let mesh = gelatina::TetMesh::new(raw.vertex_x, raw.tet_vertices)
+                .map_err(|source| to_py(gelatina::GelatinaError::Mesh { body: Some(spec.name.clone()), source }))?;
+            let body = b.add_body(&spec.name, mesh, spec.material.inner).map_err(to_py)?;
+            b.set_initial_motion(body, spec.velocity, spec.angular_velocity).map_err(to_py)?;
+            if !spec.pinned.is_empty() {
+                b.pin(body, &spec.pinned).map_err(to_py)?;
+            }
+        }
+        for p in &self.planes {
+            b.add_plane(p.point, p.normal, ContactMaterial::from(p.material)).map_err(to_py)?;
+        }
+        for o in &self.obstacles {
+            let (v, f) = (o.vertices.as_array(), o.faces.as_array());
+            if v.ncols() != 3 || f.ncols() != 3 {
+                return Err(GelatinaError::new_err("an obstacle needs vertices of shape (n, 3) and triangles of shape (m, 3)"));
+            }
+            let vertices: Vec<Vec3> = v.rows().into_iter().map(|r| Vec3::new(r[0], r[1], r[2])).collect();
+            let mut faces = Vec::with_capacity(f.nrows());
+            for (k, r) in f.rows().into_iter().enumerate() {
+                if r.iter().any(|&i| i < 0) {
+                    return Err(GelatinaError::new_err(format!("obstacle triangle {k} has a negative vertex index")));
+                }
+                faces.push([r[0] as usize, r[1] as usize, r[2] as usize]);
+            }
+            b.add_obstacle(vertices, faces, ContactMaterial::from(o.material)).map_err(to_py)?;
+        }
+        for (body, spec) in self.bodies.iter().enumerate() {
+            let impact = vocabulary::parse("impact", &spec.impact, &vocabulary::IMPACTS).map_err(to_py)?;
+            b.set_contact(body, spec.collide, BodyContact { friction: spec.friction, restitution: spec.restitution, impact }).map_err(to_py)?;
+        }
+        for &(x, y) in &self.no_collisions {
+            b.disable_collision(x, y).map_err(to_py)?;
+        }
+        for p in &self.prescriptions {
+            b.prescribe(p.vertices.clone(), motion(p)?).map_err(to_py)?;
+        }
+        for c in &self.constraints {
+            add_constraint(&mut b, c)?;
+        }
+        let d = &self.drag;
+        b.drag(Drag { linear: d.linear, quadratic: d.quadratic, medium_density: d.medium_density, wind: Vec3::from(d.wind) }).map_err(to_py)?;
+        for (k, f) in self.point_forces.iter().enumerate() {
+            b.add_point_force(f.vertices.clone(), keyframes(&f.force, &f.interpolation, &format!("force {k}"))?).map_err(to_py)?;
+        }
+        for i in &self.impulses {
+            b.add_impulse(i.vertices.clone(), Vec3::from(i.impulse), i.time).map_err(to_py)?;
+        }
+        for (k, s) in self.springs.iter().enumerate() {
+            let anchor = keyframes(&s.anchor, &s.interpolation, &format!("spring {k}"))?;
+            b.add_spring(Spring { vertex: s.vertex, anchor, stiffness: s.stiffness, damping: s.damping }).map_err(to_py)?;
+        }
+        let s = &self.stabilization;
+        b.baumgarte(Baumgarte { frequency: s.frequency, damping_ratio: s.damping_ratio }).map_err(to_py)?;
+        let n = b.vertex_count();
+        let mut callbacks = Vec::new();
+        for func in &self.callbacks {
+            let cb = Arc::new(PyForceCallback { func: func.clone_ref(py), vertex_count: n, error: Mutex::new(None) });
+            b.add_callback(cb.clone());
+            callbacks.push(cb);
+        }
+        Ok((b, callbacks))
+    }
+}
