@@ -9,10 +9,10 @@ use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
-use crate::errors::{to_py, GelatinaError};
 use crate::callback::PyForceCallback;
-use crate::specs::ModelSpec;
+use crate::errors::{to_py, GelatinaError};
 use crate::mesh::{index_array, vec3_array};
+use crate::specs::ModelSpec;
 
 /// A built, read-only model.
 #[pyclass(module = "gelatina._core", frozen)]

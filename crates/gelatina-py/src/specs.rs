@@ -12,8 +12,8 @@ use nalgebra::Unit;
 use numpy::PyReadonlyArray2;
 use pyo3::prelude::*;
 
-use crate::errors::{to_py, GelatinaError};
 use crate::callback::PyForceCallback;
+use crate::errors::{to_py, GelatinaError};
 use crate::material::Material;
 use crate::mesh::mesh_from_arrays;
 
@@ -181,7 +181,10 @@ pub struct ModelSpec<'py> {
 /// apart by its `KIND`).
 fn add_constraint(builder: &mut ModelBuilder, spec: &Bound<'_, PyAny>) -> PyResult<()> {
     let kind: String = spec.getattr("KIND").and_then(|k| k.extract()).map_err(|_| {
-        GelatinaError::new_err(format!("a constraint must be a gelatina.specs constraint spec; got {}", spec.get_type().name().map(|n| n.to_string()).unwrap_or_default()))
+        GelatinaError::new_err(format!(
+            "a constraint must be a gelatina.specs constraint spec; got {}",
+            spec.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+        ))
     })?;
     let add = |builder: &mut ModelBuilder, name: String, kind: ConstraintKind, compliance: f64| {
         builder.add_constraint(Constraint { name, kind, compliance }).map(|_| ()).map_err(to_py)
@@ -224,7 +227,12 @@ fn motion(p: &PrescriptionSpec) -> PyResult<Motion> {
         return Err(GelatinaError::new_err(format!("{}: the rotation axis must be a non-zero vector", p.name)));
     }
     let keys: Keys = r.angles.iter().map(|(t, a)| (*t, [*a, 0.0, 0.0])).collect();
-    Ok(Motion::Rigid { pivot: Vec3::from(r.pivot), axis: Unit::new_normalize(axis), angle: keyframes(&keys, &p.interpolation, &p.name)?, translation })
+    Ok(Motion::Rigid {
+        pivot: Vec3::from(r.pivot),
+        axis: Unit::new_normalize(axis),
+        angle: keyframes(&keys, &p.interpolation, &p.name)?,
+        translation,
+    })
 }
 
 impl ModelSpec<'_> {
@@ -266,7 +274,8 @@ impl ModelSpec<'_> {
         }
         for (body, spec) in self.bodies.iter().enumerate() {
             let impact = vocabulary::parse("impact", &spec.impact, &vocabulary::IMPACTS).map_err(to_py)?;
-            b.set_contact(body, spec.collide, BodyContact { friction: spec.friction, restitution: spec.restitution, impact }).map_err(to_py)?;
+            b.set_contact(body, spec.collide, BodyContact { friction: spec.friction, restitution: spec.restitution, impact })
+                .map_err(to_py)?;
         }
         for &(x, y) in &self.no_collisions {
             b.disable_collision(x, y).map_err(to_py)?;
@@ -278,7 +287,8 @@ impl ModelSpec<'_> {
             add_constraint(&mut b, c)?;
         }
         let d = &self.drag;
-        b.drag(Drag { linear: d.linear, quadratic: d.quadratic, medium_density: d.medium_density, wind: Vec3::from(d.wind) }).map_err(to_py)?;
+        b.drag(Drag { linear: d.linear, quadratic: d.quadratic, medium_density: d.medium_density, wind: Vec3::from(d.wind) })
+            .map_err(to_py)?;
         for (k, f) in self.point_forces.iter().enumerate() {
             b.add_point_force(f.vertices.clone(), keyframes(&f.force, &f.interpolation, &format!("force {k}"))?).map_err(to_py)?;
         }
