@@ -4,10 +4,10 @@
 use std::sync::{Arc, Mutex};
 
 use gelatina::collision::{BodyContact, ContactMaterial};
-use gelatina::constraint::{Baumgarte, Constraint, ConstraintKind, Keyframes, Motion};
-use gelatina::force::{Drag, Spring};
+use gelatina::constraint::{Baumgarte, Keyframes, Motion};
+use gelatina::force::Drag;
 use gelatina::model::CollisionParameters;
-use gelatina::{vocabulary, ModelBuilder, Vec3};
+use gelatina::{vocabulary, BodyId, ModelBuilder, Vec3, VertexId};
 use nalgebra::Unit;
 use numpy::PyReadonlyArray2;
 use pyo3::prelude::*;
@@ -186,37 +186,37 @@ fn add_constraint(builder: &mut ModelBuilder, spec: &Bound<'_, PyAny>) -> PyResu
             spec.get_type().name().map(|n| n.to_string()).unwrap_or_default()
         ))
     })?;
-    let add = |builder: &mut ModelBuilder, name: String, kind: ConstraintKind, compliance: f64| {
-        builder.add_constraint(Constraint { name, kind, compliance }).map(|_| ()).map_err(to_py)
-    };
-    match kind.as_str() {
+    let added = match kind.as_str() {
         "joint" => {
             let s: JointSpec = spec.extract()?;
-            add(builder, s.name, ConstraintKind::Joint { a: s.a, b: s.b }, s.compliance)
+            builder.add_joint(&s.name, VertexId(s.a), VertexId(s.b), s.compliance)
         }
         "attach" => {
             let s: AttachSpec = spec.extract()?;
-            add(builder, s.name, ConstraintKind::Attach { vertex: s.vertex, host: s.host, weights: s.weights }, s.compliance)
+            builder.add_attachment(&s.name, VertexId(s.vertex), s.host.map(VertexId), s.weights, s.compliance)
         }
         "plane" => {
             let s: PlaneSpec = spec.extract()?;
-            let plane = ConstraintKind::plane(s.vertex, Vec3::from(s.point), Vec3::from(s.normal)).ok_or_else(|| {
-                GelatinaError::new_err(format!("constraint '{}': the normal {:?} must be a non-zero vector", s.name, s.normal))
-            })?;
-            add(builder, s.name, plane, s.compliance)
+            builder.add_plane_constraint(&s.name, VertexId(s.vertex), Vec3::from(s.point), Vec3::from(s.normal), s.compliance)
         }
         "line" => {
             let s: LineSpec = spec.extract()?;
-            builder.add_line(&s.name, s.vertex, Vec3::from(s.point), Vec3::from(s.direction), s.compliance).map_err(to_py)?;
-            Ok(())
+            builder.add_line(&s.name, VertexId(s.vertex), Vec3::from(s.point), Vec3::from(s.direction), s.compliance)
         }
         "distance" => {
             let s: JointSpec = spec.extract()?;
-            builder.add_distance(&s.name, s.a, s.b, s.compliance).map_err(to_py)?;
-            Ok(())
+            builder.add_distance(&s.name, VertexId(s.a), VertexId(s.b), s.compliance)
         }
-        other => Err(GelatinaError::new_err(format!("unknown constraint kind '{other}'; use joint, attach, plane, line or distance"))),
-    }
+        other => {
+            return Err(GelatinaError::new_err(format!("unknown constraint kind '{other}'; use joint, attach, plane, line or distance")))
+        }
+    };
+    added.map(|_| ()).map_err(to_py)
+}
+
+/// Global vertex indices from Python as typed ids (the builder checks that they exist).
+fn ids(vertices: &[usize]) -> Vec<VertexId> {
+    vertices.iter().copied().map(VertexId).collect()
 }
 
 fn motion(p: &PrescriptionSpec) -> PyResult<Motion> {
@@ -274,14 +274,14 @@ impl ModelSpec<'_> {
         }
         for (body, spec) in self.bodies.iter().enumerate() {
             let impact = vocabulary::parse("impact", &spec.impact, &vocabulary::IMPACTS).map_err(to_py)?;
-            b.set_contact(body, spec.collide, BodyContact { friction: spec.friction, restitution: spec.restitution, impact })
+            b.set_contact(BodyId(body), spec.collide, BodyContact { friction: spec.friction, restitution: spec.restitution, impact })
                 .map_err(to_py)?;
         }
         for &(x, y) in &self.no_collisions {
-            b.disable_collision(x, y).map_err(to_py)?;
+            b.disable_collision(BodyId(x), BodyId(y)).map_err(to_py)?;
         }
         for p in &self.prescriptions {
-            b.prescribe(p.vertices.clone(), motion(p)?).map_err(to_py)?;
+            b.prescribe(&ids(&p.vertices), motion(p)?).map_err(to_py)?;
         }
         for c in &self.constraints {
             add_constraint(&mut b, c)?;
@@ -290,14 +290,14 @@ impl ModelSpec<'_> {
         b.drag(Drag { linear: d.linear, quadratic: d.quadratic, medium_density: d.medium_density, wind: Vec3::from(d.wind) })
             .map_err(to_py)?;
         for (k, f) in self.point_forces.iter().enumerate() {
-            b.add_point_force(f.vertices.clone(), keyframes(&f.force, &f.interpolation, &format!("force {k}"))?).map_err(to_py)?;
+            b.add_point_force(&ids(&f.vertices), keyframes(&f.force, &f.interpolation, &format!("force {k}"))?).map_err(to_py)?;
         }
         for i in &self.impulses {
-            b.add_impulse(i.vertices.clone(), Vec3::from(i.impulse), i.time).map_err(to_py)?;
+            b.add_impulse(&ids(&i.vertices), Vec3::from(i.impulse), i.time).map_err(to_py)?;
         }
         for (k, s) in self.springs.iter().enumerate() {
             let anchor = keyframes(&s.anchor, &s.interpolation, &format!("spring {k}"))?;
-            b.add_spring(Spring { vertex: s.vertex, anchor, stiffness: s.stiffness, damping: s.damping }).map_err(to_py)?;
+            b.add_spring(VertexId(s.vertex), anchor, s.stiffness, s.damping).map_err(to_py)?;
         }
         let s = &self.stabilization;
         b.baumgarte(Baumgarte { frequency: s.frequency, damping_ratio: s.damping_ratio }).map_err(to_py)?;

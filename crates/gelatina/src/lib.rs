@@ -41,7 +41,7 @@ pub use error::{GelatinaError, MeshError};
 pub use integrator::{IntegratorKind, Tolerances};
 pub use material::Material;
 pub use mesh::TetMesh;
-pub use model::{Model, ModelBuilder};
+pub use model::{BodyId, Model, ModelBuilder, VertexId};
 pub use run_settings::RunSettings;
 pub use simulator::{EnergyAudit, FrameConstraints, Simulator, StepStats};
 pub use state::State;

@@ -10,10 +10,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use gelatina::constraint::{Constraint, ConstraintKind, Interpolation, Keyframes, Motion};
-use gelatina::force::{Drag, Spring};
+use gelatina::force::Drag;
 use gelatina::mass::MassSolveMethod;
 use gelatina::mesh::{box_grid, BoxParams};
-use gelatina::{IntegratorKind, ModelBuilder, Simulator, Tolerances, Vec3};
+use gelatina::{IntegratorKind, ModelBuilder, Simulator, Tolerances, Vec3, VertexId};
 
 /// Counts every allocation of the test process.
 struct Counting;
@@ -68,7 +68,7 @@ fn stepping_allocates_nothing() {
     let x = mesh.vertex_x.clone();
     let body = b.add_body("box", mesh, common::torus_material()).unwrap();
     let keys = [(0.0, Vec3::zeros()), (0.02, Vec3::new(0.0, 0.0, 0.01)), (0.04, Vec3::zeros())];
-    b.prescribe(vec![0], Motion::Displacement(Keyframes::new(&keys, Interpolation::Linear, "path").unwrap())).unwrap();
+    b.prescribe(&[VertexId(0)], Motion::Displacement(Keyframes::new(&keys, Interpolation::Linear, "path").unwrap())).unwrap();
     b.add_constraint(Constraint {
         name: "rod".into(),
         kind: ConstraintKind::Distance { a: 1, b: 5, length: (x[1] - x[5]).norm() },
@@ -88,14 +88,8 @@ fn stepping_allocates_nothing() {
     })
     .unwrap();
     b.drag(Drag { linear: 0.5, quadratic: 1.0, medium_density: 1.2, wind: Vec3::new(1.0, 0.0, 0.0) }).unwrap();
-    b.add_spring(Spring {
-        vertex: 4,
-        anchor: Keyframes::new(&keys, Interpolation::Smooth, "anchor").unwrap(),
-        stiffness: 10.0,
-        damping: 0.1,
-    })
-    .unwrap();
-    b.add_impulse(vec![6], Vec3::new(0.0, 0.01, 0.0), 0.03).unwrap();
+    b.add_spring(VertexId(4), Keyframes::new(&keys, Interpolation::Smooth, "anchor").unwrap(), 10.0, 0.1).unwrap();
+    b.add_impulse(&[VertexId(6)], Vec3::new(0.0, 0.01, 0.0), 0.03).unwrap();
     let _ = body;
     let model = Arc::new(b.finalize().unwrap());
     assert_eq!(allocations_while_stepping(model, IntegratorKind::Rkf45), 0, "constraints and external forces");

@@ -5,6 +5,7 @@
 use std::sync::Arc;
 
 use super::collision_setup::CollisionParameters;
+use super::ids::{indices, BodyId, VertexId};
 use super::validation::{check_constraint, check_material};
 use super::Body;
 use crate::collision::{BodyContact, ContactMaterial, Obstacle, PlaneCollider};
@@ -74,8 +75,8 @@ impl ModelBuilder {
         self.bodies.last().map_or(0, |(b, _, _)| b.vertex_start + b.vertex_count)
     }
 
-    /// Adds a body with its mesh already in place (world coordinates); returns its index.
-    pub fn add_body(&mut self, name: &str, mesh: TetMesh, material: Material) -> Result<usize> {
+    /// Adds a body with its mesh already in place (world coordinates); returns its id.
+    pub fn add_body(&mut self, name: &str, mesh: TetMesh, material: Material) -> Result<BodyId> {
         if self.bodies.iter().any(|(b, _, _)| b.name == name) {
             return Err(GelatinaError::Model(format!("a body named '{name}' already exists; body names must be unique")));
         }
@@ -96,12 +97,12 @@ impl ModelBuilder {
             contact: BodyContact::default(),
         };
         self.bodies.push((body, mesh, material));
-        Ok(self.bodies.len() - 1)
+        Ok(BodyId(self.bodies.len() - 1))
     }
 
     /// Sets a body's initial linear velocity [m/s] and angular velocity about its centre of mass
     /// [rad/s].
-    pub fn set_initial_motion(&mut self, body: usize, velocity: [f64; 3], angular_velocity: [f64; 3]) -> Result<()> {
+    pub fn set_initial_motion(&mut self, body: BodyId, velocity: [f64; 3], angular_velocity: [f64; 3]) -> Result<()> {
         let b = self.body_mut(body)?;
         for (name, value) in [("velocity", velocity), ("angular_velocity", angular_velocity)] {
             if value.iter().any(|c| !c.is_finite()) {
@@ -113,40 +114,40 @@ impl ModelBuilder {
         Ok(())
     }
 
-    fn body_mut(&mut self, body: usize) -> Result<&mut Body> {
+    fn body_mut(&mut self, body: BodyId) -> Result<&mut Body> {
         let count = self.bodies.len();
-        self.bodies.get_mut(body).map(|(b, _, _)| b).ok_or_else(|| no_body(body, count))
+        self.bodies.get_mut(body.0).map(|(b, _, _)| b).ok_or_else(|| no_body(body, count))
     }
 
     /// Pins the given vertices of `body` (indices local to the body).
-    pub fn pin(&mut self, body: usize, vertices: &[usize]) -> Result<()> {
+    pub fn pin(&mut self, body: BodyId, vertices: &[usize]) -> Result<()> {
         let globals = vertices.iter().map(|&v| self.global_vertex(body, v)).collect::<Result<Vec<_>>>()?;
-        self.pinned.extend(globals);
+        self.pinned.extend(indices(&globals));
         Ok(())
     }
 
     /// The global index of vertex `vertex` of `body`; the error names both.
-    pub fn global_vertex(&self, body: usize, vertex: usize) -> Result<usize> {
-        let (b, _, _) = self.bodies.get(body).ok_or_else(|| no_body(body, self.bodies.len()))?;
+    pub fn global_vertex(&self, body: BodyId, vertex: usize) -> Result<VertexId> {
+        let (b, _, _) = self.bodies.get(body.0).ok_or_else(|| no_body(body, self.bodies.len()))?;
         if vertex >= b.vertex_count {
             return Err(GelatinaError::Model(format!(
                 "body '{}' has {} vertices (valid indices 0..{}); there is no vertex {vertex}",
                 b.name, b.vertex_count, b.vertex_count
             )));
         }
-        Ok(b.vertex_start + vertex)
+        Ok(VertexId(b.vertex_start + vertex))
     }
 
     /// The global vertex indices of tet `tet` of `body`.
-    pub fn global_tet(&self, body: usize, tet: usize) -> Result<[usize; 4]> {
-        let (b, mesh, _) = self.bodies.get(body).ok_or_else(|| no_body(body, self.bodies.len()))?;
+    pub fn global_tet(&self, body: BodyId, tet: usize) -> Result<[VertexId; 4]> {
+        let (b, mesh, _) = self.bodies.get(body.0).ok_or_else(|| no_body(body, self.bodies.len()))?;
         let t = mesh.tet_vertices.get(tet).ok_or_else(|| {
             GelatinaError::Model(format!(
                 "body '{}' has {} tets (valid indices 0..{}); there is no tet {tet}",
                 b.name, b.tet_count, b.tet_count
             ))
         })?;
-        Ok(t.map(|i| i + b.vertex_start))
+        Ok(t.map(|i| VertexId(i + b.vertex_start)))
     }
 
     /// The name of the body owning global vertex `vertex`, and its local index.
@@ -171,7 +172,8 @@ impl ModelBuilder {
     }
 
     /// Makes the given global vertices follow `motion`.
-    pub fn prescribe(&mut self, vertices: Vec<usize>, motion: Motion) -> Result<&mut Self> {
+    pub fn prescribe(&mut self, vertices: &[VertexId], motion: Motion) -> Result<&mut Self> {
+        let vertices = indices(vertices);
         self.check_vertices(&vertices, &format!("prescription {}", self.prescriptions.len()))?;
         self.prescriptions.push(Prescription { vertices, motion });
         Ok(self)
@@ -195,10 +197,39 @@ impl ModelBuilder {
         Ok(self)
     }
 
+    /// Adds a ball joint: `a` and `b` coincide (compliance [m/N] > 0: a stiff spring).
+    pub fn add_joint(&mut self, name: &str, a: VertexId, b: VertexId, compliance: f64) -> Result<&mut Self> {
+        self.add_constraint(Constraint { name: name.to_owned(), kind: ConstraintKind::Joint { a: a.0, b: b.0 }, compliance })
+    }
+
+    /// Holds `vertex` at barycentric `weights` (summing to 1) of the tet with corners `host`.
+    pub fn add_attachment(
+        &mut self,
+        name: &str,
+        vertex: VertexId,
+        host: [VertexId; 4],
+        weights: [f64; 4],
+        compliance: f64,
+    ) -> Result<&mut Self> {
+        let kind = ConstraintKind::Attach { vertex: vertex.0, host: host.map(|v| v.0), weights };
+        self.add_constraint(Constraint { name: name.to_owned(), kind, compliance })
+    }
+
+    /// Keeps `vertex` on the plane through `point` [m] with normal `normal` (any non-zero length).
+    pub fn add_plane_constraint(&mut self, name: &str, vertex: VertexId, point: Vec3, normal: Vec3, compliance: f64) -> Result<&mut Self> {
+        let kind = ConstraintKind::plane(vertex.0, point, normal).ok_or_else(|| {
+            GelatinaError::Model(format!(
+                "constraint '{name}': the plane's normal {:?} must be a finite non-zero vector",
+                normal.as_slice()
+            ))
+        })?;
+        self.add_constraint(Constraint { name: name.to_owned(), kind, compliance })
+    }
+
     /// Adds a constraint that keeps global vertex `vertex` on the line through `point` [m] along
     /// `direction` (any non-zero length).
-    pub fn add_line(&mut self, name: &str, vertex: usize, point: Vec3, direction: Vec3, compliance: f64) -> Result<&mut Self> {
-        let kind = ConstraintKind::line(vertex, point, direction).ok_or_else(|| {
+    pub fn add_line(&mut self, name: &str, vertex: VertexId, point: Vec3, direction: Vec3, compliance: f64) -> Result<&mut Self> {
+        let kind = ConstraintKind::line(vertex.0, point, direction).ok_or_else(|| {
             GelatinaError::Model(format!(
                 "constraint '{name}': the line's direction {:?} must be a finite non-zero vector",
                 direction.as_slice()
@@ -208,7 +239,8 @@ impl ModelBuilder {
     }
 
     /// Adds a constraint that keeps global vertices `a` and `b` at their rest distance.
-    pub fn add_distance(&mut self, name: &str, a: usize, b: usize, compliance: f64) -> Result<&mut Self> {
+    pub fn add_distance(&mut self, name: &str, a: VertexId, b: VertexId, compliance: f64) -> Result<&mut Self> {
+        let (a, b) = (a.0, b.0);
         self.check_vertices(&[a, b], &format!("constraint '{name}'"))?;
         let (xa, xb) = (self.rest_position(a), self.rest_position(b));
         let kind = ConstraintKind::Distance { a, b, length: (xa - xb).norm() };
@@ -252,16 +284,16 @@ impl ModelBuilder {
     }
 
     /// Switches collisions off between bodies a and b (a = b: the body's self-collision).
-    pub fn disable_collision(&mut self, a: usize, b: usize) -> Result<()> {
+    pub fn disable_collision(&mut self, a: BodyId, b: BodyId) -> Result<()> {
         self.body_mut(a)?;
         self.body_mut(b)?;
-        self.no_collision.push((a.min(b), a.max(b)));
+        self.no_collision.push((a.0.min(b.0), a.0.max(b.0)));
         Ok(())
     }
 
     /// Sets whether a body collides at all (with colliders, other bodies and itself) and its
     /// own contact coefficients.
-    pub fn set_contact(&mut self, body: usize, collides: bool, contact: BodyContact) -> Result<()> {
+    pub fn set_contact(&mut self, body: BodyId, collides: bool, contact: BodyContact) -> Result<()> {
         let b = self.body_mut(body)?;
         let probe = ContactMaterial {
             static_friction: contact.friction.unwrap_or(0.0),
@@ -301,14 +333,16 @@ impl ModelBuilder {
     }
 
     /// Adds a (constant or keyframed) force on each of the given global vertices.
-    pub fn add_point_force(&mut self, vertices: Vec<usize>, force: Keyframes) -> Result<&mut Self> {
+    pub fn add_point_force(&mut self, vertices: &[VertexId], force: Keyframes) -> Result<&mut Self> {
+        let vertices = indices(vertices);
         self.check_vertices(&vertices, &format!("force {}", self.loads.point_forces.len()))?;
         self.loads.point_forces.push(PointForce { vertices, force });
         Ok(self)
     }
 
     /// Adds an impulse [N·s] on each of the given global vertices at `time` [s].
-    pub fn add_impulse(&mut self, vertices: Vec<usize>, impulse: Vec3, time: f64) -> Result<&mut Self> {
+    pub fn add_impulse(&mut self, vertices: &[VertexId], impulse: Vec3, time: f64) -> Result<&mut Self> {
+        let vertices = indices(vertices);
         let k = self.loads.impulses.len();
         self.check_vertices(&vertices, &format!("impulse {k}"))?;
         if !time.is_finite() || time < 0.0 || impulse.iter().any(|c| !c.is_finite()) {
@@ -321,8 +355,9 @@ impl ModelBuilder {
         Ok(self)
     }
 
-    /// Adds a spring from a global vertex to a (possibly moving) anchor.
-    pub fn add_spring(&mut self, spring: Spring) -> Result<&mut Self> {
+    /// Adds a spring [N/m] with damper [N·s/m] from `vertex` to a (possibly moving) anchor [m].
+    pub fn add_spring(&mut self, vertex: VertexId, anchor: Keyframes, stiffness: f64, damping: f64) -> Result<&mut Self> {
+        let spring = Spring { vertex: vertex.0, anchor, stiffness, damping };
         let k = self.loads.springs.len();
         self.check_vertices(&[spring.vertex], &format!("spring {k}"))?;
         if !(spring.stiffness.is_finite() && spring.stiffness >= 0.0 && spring.damping.is_finite() && spring.damping >= 0.0) {
@@ -342,6 +377,6 @@ impl ModelBuilder {
     }
 }
 
-fn no_body(body: usize, count: usize) -> GelatinaError {
-    GelatinaError::Model(format!("there is no body {body}; the model has {count} bodies"))
+fn no_body(body: BodyId, count: usize) -> GelatinaError {
+    GelatinaError::Model(format!("there is no body {}; the model has {count} bodies", body.0))
 }

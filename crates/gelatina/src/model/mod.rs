@@ -13,11 +13,13 @@ mod assembly;
 mod builder;
 mod collision_setup;
 mod holds;
+mod ids;
 mod validation;
 
 pub use builder::ModelBuilder;
 pub use collision_setup::{CollisionParameters, CAPTURE_DEPTH_RELATIVE, CONTACT_GAP_RELATIVE, THICKNESS_RELATIVE};
 pub use holds::Holds;
+pub use ids::{BodyId, VertexId};
 
 use crate::collision::{BodyContact, CollisionModel};
 use crate::constraint::ConstraintSet;

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use gelatina::collision::{intersecting_triangles, ContactMaterial};
 use gelatina::constraint::{Interpolation, Keyframes, Motion};
 use gelatina::mesh::{box_grid, BoxParams, TetsPerCube};
-use gelatina::{IntegratorKind, Material, Model, ModelBuilder, Simulator, Tolerances, Vec3};
+use gelatina::{IntegratorKind, Material, Model, ModelBuilder, Simulator, Tolerances, Vec3, VertexId};
 
 const G: f64 = 9.81;
 
@@ -118,12 +118,12 @@ fn a_stack_on_the_floor_never_interpenetrates_and_comes_to_rest() {
 #[test]
 fn bodies_that_start_intersecting_are_reported_by_name() {
     let mut b = ModelBuilder::new([0.0, 0.0, -G]);
-    b.add_body("first", block([0.2; 3], [1, 1, 1], Vec3::zeros()), material(0.0)).unwrap();
-    b.add_body("second", block([0.2; 3], [1, 1, 1], Vec3::new(0.1, 0.05, 0.02)), material(0.0)).unwrap();
+    let first = b.add_body("first", block([0.2; 3], [1, 1, 1], Vec3::zeros()), material(0.0)).unwrap();
+    let second = b.add_body("second", block([0.2; 3], [1, 1, 1], Vec3::new(0.1, 0.05, 0.02)), material(0.0)).unwrap();
     let err = b.clone().finalize().unwrap_err().to_string();
     assert!(err.contains("'first'") && err.contains("'second'") && err.contains("triangle"), "{err}");
     // With their collisions switched off the same scene builds.
-    b.disable_collision(0, 1).unwrap();
+    b.disable_collision(first, second).unwrap();
     assert!(b.finalize().is_ok());
 }
 
@@ -171,11 +171,11 @@ fn a_prescribed_plate_lifting_a_cube_closes_the_energy_audit() {
     let mut b = ModelBuilder::new([0.0, 0.0, -G]);
     let plate = b.add_body("plate", block([0.4, 0.4, 0.05], [2, 2, 1], Vec3::new(0.0, 0.0, -0.025)), material(50.0)).unwrap();
     b.add_body("cube", block([0.1; 3], [1, 1, 1], Vec3::new(0.0, 0.0, 0.051)), material(50.0)).unwrap();
-    let plate_vertices: Vec<usize> = (0..18).map(|i| b.global_vertex(plate, i).unwrap()).collect();
+    let plate_vertices: Vec<VertexId> = (0..18).map(|i| b.global_vertex(plate, i).unwrap()).collect();
     let lift =
         Keyframes::new(&[(0.0, Vec3::zeros()), (0.6, Vec3::zeros()), (1.2, Vec3::new(0.0, 0.0, 0.05))], Interpolation::Smooth, "lift")
             .unwrap();
-    b.prescribe(plate_vertices, Motion::Displacement(lift)).unwrap();
+    b.prescribe(&plate_vertices, Motion::Displacement(lift)).unwrap();
     let model = Arc::new(b.finalize().unwrap());
     let mut sim = Simulator::new(model.clone(), IntegratorKind::Rkf45, Tolerances { rtol: 1e-6, ..Default::default() }).unwrap();
     let start = sim.audit().total;

@@ -3,8 +3,8 @@
 
 use gelatina::collision::ContactMaterial;
 use gelatina::constraint::{Baumgarte, Constraint, ConstraintKind, Keyframes, Motion};
-use gelatina::force::{Drag, Spring};
-use gelatina::{ModelBuilder, Vec3};
+use gelatina::force::Drag;
+use gelatina::{BodyId, ModelBuilder, Vec3, VertexId};
 
 use crate::common::{small_box, torus_material};
 
@@ -23,9 +23,10 @@ const BAD: usize = 999;
 
 #[test]
 fn prescribe_rejects_a_vertex_that_does_not_exist() {
-    let e = message(builder().prescribe(vec![0, BAD], Motion::Displacement(Keyframes::constant(Vec3::zeros()))).unwrap_err());
+    let e =
+        message(builder().prescribe(&[VertexId(0), VertexId(BAD)], Motion::Displacement(Keyframes::constant(Vec3::zeros()))).unwrap_err());
     assert!(e.contains("prescription 0") && e.contains("no vertex 999") && e.contains("0..12"), "{e}");
-    let e = message(builder().prescribe(vec![], Motion::Displacement(Keyframes::constant(Vec3::zeros()))).unwrap_err());
+    let e = message(builder().prescribe(&[], Motion::Displacement(Keyframes::constant(Vec3::zeros()))).unwrap_err());
     assert!(e.contains("has no vertices"), "{e}");
 }
 
@@ -38,9 +39,9 @@ fn add_constraint_rejects_a_vertex_that_does_not_exist_and_a_duplicate_name() {
     b.add_constraint(joint("joint 1", 0, 1)).unwrap();
     let e = message(b.add_constraint(joint("joint 1", 2, 3)).unwrap_err());
     assert!(e.contains("constraint 1 (joint)") && e.contains("constraint 0 (joint)") && e.contains("'joint 1'"), "{e}");
-    let e = message(b.add_distance("rod", 0, BAD, 0.0).unwrap_err());
+    let e = message(b.add_distance("rod", VertexId(0), VertexId(BAD), 0.0).unwrap_err());
     assert!(e.contains("constraint 'rod'") && e.contains("no vertex 999"), "{e}");
-    let e = message(b.add_line("rail", 0, Vec3::zeros(), Vec3::zeros(), 0.0).unwrap_err());
+    let e = message(b.add_line("rail", VertexId(0), Vec3::zeros(), Vec3::zeros(), 0.0).unwrap_err());
     assert!(e.contains("'rail'") && e.contains("non-zero"), "{e}");
     let e = message(b.add_constraint(Constraint { compliance: -1.0, ..joint("soft", 4, 5) }).unwrap_err());
     assert!(e.contains("compliance -1"), "{e}");
@@ -49,8 +50,8 @@ fn add_constraint_rejects_a_vertex_that_does_not_exist_and_a_duplicate_name() {
 #[test]
 fn the_engine_builds_a_line_basis_and_a_distance_from_rest_positions() {
     let mut b = builder();
-    b.add_distance("rod", 0, 1, 0.0).unwrap();
-    b.add_line("rail", 2, Vec3::zeros(), Vec3::new(0.0, 0.0, 3.0), 0.0).unwrap();
+    b.add_distance("rod", VertexId(0), VertexId(1), 0.0).unwrap();
+    b.add_line("rail", VertexId(2), Vec3::zeros(), Vec3::new(0.0, 0.0, 3.0), 0.0).unwrap();
     let model = b.finalize();
     // The line through the origin along z does not hold vertex 2 (not on it): the error names it.
     let e = message(model.unwrap_err());
@@ -59,16 +60,16 @@ fn the_engine_builds_a_line_basis_and_a_distance_from_rest_positions() {
 
 #[test]
 fn loads_reject_a_vertex_that_does_not_exist_and_bad_values() {
-    let e = message(builder().add_point_force(vec![BAD], Keyframes::constant(Vec3::x())).unwrap_err());
+    let e = message(builder().add_point_force(&[VertexId(BAD)], Keyframes::constant(Vec3::x())).unwrap_err());
     assert!(e.contains("force 0") && e.contains("no vertex 999"), "{e}");
-    let e = message(builder().add_impulse(vec![BAD], Vec3::x(), 0.1).unwrap_err());
+    let e = message(builder().add_impulse(&[VertexId(BAD)], Vec3::x(), 0.1).unwrap_err());
     assert!(e.contains("impulse 0") && e.contains("no vertex 999"), "{e}");
-    let e = message(builder().add_impulse(vec![0], Vec3::x(), -1.0).unwrap_err());
+    let e = message(builder().add_impulse(&[VertexId(0)], Vec3::x(), -1.0).unwrap_err());
     assert!(e.contains("impulse 0: time -1"), "{e}");
-    let spring = |vertex: usize, stiffness: f64| Spring { vertex, anchor: Keyframes::constant(Vec3::zeros()), stiffness, damping: 0.0 };
-    let e = message(builder().add_spring(spring(BAD, 1.0)).unwrap_err());
+    let anchor = || Keyframes::constant(Vec3::zeros());
+    let e = message(builder().add_spring(VertexId(BAD), anchor(), 1.0, 0.0).unwrap_err());
     assert!(e.contains("spring 0") && e.contains("no vertex 999"), "{e}");
-    let e = message(builder().add_spring(spring(0, f64::NAN)).unwrap_err());
+    let e = message(builder().add_spring(VertexId(0), anchor(), f64::NAN, 0.0).unwrap_err());
     assert!(e.contains("spring 0: stiffness NaN"), "{e}");
     let e = message(builder().drag(Drag { linear: -1.0, ..Default::default() }).unwrap_err());
     assert!(e.contains("linear drag = -1"), "{e}");
@@ -79,9 +80,9 @@ fn loads_reject_a_vertex_that_does_not_exist_and_bad_values() {
 #[test]
 fn bodies_pins_and_colliders_reject_bad_input() {
     let mut b = builder();
-    let e = message(b.pin(0, &[BAD]).unwrap_err());
+    let e = message(b.pin(BodyId(0), &[BAD]).unwrap_err());
     assert!(e.contains("body 'box' has 12 vertices") && e.contains("no vertex 999"), "{e}");
-    let e = message(b.pin(3, &[0]).unwrap_err());
+    let e = message(b.pin(BodyId(3), &[0]).unwrap_err());
     assert!(e.contains("there is no body 3"), "{e}");
     let e = message(b.add_body("box", small_box(), torus_material()).unwrap_err());
     assert!(e.contains("'box' already exists"), "{e}");
@@ -90,7 +91,7 @@ fn bodies_pins_and_colliders_reject_bad_input() {
     assert!(e.contains("plane 0") && e.contains("restitution 1.5"), "{e}");
     let e = message(b.add_obstacle(vec![Vec3::zeros(); 3], vec![[0, 1, 5]], ContactMaterial { restitution: 0.0, ..bad }).unwrap_err());
     assert!(e.contains("obstacle 0: face 0"), "{e}");
-    let e = message(b.disable_collision(0, 7).unwrap_err());
+    let e = message(b.disable_collision(BodyId(0), BodyId(7)).unwrap_err());
     assert!(e.contains("there is no body 7"), "{e}");
 }
 

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use gelatina::constraint::{Constraint, ConstraintKind, Interpolation, Keyframes, Motion};
 use gelatina::force::Drag;
 use gelatina::mesh::{box_grid, BoxParams, TetsPerCube};
-use gelatina::{IntegratorKind, Material, Model, ModelBuilder, Simulator, TetMesh, Tolerances, Vec3};
+use gelatina::{BodyId, IntegratorKind, Material, Model, ModelBuilder, Simulator, TetMesh, Tolerances, Vec3, VertexId};
 
 /// Drift bound in units of rtol · body size (see the module comment).
 const DRIFT_PER_RTOL: f64 = 10.0;
@@ -70,14 +70,14 @@ fn a_chain_of_three_jointed_bars_swings_with_bounded_drift_and_a_closed_audit() 
     let (l, rtol) = (0.3, 1e-6);
     let meshes: Vec<TetMesh> = (0..3).map(|k| bar(l, Vec3::new(l * (k as f64 + 0.5), 0.0, 0.0))).collect();
     let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
-    let bodies: Vec<usize> =
+    let bodies: Vec<BodyId> =
         meshes.iter().enumerate().map(|(k, m)| b.add_body(&format!("link{k}"), m.clone(), material(0.0)).unwrap()).collect();
     b.pin(bodies[0], &[nearest(&meshes[0], Vec3::new(0.0, 0.05, 0.05))]).unwrap();
     for k in 0..2 {
         let p = Vec3::new(l * (k as f64 + 1.0), 0.05, 0.05);
         let a = b.global_vertex(bodies[k], nearest(&meshes[k], p)).unwrap();
         let c = b.global_vertex(bodies[k + 1], nearest(&meshes[k + 1], p)).unwrap();
-        b.add_constraint(Constraint { name: format!("joint {k}"), kind: ConstraintKind::Joint { a, b: c }, compliance: 0.0 }).unwrap();
+        b.add_joint(&format!("joint {k}"), a, c, 0.0).unwrap();
     }
     let model = Arc::new(b.finalize().unwrap());
     let (mut max_drift, mut lowest) = (0.0f64, 0.0f64);
@@ -106,17 +106,17 @@ fn prescribed_vertices_follow_their_path_and_the_audit_counts_the_work() {
         (0..=8).map(|k| (0.1 * k as f64, Vec3::new(0.0, 0.0, if k % 2 == 1 { 0.02 } else { -0.02 } * (k > 0) as i32 as f64))).collect();
     let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
     let body = b.add_body("jelly", mesh.clone(), material(5.0)).unwrap();
-    let global: Vec<usize> = base.iter().map(|&i| b.global_vertex(body, i).unwrap()).collect();
+    let global: Vec<VertexId> = base.iter().map(|&i| b.global_vertex(body, i).unwrap()).collect();
     for interpolation in [Interpolation::Smooth, Interpolation::Linear] {
         let path = Keyframes::new(&keys, interpolation, "shake").unwrap();
         let mut bi = b.clone();
-        bi.prescribe(global.clone(), Motion::Displacement(path.clone())).unwrap();
+        bi.prescribe(&global, Motion::Displacement(path.clone())).unwrap();
         let model = Arc::new(bi.finalize().unwrap());
         let rtol = 1e-6;
         let mut audits = Vec::new();
         run(&model, Tolerances { rtol, ..Default::default() }, &frames(1.0, 60.0), |sim| {
             let t = sim.frame_time();
-            for &i in &global {
+            for i in global.iter().map(|v| v.index()) {
                 // Exactly on the path (bit for bit: x = rest + d(t) is what is stored).
                 assert_eq!(sim.frame_positions()[i], model.mesh.vertex_rest_x[i] + path.at(t, t - 1e-12).value, "t = {t}");
             }
@@ -173,7 +173,7 @@ fn an_impulse_changes_momentum_by_its_size() {
     let mut b = ModelBuilder::new([0.0; 3]);
     let body = b.add_body("box", bar(0.3, Vec3::zeros()), material(0.0)).unwrap();
     let v = b.global_vertex(body, 0).unwrap();
-    b.add_impulse(vec![v], Vec3::new(0.0, 0.3, 0.0), 0.25).unwrap();
+    b.add_impulse(&[v], Vec3::new(0.0, 0.3, 0.0), 0.25).unwrap();
     let model = Arc::new(b.finalize().unwrap());
     let sim = run(&model, Tolerances::default(), &[0.0, 0.25, 0.5], |_| {});
     let p = model.linear_momentum(sim.frame_velocities());
@@ -192,13 +192,13 @@ fn bad_constraints_are_rejected_with_their_names() {
     // Both pinned and prescribed.
     let mut c = b.clone();
     c.pin(body, &[0]).unwrap();
-    c.prescribe(vec![0], Motion::Displacement(Keyframes::constant(Vec3::zeros()))).unwrap();
+    c.prescribe(&[VertexId(0)], Motion::Displacement(Keyframes::constant(Vec3::zeros()))).unwrap();
     let e = c.finalize().unwrap_err().to_string();
     assert!(e.contains("both pinned and prescribed") && e.contains("'bar'"), "{e}");
     // A joint between vertices that are apart.
     let mut c = b.clone();
     let far = b.global_vertex(other, 0).unwrap();
-    c.add_constraint(Constraint { name: "loose".into(), kind: ConstraintKind::Joint { a: 0, b: far }, compliance: 0.0 }).unwrap();
+    c.add_joint("loose", VertexId(0), far, 0.0).unwrap();
     let e = c.finalize().unwrap_err().to_string();
     assert!(e.contains("'loose'") && e.contains("does not hold"), "{e}");
     // The same slide twice: redundant.
@@ -225,7 +225,7 @@ fn a_soft_joint_stretches_by_weight_times_compliance() {
     let body = b.add_body("bar", hanging.clone(), material(3000.0)).unwrap();
     let p = Vec3::new(0.0, 0.0, 0.05);
     let (a, c) = (b.global_vertex(top, nearest(&block, p)).unwrap(), b.global_vertex(body, nearest(&hanging, p)).unwrap());
-    b.add_constraint(Constraint { name: "soft".into(), kind: ConstraintKind::Joint { a, b: c }, compliance }).unwrap();
+    b.add_joint("soft", a, c, compliance).unwrap();
     // The bar swings about the joint as a rigid pendulum, which viscosity does not damp; drag does.
     b.drag(Drag { linear: 5.0, ..Default::default() }).unwrap();
     let model = Arc::new(b.finalize().unwrap());
