@@ -1,6 +1,7 @@
 //! The names users give to the engine's choices, defined once: the bindings parse them here and
 //! export the lists (`gelatina._core.VOCABULARIES`), which the Python layer and the scene file
-//! use for their checks and messages.
+//! use for their checks and messages. The enums' `from_name` and `name` live here too, so that
+//! the modules defining the enums do not depend on this one (which depends on them).
 
 use crate::collision::ImpactResponse;
 use crate::constraint::Interpolation;
@@ -32,6 +33,25 @@ pub fn parse<T: Copy>(what: &str, name: &str, table: &[(&str, T)]) -> Result<T> 
 /// The name of `value` in `table`.
 pub fn name_of<T: Copy + PartialEq>(value: T, table: &[(&'static str, T)]) -> &'static str {
     table.iter().find(|(_, v)| *v == value).map(|(n, _)| *n).expect("every variant is named in its table")
+}
+
+impl IntegratorKind {
+    /// Parses a name of [`INTEGRATORS`].
+    pub fn from_name(name: &str) -> Result<Self> {
+        parse("integrator", name, &INTEGRATORS)
+    }
+
+    /// The canonical name.
+    pub fn name(self) -> &'static str {
+        name_of(self, &INTEGRATORS)
+    }
+}
+
+impl Interpolation {
+    /// Parses a name of [`INTERPOLATIONS`].
+    pub fn from_name(name: &str) -> Result<Self> {
+        parse("interpolation", name, &INTERPOLATIONS)
+    }
 }
 
 /// Every vocabulary by the name the Python layer uses, with its names in order.

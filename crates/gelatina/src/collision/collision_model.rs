@@ -5,9 +5,10 @@
 
 use std::ops::Range;
 
-use super::obstacle::Obstacle;
-use super::plane::{BodyContact, PlaneCollider};
-use super::surfaces::CollisionSurfaces;
+use super::contact_material::BodyContact;
+use super::geometry::obstacle::Obstacle;
+use super::geometry::plane::PlaneCollider;
+use super::geometry::surfaces::CollisionSurfaces;
 
 /// One body as collisions see it.
 #[derive(Debug, Clone, PartialEq)]

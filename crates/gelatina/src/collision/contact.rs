@@ -5,8 +5,8 @@
 //! `g = n·u − offset` along the normal n, both fixed for the step; a force f at the contact acts
 //! as `w_i f` on each of its vertices. How contacts are solved is in `contact_solve.rs`.
 
+use super::contact_material::ContactMaterial;
 use super::contact_solve::CONTACT_FREQUENCY;
-use super::plane::ContactMaterial;
 use crate::Vec3;
 
 /// A touching vertex approaching its collider faster than this [m/s] gets an impulse (inelastic

@@ -5,11 +5,11 @@
 
 use std::collections::HashSet;
 
-use super::ccd::{ccd, CcdOptions, PairKind};
 use super::contact::{pair_approach_speed, Contact, ContactSource, Touch};
-use super::distance::{point_triangle, segment_segment};
-use super::plane::BodyContact;
-use super::surfaces::{Candidate, SurfaceWorkspace};
+use super::contact_material::BodyContact;
+use super::geometry::ccd::{ccd, CcdOptions, PairKind};
+use super::geometry::distance::{point_triangle, segment_segment};
+use super::geometry::surfaces::{Candidate, SurfaceWorkspace};
 use super::Aabb;
 use super::CollisionModel;
 use crate::Vec3;

@@ -26,6 +26,7 @@
 //! solved again with `e = 0`, which only takes energy.
 
 use super::contact::Contact;
+use super::contact_material::ImpactResponse;
 use super::contact_solve::RESTING_SPEED;
 use super::CollisionModel;
 use crate::mass::MassKind;
@@ -38,16 +39,6 @@ const SWEEPS: usize = 60;
 const TOLERANCE: f64 = 1e-10;
 /// Relative rise of the rigid kinetic energy taken as rounding (e = 1 keeps it exactly).
 const ENERGY_ROUNDING: f64 = 1e-9;
-
-/// How a body's impacts are resolved.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum ImpactResponse {
-    /// Impulses on the touching vertices through the mass matrix (the paper's; the default).
-    #[default]
-    Vertex,
-    /// Impulses on the body's rigid motion (for stiff bodies; see the module documentation).
-    Rigid,
-}
 
 /// The rigid part of one body's motion at an impact.
 #[derive(Debug, Clone, Copy, Default)]

@@ -19,13 +19,6 @@ pub enum Interpolation {
     Smooth,
 }
 
-impl Interpolation {
-    /// Parses a name of [`crate::vocabulary::INTERPOLATIONS`].
-    pub fn from_name(name: &str) -> Result<Self> {
-        crate::vocabulary::parse("interpolation", name, &crate::vocabulary::INTERPOLATIONS)
-    }
-}
-
 /// Value, rate and second rate of a path at one time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathPoint {

@@ -1,6 +1,5 @@
 //! Generalized forces on vertices: elastic (DESIGN §2–3), internal viscosity (§5), gravity (§4)
-//! and external forces (§6), gathered by
-//! [`crate::dynamics`] into accelerations.
+//! and external forces (§6); the dynamics module gathers them into accelerations.
 
 mod coloring;
 mod external;

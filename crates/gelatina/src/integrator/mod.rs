@@ -46,16 +46,6 @@ pub enum IntegratorKind {
 }
 
 impl IntegratorKind {
-    /// Parses a name of [`crate::vocabulary::INTEGRATORS`].
-    pub fn from_name(name: &str) -> Result<Self> {
-        crate::vocabulary::parse("integrator", name, &crate::vocabulary::INTEGRATORS)
-    }
-
-    /// The canonical name.
-    pub fn name(self) -> &'static str {
-        crate::vocabulary::name_of(self, &crate::vocabulary::INTEGRATORS)
-    }
-
     /// The Butcher tableau.
     pub fn tableau(self) -> &'static ButcherTableau {
         match self {

@@ -2,7 +2,7 @@
 
 use super::bvh::{Aabb, Bvh};
 use super::distance::point_triangle_sq;
-use super::plane::ContactMaterial;
+use crate::collision::contact_material::ContactMaterial;
 use crate::Vec3;
 
 /// A fixed triangle mesh that bodies collide with (outward normals point to the free side).

@@ -1,7 +1,16 @@
-//! Static plane colliders (the ground, walls, inclines).
+//! The vocabulary of contact, a leaf of the collision module: how two surfaces interact
+//! (friction, restitution), a body's own coefficients and how its impacts act, and the rules that
+//! combine a body's coefficients with a collider's or another body's.
 
-use super::rigid_impact::ImpactResponse;
-use crate::Vec3;
+/// How a body's impacts are resolved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ImpactResponse {
+    /// Impulses on the touching vertices through the mass matrix (the paper's; the default).
+    #[default]
+    Vertex,
+    /// Impulses on the body's rigid motion (for stiff bodies; see `rigid_impact.rs`).
+    Rigid,
+}
 
 /// How two surfaces in contact interact.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,24 +63,5 @@ impl ContactMaterial {
             kinetic_friction: mix(self.kinetic_friction),
             restitution: body.restitution.map_or(self.restitution, |e| e.max(self.restitution)),
         }
-    }
-}
-
-/// An infinite static plane; bodies stay on the side its normal points to.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlaneCollider {
-    /// A point of the plane [m].
-    pub point: Vec3,
-    /// Unit normal, pointing to the free side.
-    pub normal: Vec3,
-    /// Contact behaviour.
-    pub material: ContactMaterial,
-}
-
-impl PlaneCollider {
-    /// Signed distance of `x` from the plane [m] (positive on the free side).
-    #[inline]
-    pub fn gap(&self, x: Vec3) -> f64 {
-        self.normal.dot(&(x - self.point))
     }
 }

@@ -1,0 +1,11 @@
+//! Geometry of collisions, apart from the response: distances between primitives, bounding-volume
+//! hierarchies, continuous detection, exact intersection, the colliding surfaces and the static
+//! colliders (planes, triangle-mesh obstacles).
+
+pub mod bvh;
+pub mod ccd;
+pub mod distance;
+pub mod intersection;
+pub mod obstacle;
+pub mod plane;
+pub mod surfaces;
