@@ -1,5 +1,5 @@
 """Scenes: bodies placed in the world with materials and initial motion, held by pins, prescribed
-motion and constraints, and pushed by external forces (DESIGN §6–7)."""
+motion and constraints, and pushed by external forces (docs/physics.md §6–7)."""
 
 from __future__ import annotations
 

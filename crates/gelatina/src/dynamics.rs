@@ -1,4 +1,4 @@
-//! The right-hand side of the equations of motion (DESIGN §4–7):
+//! The right-hand side of the equations of motion (docs/physics.md §4–7):
 //!
 //! ```text
 //! M_ff a_f = F_f − M_fp a_p + J_fᵀ λ,   a_p given (zero for pins, the path's for prescribed vertices)

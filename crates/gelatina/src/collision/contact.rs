@@ -1,4 +1,4 @@
-//! A contact (DESIGN §9): a point of a body surface against a static collider (one vertex,
+//! A contact (docs/physics.md §9): a point of a body surface against a static collider (one vertex,
 //! weight 1), or a vertex–face or edge–edge pair between two surfaces. Its relative position is
 //! `u = Σ w_i x_i` (the vertex minus the face point at barycentrics (α, β, γ), or the points at
 //! (s, t) of two edges: Σ w_i = 0, so contact forces conserve momentum) and its gap

@@ -1,4 +1,4 @@
-//! Contact response (DESIGN §9): impulses through the mass matrix at impacts, and unilateral
+//! Contact response (docs/physics.md §9): impulses through the mass matrix at impacts, and unilateral
 //! constraint forces with Coulomb friction while contacts stay closed ([`super::Contact`] says
 //! what a contact is). The mass is scalar per coordinate, so with `W = M_ff⁻¹`
 //! the Delassus operator between contacts k and l is the scalar `D_kl = Σ_ij w_ki w_lj W_ij`

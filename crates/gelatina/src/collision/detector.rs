@@ -1,4 +1,4 @@
-//! Which contacts a model has at an instant, and the earliest new one over a step (DESIGN §9):
+//! Which contacts a model has at an instant, and the earliest new one over a step (docs/physics.md §9):
 //! surface vertices against planes and obstacle faces, and vertex–face and edge–edge pairs
 //! between body surfaces (and within one), by proximity at the start of a step and by
 //! continuous detection over it.

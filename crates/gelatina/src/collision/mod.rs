@@ -1,4 +1,4 @@
-//! Collisions (DESIGN §9): distances and continuous detection between surface primitives,
+//! Collisions (docs/physics.md §9): distances and continuous detection between surface primitives,
 //! static plane colliders, and contact response through the mass matrix.
 
 //!

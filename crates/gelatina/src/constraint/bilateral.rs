@@ -1,4 +1,4 @@
-//! Constraints `h(x) = 0` held by Lagrange multipliers (DESIGN §7): each kind gives its rows'
+//! Constraints `h(x) = 0` held by Lagrange multipliers (docs/physics.md §7): each kind gives its rows'
 //! values h, Jacobian terms and the velocity term `J̇ v` of `ḧ = J a + J̇ v`.
 
 use crate::Vec3;

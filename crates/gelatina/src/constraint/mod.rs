@@ -1,4 +1,4 @@
-//! Constraints (DESIGN §7): prescribed motion by elimination, and joints, attachments, slides
+//! Constraints (docs/physics.md §7): prescribed motion by elimination, and joints, attachments, slides
 //! and distances held by Lagrange multipliers with Baumgarte stabilization.
 
 mod bilateral;

@@ -1,4 +1,4 @@
-//! The multiplier solve of DESIGN §7 for the hard constraints:
+//! The multiplier solve of docs/physics.md §7 for the hard constraints:
 //!
 //! ```text
 //! M_ff a_f = F_f − M_fp a_p + J_fᵀ λ,     J a = −J̇ v − 2ζω ḣ − ω² h

@@ -1,4 +1,4 @@
-//! Prescribed motion of vertices (DESIGN §7): eliminated like pins, with the prescribed
+//! Prescribed motion of vertices (docs/physics.md §7): eliminated like pins, with the prescribed
 //! position, velocity and acceleration given by a path at every time.
 
 use nalgebra::{Rotation3, Unit};

@@ -1,4 +1,4 @@
-//! External forces (DESIGN §6): medium resistance, point forces, springs to moving anchors and
+//! External forces (docs/physics.md §6): medium resistance, point forces, springs to moving anchors and
 //! user callbacks. Each adds into the vertex forces and reports its power, so the energy audit
 //! can account for it.
 

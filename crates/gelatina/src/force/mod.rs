@@ -1,4 +1,4 @@
-//! Generalized forces on vertices: elastic (DESIGN §2–3), internal viscosity (§5), gravity (§4)
+//! Generalized forces on vertices: elastic (docs/physics.md §2–3), internal viscosity (§5), gravity (§4)
 //! and external forces (§6); the dynamics module gathers them into accelerations.
 
 mod coloring;

@@ -1,4 +1,4 @@
-//! Internal viscosity (DESIGN §5): damps deformation, never rigid motion.
+//! Internal viscosity (docs/physics.md §5): damps deformation, never rigid motion.
 //!
 //! With the velocity gradient `L = Ċ C⁻¹` and rate of deformation `d = ½(L + Lᵀ)`, the Rayleigh
 //! function per unit current volume is `R = η|dev d|² + ½ζ(tr d)²`. The viscous (Cauchy) stress

@@ -1,4 +1,4 @@
-//! Time integration (DESIGN §8): one embedded Runge–Kutta engine driven by a Butcher tableau,
+//! Time integration (docs/physics.md §8): one embedded Runge–Kutta engine driven by a Butcher tableau,
 //! with the Fehlberg 4(5) and Dormand–Prince 5(4) pairs, and Hermite dense output.
 
 mod dense_output;

@@ -1,4 +1,4 @@
-//! Mass: the consistent mass matrix of linear tets (DESIGN §4), its lumped variant, and the
+//! Mass: the consistent mass matrix of linear tets (docs/physics.md §4), its lumped variant, and the
 //! factorized solve used at every integrator stage.
 
 mod matrix;

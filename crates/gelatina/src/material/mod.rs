@@ -86,7 +86,7 @@ impl ElasticModel {
     }
 }
 
-/// A material: elastic model, density and internal viscosity (DESIGN §5).
+/// A material: elastic model, density and internal viscosity (docs/physics.md §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Material {
     /// Elastic model.

@@ -1,5 +1,5 @@
 //! Boundary of a tet mesh: faces used by exactly one tet, their edges and vertices — the
-//! collision primitives of DESIGN §9.
+//! collision primitives of docs/physics.md §9.
 
 use std::collections::HashMap;
 

@@ -1,4 +1,4 @@
-//! Rest data of one tet (DESIGN §2): the inverse rest edge matrix and the rest volume.
+//! Rest data of one tet (docs/physics.md §2): the inverse rest edge matrix and the rest volume.
 
 use crate::{Mat3, Vec3};
 

@@ -1,4 +1,4 @@
-//! The read-only Model and the builder that finalizes it (DESIGN §1), by concern:
+//! The read-only Model and the builder that finalizes it (docs/physics.md §1), by concern:
 //! - [`builder`]: the builder's API; every method checks its input on entry;
 //! - [`assembly`]: `finalize`: bodies concatenated, rest data, mass, gravity, the colouring;
 //! - [`validation`]: loads, constraints and holds, and bodies that start inside colliders or

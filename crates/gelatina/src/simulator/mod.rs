@@ -1,5 +1,5 @@
 //! The Simulator: drives an integrator through a run, gives frames at exact times by dense
-//! output, and keeps the energy audit (DESIGN §8).
+//! output, and keeps the energy audit (docs/physics.md §8).
 //!
 //! The integrated vector is `y = (x, v, e)`: positions and velocities of every vertex (pinned
 //! ones included, with zero velocity and acceleration, so they stay exactly in place; prescribed

@@ -1,4 +1,4 @@
-//! Constraints and external forces (DESIGN §6–7): pin reactions at rest, a jointed chain, a
+//! Constraints and external forces (docs/physics.md §6–7): pin reactions at rest, a jointed chain, a
 //! prescribed path, linear drag's terminal speed and a distance constraint on a tumbling body.
 //!
 //! Bounds: an adaptive step keeps each local error below `atol + rtol |y|`; Baumgarte

@@ -1,5 +1,5 @@
 //! Continuous collision detection of vertex–face and edge–edge pairs whose vertices move linearly
-//! over a step (DESIGN §9), by conservative advancement (the additive CCD of Li et al., "Codimensional
+//! over a step (docs/physics.md §9), by conservative advancement (the additive CCD of Li et al., "Codimensional
 //! Incremental Potential Contact", 2021):
 //!
 //! with the common translation removed, the distance between the primitives can shrink no faster

@@ -1,4 +1,4 @@
-//! Body surfaces as collision primitives (DESIGN §9): each colliding body's boundary triangles,
+//! Body surfaces as collision primitives (docs/physics.md §9): each colliding body's boundary triangles,
 //! their edges and vertices; and the broad phase that finds which vertex–face and edge–edge
 //! pairs may touch, between bodies and within one (self-collision): each surface keeps a
 //! bounding-volume hierarchy over its faces and one over its edges, refit to the current boxes;
