@@ -248,14 +248,9 @@ impl Model {
 
     /// Per-tet energy density ψ(C) [J/m³] at positions x, shape (k,).
     fn energy_density<'py>(&self, py: Python<'py>, x: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        use gelatina::material::Hyperelastic;
         let x = read_positions(&x, self.inner.vertex_count(), "x")?;
-        let m = &self.inner;
-        let psi = m.mesh.tet_vertices.iter().zip(&m.mesh.tet_rest).zip(&m.elastic.tet_material).map(|((t, rest), &mat)| {
-            let [a, b, c, d] = t.map(|i| x[i as usize]);
-            let ds = gelatina::Mat3::from_columns(&[b - a, c - a, d - a]);
-            m.elastic.materials[mat as usize].elastic.energy_density(&(ds * rest.inverse_edges))
-        });
-        Ok(Array1::from_iter(psi).into_pyarray(py))
+        let mut psi = vec![0.0; self.inner.tet_count()];
+        py.detach(|| self.inner.tet_energy_density(&x, &mut psi));
+        Ok(psi.into_pyarray(py))
     }
 }

@@ -152,7 +152,7 @@ fn accelerate(
             .correct_accelerations(v, &model.mass.solver, &mut ws.constraints, a)
             .ok_or(StageFailure::SingularConstraints)?;
     }
-    if !ws.contact.contacts.is_empty() {
+    if !ws.contact.set.contacts.is_empty() {
         // Contacts see the constrained accelerations; a second constraint pass then restores the
         // joints exactly (with contacts, the two are coupled by this splitting, not solved as one
         // complementarity problem).
@@ -195,7 +195,7 @@ fn reaction(model: &Model, p: usize, a: &[Vec3], ws: &DynamicsWorkspace) -> Vec3
             }
         }
     }
-    let contact = if ws.contact.contacts.is_empty() { Vec3::zeros() } else { ws.contact.force_on(p) };
+    let contact = if ws.contact.set.contacts.is_empty() { Vec3::zeros() } else { ws.contact.force_on(p) };
     ma - ws.force[p] - constraint - contact
 }
 

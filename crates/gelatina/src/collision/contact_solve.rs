@@ -47,9 +47,11 @@ pub const CONTACT_FREQUENCY: f64 = 50.0;
 /// See [`CONTACT_FREQUENCY`].
 pub const CONTACT_DAMPING_RATIO: f64 = 1.0;
 
-/// Scratch of the contact solves, and the cached columns of the inverse mass.
+/// The persistent contact set: the contacts in force, their last forces, the forces their solves
+/// start from, and whether each sticks. It lives across steps; the rest of the workspace is the
+/// solver's.
 #[derive(Debug, Default)]
-pub struct ContactWorkspace {
+pub struct ContactSet {
     /// The contacts in force (closed at the start of the current step).
     pub contacts: Vec<Contact>,
     /// Force (or, after an impact, impulse) of each contact from the last solve [N or N·s].
@@ -57,10 +59,18 @@ pub struct ContactWorkspace {
     /// The forces every resting solve of a step starts from [N]: those of the last accepted
     /// step's final evaluation (zero for contacts new to the set).
     warm: Vec<Vec3>,
-    /// Scratch of `set_contacts`: the warm forces of the previous set, by pair.
-    previous_warm: HashMap<([usize; 4], ContactSource), Vec3>,
     /// Whether each contact sticks (static friction) for the current step.
     sticking: Vec<bool>,
+}
+
+/// The contact set and the solver's scratch: the cached columns of the inverse mass, the
+/// Delassus block of the set, and the buffers of a solve.
+#[derive(Debug, Default)]
+pub struct ContactWorkspace {
+    /// The contacts in force, with their warm starts and stick/slide state.
+    pub set: ContactSet,
+    /// Scratch of `set_contacts`: the warm forces of the previous set, by pair.
+    previous_warm: HashMap<([usize; 4], ContactSource), Vec3>,
     /// Scratch of a resting solve: each contact's slip times its friction rate [m/s²] and its
     /// friction coefficient.
     friction: Vec<(Vec3, f64)>,
@@ -97,15 +107,15 @@ impl ContactWorkspace {
         // moving stack (normals and weights follow the bodies), and solves started from zero
         // there fell short of the force redundant pairs need.
         self.previous_warm.clear();
-        self.previous_warm.extend(self.contacts.iter().zip(&self.warm).map(|(c, &f)| (c.pair(), f)));
-        self.contacts.clear();
-        self.contacts.extend_from_slice(contacts);
-        self.force.resize(contacts.len(), Vec3::zeros());
-        self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
-        self.warm.clear();
-        self.warm.extend(contacts.iter().map(|c| self.previous_warm.get(&c.pair()).copied().unwrap_or_else(Vec3::zeros)));
-        self.sticking.clear();
-        self.sticking.resize(contacts.len(), false);
+        self.previous_warm.extend(self.set.contacts.iter().zip(&self.set.warm).map(|(c, &f)| (c.pair(), f)));
+        self.set.contacts.clear();
+        self.set.contacts.extend_from_slice(contacts);
+        self.set.force.resize(contacts.len(), Vec3::zeros());
+        self.set.force.iter_mut().for_each(|f| *f = Vec3::zeros());
+        self.set.warm.clear();
+        self.set.warm.extend(contacts.iter().map(|c| self.previous_warm.get(&c.pair()).copied().unwrap_or_else(Vec3::zeros)));
+        self.set.sticking.clear();
+        self.set.sticking.resize(contacts.len(), false);
         if self.scatter.len() != n {
             self.scatter = vec![Vec3::zeros(); n];
             self.response = vec![Vec3::zeros(); n];
@@ -166,7 +176,7 @@ impl ContactWorkspace {
         self.values.clear();
         self.values.extend_from_slice(&self.base[..m]);
         for l in 0..m {
-            let f = self.force[l];
+            let f = self.set.force[l];
             if f != Vec3::zeros() {
                 for &(k, d) in &self.coupling[self.coupling_start[l]..self.coupling_start[l + 1]] {
                     self.values[k] += f * d;
@@ -178,11 +188,11 @@ impl ContactWorkspace {
             for (k, c) in contacts.iter().enumerate() {
                 let n = c.normal;
                 let w_kk = self.diag[k];
-                let value = self.values[k] - self.force[k] * w_kk;
+                let value = self.values[k] - self.set.force[k] * w_kk;
                 let f_n = ((self.target[k] - n.dot(&value)) / w_kk).max(0.0);
                 let value_t = value - n * n.dot(&value);
                 let f = (n * f_n + tangential(k, value_t, f_n, w_kk)) * self.share[k];
-                let delta = f - self.force[k];
+                let delta = f - self.set.force[k];
                 if delta != Vec3::zeros() {
                     for &(l, d) in &self.coupling[self.coupling_start[k]..self.coupling_start[k + 1]] {
                         self.values[l] += delta * d;
@@ -191,7 +201,7 @@ impl ContactWorkspace {
                 // Squared norms: the test below compares their largest (no root per contact).
                 change = change.max(delta.norm_squared());
                 largest = largest.max(f.norm_squared());
-                self.force[k] = f;
+                self.set.force[k] = f;
             }
             if change <= PGS_TOLERANCE * PGS_TOLERANCE * largest {
                 break;
@@ -201,7 +211,7 @@ impl ContactWorkspace {
 
     /// Adds `M⁻¹ Σ f` to `values` (accelerations or velocities).
     fn apply(&mut self, solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, values: &mut [Vec3]) {
-        for (c, f) in self.contacts.iter().zip(&self.force) {
+        for (c, f) in self.set.contacts.iter().zip(&self.set.force) {
             for (i, w) in c.terms() {
                 self.scatter[i] += f * w;
             }
@@ -210,7 +220,7 @@ impl ContactWorkspace {
         for (v, r) in values.iter_mut().zip(&self.response) {
             *v += r;
         }
-        for c in &self.contacts {
+        for c in &self.set.contacts {
             for (i, _) in c.terms() {
                 self.scatter[i] = Vec3::zeros();
             }
@@ -223,7 +233,7 @@ impl ContactWorkspace {
     /// [`SLIP_SPEED`]. Returns whether any contact changed.
     pub fn classify_friction(&mut self, v: &[Vec3]) -> bool {
         let mut changed = false;
-        for (c, sticking) in self.contacts.iter().zip(&mut self.sticking) {
+        for (c, sticking) in self.set.contacts.iter().zip(&mut self.set.sticking) {
             let u = c.relative(v);
             let speed = (u - c.normal * c.normal.dot(&u)).norm();
             let stick = if *sticking { speed <= SLIP_SPEED } else { speed <= STICK_SPEED };
@@ -236,11 +246,11 @@ impl ContactWorkspace {
     /// Contact forces on the closed contacts at state (x, v) with accelerations `a` (every other
     /// force included); adds their effect to `a` and returns their power [W].
     pub fn resting_forces(&mut self, x: &[Vec3], v: &[Vec3], solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, a: &mut [Vec3]) -> f64 {
-        if self.contacts.is_empty() {
+        if self.set.contacts.is_empty() {
             return 0.0;
         }
         let (omega, zeta) = (CONTACT_FREQUENCY, CONTACT_DAMPING_RATIO);
-        for (b, c) in self.base.iter_mut().zip(&self.contacts) {
+        for (b, c) in self.base.iter_mut().zip(&self.set.contacts) {
             *b = c.relative(a);
         }
         // Every solve of a step starts from the same forces, so that within the step they are a
@@ -250,8 +260,8 @@ impl ContactWorkspace {
         // zero instead, the unconverged part was force missing from redundant pairs: cubes
         // stacked face on face with their edges aligned sank into each other. (Figures:
         // docs/benchmarks.md, session 11.)
-        self.force.copy_from_slice(&self.warm);
-        for ((t, w), c) in self.target.iter_mut().zip(&mut self.share).zip(&self.contacts) {
+        self.set.force.copy_from_slice(&self.set.warm);
+        for ((t, w), c) in self.target.iter_mut().zip(&mut self.share).zip(&self.set.contacts) {
             *w = c.share(x);
             // A contact not touching takes no force: holding its gap on the stabilization curve
             // would push a separating pair apart (positive work) or hold one hovering.
@@ -270,36 +280,36 @@ impl ContactWorkspace {
         // term and the cone's coefficient are fixed for the solve: computed once, not in every
         // sweep.
         self.friction.clear();
-        self.friction.extend(self.contacts.iter().zip(&self.sticking).map(|(c, &sticking)| {
+        self.friction.extend(self.set.contacts.iter().zip(&self.set.sticking).map(|(c, &sticking)| {
             let (n, u) = (c.normal, c.relative(v));
             let slip = u - n * n.dot(&u);
             let (limit, rate) = if sticking { (c.material.static_friction, STICK_RATE) } else { (c.material.kinetic_friction, SLIDE_RATE) };
             (slip * rate, limit)
         }));
         // Moved out so that the closure can read them while the solve writes the forces.
-        let contacts = std::mem::take(&mut self.contacts);
+        let contacts = std::mem::take(&mut self.set.contacts);
         let friction = std::mem::take(&mut self.friction);
         let tangential = |k: usize, a_t: Vec3, f_n: f64, w_kk: f64| {
             let (drive, limit) = friction[k];
             within_cone(-(a_t + drive) / w_kk, limit * f_n)
         };
         self.pgs(&contacts, tangential);
-        self.contacts = contacts;
+        self.set.contacts = contacts;
         self.friction = friction;
         self.apply(solver, mass_ws, a);
-        self.contacts.iter().zip(&self.force).map(|(c, f)| f.dot(&c.relative(v))).sum()
+        self.set.contacts.iter().zip(&self.set.force).map(|(c, f)| f.dot(&c.relative(v))).sum()
     }
 
     /// After an accepted step: the next step's resting solves start from the forces of its last
     /// evaluation.
     pub fn accept_step(&mut self) {
-        self.warm.copy_from_slice(&self.force);
+        self.set.warm.copy_from_slice(&self.set.force);
     }
 
     /// The force (or impulse) of the last solve on vertex `i` [N or N·s]: `Σ_k w_ki f_k`.
     pub fn force_on(&self, i: usize) -> Vec3 {
         let mut total = Vec3::zeros();
-        for (c, f) in self.contacts.iter().zip(&self.force) {
+        for (c, f) in self.set.contacts.iter().zip(&self.set.force) {
             for (j, w) in c.terms() {
                 if j == i {
                     total += f * w;
@@ -313,7 +323,7 @@ impl ContactWorkspace {
     /// the contacts, appended to `out` as (vertex, force).
     pub fn nodal_forces(&self, out: &mut Vec<(usize, Vec3)>) {
         let start = out.len();
-        for (c, f) in self.contacts.iter().zip(&self.force) {
+        for (c, f) in self.set.contacts.iter().zip(&self.set.force) {
             if *f != Vec3::zeros() {
                 out.extend(c.terms().map(|(i, w)| (i, f * w)));
             }
@@ -338,14 +348,14 @@ impl ContactWorkspace {
     /// their restitution on those bodies' rigid motion (see `rigid_impact`); the vertex
     /// impulses then only stop what still approaches there.
     pub fn impact_impulses(&mut self, model: &CollisionModel, mass: &Mass, x: &[Vec3], mass_ws: &mut MassSolveWorkspace, v: &mut [Vec3]) {
-        if self.contacts.is_empty() {
+        if self.set.contacts.is_empty() {
             return;
         }
-        for (b, c) in self.base.iter_mut().zip(&self.contacts) {
+        for (b, c) in self.base.iter_mut().zip(&self.set.contacts) {
             *b = c.relative(v);
         }
-        self.rigid.apply(model, &mass.matrix, &self.contacts, x, v);
-        for (k, (t, (c, u))) in self.target.iter_mut().zip(self.contacts.iter().zip(&self.base)).enumerate() {
+        self.rigid.apply(model, &mass.matrix, &self.set.contacts, x, v);
+        for (k, (t, (c, u))) in self.target.iter_mut().zip(self.set.contacts.iter().zip(&self.base)).enumerate() {
             let vn = c.normal.dot(u);
             let e = if -vn > RESTING_SPEED && !self.rigid.handled[k] { c.material.restitution } else { 0.0 };
             // Approaching contacts leave at e times their speed; the others must not approach;
@@ -353,21 +363,21 @@ impl ContactWorkspace {
             *t = if c.touch.touches(c.gap(x)) { (-e * vn).max(0.0) } else { f64::NEG_INFINITY };
         }
         if self.rigid.handled.iter().any(|&h| h) {
-            for (b, c) in self.base.iter_mut().zip(&self.contacts) {
+            for (b, c) in self.base.iter_mut().zip(&self.set.contacts) {
                 *b = c.relative(v);
             }
         }
         // An impact starts from no impulse (the last forces are of another kind); every touching
         // contact takes its whole impulse.
-        self.force.iter_mut().for_each(|f| *f = Vec3::zeros());
+        self.set.force.iter_mut().for_each(|f| *f = Vec3::zeros());
         self.share.iter_mut().for_each(|w| *w = 1.0);
-        let contacts = std::mem::take(&mut self.contacts);
+        let contacts = std::mem::take(&mut self.set.contacts);
         let tangential = |k: usize, v_t: Vec3, j_n: f64, w_kk: f64| within_cone(-v_t / w_kk, contacts[k].material.kinetic_friction * j_n);
         self.pgs(&contacts, tangential);
-        self.contacts = contacts;
+        self.set.contacts = contacts;
         self.apply(&mass.solver, mass_ws, v);
         // What the contacts record: both passes' impulses.
-        for (f, r) in self.force.iter_mut().zip(&self.rigid.impulses) {
+        for (f, r) in self.set.force.iter_mut().zip(&self.rigid.impulses) {
             *f += r;
         }
     }

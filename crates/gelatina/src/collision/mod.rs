@@ -19,7 +19,7 @@ mod rigid_impact;
 pub use collision_model::{CollisionBody, CollisionModel};
 pub use contact::{pair_approach_speed, Contact, ContactSource, Touch, APPROACH_SPEED, GEOMETRY_REFRESH};
 pub use contact_material::{BodyContact, ContactMaterial, ImpactResponse, DEFAULT_BODY_FRICTION};
-pub use contact_solve::{ContactWorkspace, CONTACT_DAMPING_RATIO, CONTACT_FREQUENCY, PGS_SWEEPS, RESTING_SPEED, STICK_SPEED};
+pub use contact_solve::{ContactSet, ContactWorkspace, CONTACT_DAMPING_RATIO, CONTACT_FREQUENCY, PGS_SWEEPS, RESTING_SPEED, STICK_SPEED};
 pub use detector::{Detector, Flag};
 pub use geometry::bvh::{Aabb, Bvh};
 pub use geometry::ccd::{ccd, ccd_counted, CcdOptions, PairKind, MAX_ITERATIONS, ROUNDING_FLOOR};

@@ -185,6 +185,18 @@ impl Model {
         self.holds.for_each_prescribed(&self.mesh.vertex_rest_x, t, t_ref, f);
     }
 
+    /// Strain energy density ψ(C) of each tet [J/m³] at positions `x` (shape (vertex_count, 3)),
+    /// in tet order, into `out` (length tet_count).
+    pub fn tet_energy_density(&self, x: &[Vec3], out: &mut [f64]) {
+        use crate::material::Hyperelastic;
+        let mesh = &self.mesh;
+        for (((psi, t), rest), &m) in out.iter_mut().zip(&mesh.tet_vertices).zip(&mesh.tet_rest).zip(&self.elastic.tet_material) {
+            let [a, b, c, d] = t.map(|i| x[i as usize]);
+            let ds = crate::Mat3::from_columns(&[b - a, c - a, d - a]);
+            *psi = self.elastic.materials[m as usize].elastic.energy_density(&(ds * rest.inverse_edges));
+        }
+    }
+
     /// Index of the body named `name`.
     pub fn body_index(&self, name: &str) -> Option<usize> {
         self.bodies.iter().position(|b| b.name == name)

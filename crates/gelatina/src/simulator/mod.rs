@@ -312,14 +312,14 @@ impl Simulator {
         let ws = &mut self.system.ws;
         // The same pairs with (nearly) the same normals and weights keep their factorized
         // Delassus block and the derivative already evaluated.
-        let same_pairs = ws.contact.contacts.len() == self.next_contacts.len()
-            && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.same_pair(b) && a.nearly_same_geometry(b));
-        let same = same_pairs && ws.contact.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.touch == b.touch);
+        let same_pairs = ws.contact.set.contacts.len() == self.next_contacts.len()
+            && ws.contact.set.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.same_pair(b) && a.nearly_same_geometry(b));
+        let same = same_pairs && ws.contact.set.contacts.iter().zip(&self.next_contacts).all(|(a, b)| a.touch == b.touch);
         if !same_pairs {
             ws.contact.set_contacts(&self.next_contacts, &model.mass.solver, &mut ws.mass, layout.n);
         } else if !same {
             // Only which of them touch changed: the Delassus block stays.
-            ws.contact.contacts.iter_mut().zip(&self.next_contacts).for_each(|(a, b)| a.touch = b.touch);
+            ws.contact.set.contacts.iter_mut().zip(&self.next_contacts).for_each(|(a, b)| a.touch = b.touch);
         }
         let impact = std::mem::take(&mut self.pending_impact);
         if impact {
