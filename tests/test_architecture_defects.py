@@ -161,3 +161,23 @@ def test_tunables_are_values_settable_from_python_and_the_scene_file(tmp_path: P
         gel.Scene.from_toml(path)
     with pytest.raises(gel.GelatinaError, match="contact_gap_relative = -1"):
         gel.CollisionParameters(contact_gap_relative=-1.0)
+
+
+def test_contact_response_is_a_value_settable_from_python_and_the_scene_file(tmp_path: Path) -> None:
+    text = (EXAMPLES / "drop.toml").read_text()
+    assert "[scene]" in text
+    path = tmp_path / "drop.toml"
+    path.write_text(text.replace("[scene]", "[scene]\ncontact = { sweeps = 10, resting_speed = 0.2 }"))
+    scene = gel.Scene.from_toml(path)
+    assert scene.contact == gel.ContactResponse(sweeps=10, resting_speed=0.2)
+    fewer = scene.simulate(0.5, 30, settings=scene.settings.in_memory())
+    default = gel.Scene.from_toml(EXAMPLES / "drop.toml")
+    plain = default.simulate(0.5, 30, settings=default.settings.in_memory())
+    assert fewer.stats["steps"] != plain.stats["steps"]  # the response is used
+    path.write_text(text.replace("[scene]", "[scene]\ncontact = { slip_speed = 1e-6 }"))
+    with pytest.raises(
+        gel.SceneError, match=r"drop.toml:\d+: scene.contact: .*slip_speed = 0.000001 is below stick_speed"
+    ):
+        gel.Scene.from_toml(path)
+    with pytest.raises(gel.GelatinaError, match="sweeps = 0"):
+        gel.ContactResponse(sweeps=0)

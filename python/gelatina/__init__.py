@@ -17,10 +17,11 @@ from gelatina.material import Material
 from gelatina.model import Model
 from gelatina.recording import Recording, load
 from gelatina.scene import Scene
-from gelatina.settings import CollisionParameters, RunSettings, StepControl
+from gelatina.settings import CollisionParameters, ContactResponse, RunSettings, StepControl
 
 __all__ = [
     "CollisionParameters",
+    "ContactResponse",
     "GelatinaError",
     "Material",
     "Model",

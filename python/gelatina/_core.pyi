@@ -21,7 +21,9 @@ RUN_SETTINGS_DEFAULTS: dict[str, Any]
 STEP_CONTROL_DEFAULTS: tuple[float, float, float, float]
 #: (thickness_relative, contact_gap_relative, capture_depth_relative)
 COLLISION_DEFAULTS: tuple[float, float, float]
+CONTACT_RESPONSE_DEFAULTS: dict[str, Any]
 
+def check_contact_response(spec: Any) -> None: ...
 def check_collision_parameters(
     thickness_relative: float, contact_gap_relative: float, capture_depth_relative: float
 ) -> None: ...

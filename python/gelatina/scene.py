@@ -26,7 +26,7 @@ from gelatina.selection import (
     Vertices,
     indices,
 )
-from gelatina.settings import CollisionParameters, RunSettings
+from gelatina.settings import CollisionParameters, ContactResponse, RunSettings
 from gelatina.specs import (
     AttachSpec,
     BodySpec,
@@ -205,6 +205,7 @@ class Scene:
         mass: str = MASS_KINDS[0],
         mass_solver: str = MASS_SOLVERS[0],
         collision: CollisionParameters | None = None,
+        contact: ContactResponse | None = None,
     ) -> None:
         self.gravity = _vec3(gravity, "gravity")
         if mass not in MASS_KINDS:
@@ -220,6 +221,10 @@ class Scene:
             raise GelatinaError(f"collision must be a gelatina.CollisionParameters; got {collision!r}")
         #: How far apart surfaces are kept and when they touch (fractions of the scene's size).
         self.collision = collision or CollisionParameters()
+        if contact is not None and not isinstance(contact, ContactResponse):
+            raise GelatinaError(f"contact must be a gelatina.ContactResponse; got {contact!r}")
+        #: How contacts respond (solver sweeps, bounce and stick speeds, friction rates).
+        self.contact = contact or ContactResponse()
         self.bodies: list[Body] = []
         #: Named vertex selections: name -> (body name, local indices).
         self.selections: dict[str, tuple[str, NDArray[np.int64]]] = {}
@@ -761,6 +766,7 @@ class Scene:
             mass=self.mass,
             mass_solver=self.mass_solver,
             collision=self.collision.as_tuple(),
+            contact=self.contact,
             prescriptions=tuple(self.prescriptions),
             constraints=tuple(self.constraints),
             stabilization=self.stabilization,

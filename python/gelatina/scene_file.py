@@ -22,7 +22,7 @@ from gelatina.material import Material
 from gelatina.mesh import TetMesh, box, load, single_tet, torus
 from gelatina.scene import Scene
 from gelatina.selection import Vertices
-from gelatina.settings import CollisionParameters, RunSettings, StepControl
+from gelatina.settings import CollisionParameters, ContactResponse, RunSettings, StepControl
 from gelatina.vocabulary import (
     IMPACTS,
     INTEGRATORS,
@@ -164,12 +164,18 @@ def _fields(cls: Any, item: Check) -> Check:
     return check
 
 
+def _contact_value(v: Any, what: str) -> Any:
+    """A ContactResponse field: an integer for the sweeps, a number for the rest."""
+    return _integer(1)(v, what) if what.endswith(": sweeps") else _number()(v, what)
+
+
 _VEC3 = _vector(3, _number())
 SCENE_KEYS: dict[str, tuple[Check, str]] = {
     "gravity": (_VEC3, "gravitational acceleration [m/s²]"),
     "mass": (_choice(MASS_KINDS), "mass matrix"),
     "mass_solver": (_choice(MASS_SOLVERS), "how the consistent mass is solved"),
     "collision": (_fields(CollisionParameters, _number()), "surface thickness and touching distances"),
+    "contact": (_fields(ContactResponse, _contact_value), "how contacts respond"),
 }
 SIMULATION_KEYS: dict[str, tuple[Check, str]] = {
     "duration": (_ranged("duration"), "simulated seconds"),
@@ -453,6 +459,7 @@ def parse_scene(text: str, path: Path) -> Scene:
         mass=scene_opts.get("mass", MASS_KINDS[0]),
         mass_solver=scene_opts.get("mass_solver", MASS_SOLVERS[0]),
         collision=scene_opts.get("collision"),
+        contact=scene_opts.get("contact"),
     )
     scene.settings = settings
     scene.source_text = text

@@ -12,11 +12,12 @@ from typing import Any
 from gelatina import _core
 from gelatina.errors import GelatinaError
 
-__all__ = ["DEFAULTS", "CollisionParameters", "RunSettings", "StepControl"]
+__all__ = ["DEFAULTS", "CollisionParameters", "ContactResponse", "RunSettings", "StepControl"]
 
 _D = _core.RUN_SETTINGS_DEFAULTS
 _STEP = _core.STEP_CONTROL_DEFAULTS
 _COLLISION = _core.COLLISION_DEFAULTS
+_CONTACT = _core.CONTACT_RESPONSE_DEFAULTS
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,40 @@ class CollisionParameters:
 
     def as_tuple(self) -> tuple[float, float, float]:
         return (float(self.thickness_relative), float(self.contact_gap_relative), float(self.capture_depth_relative))
+
+
+@dataclass(frozen=True)
+class ContactResponse:
+    """How contacts respond; the defaults are the engine's (docs/physics.md §9)."""
+
+    #: Sweeps of projected Gauss–Seidel over the contacts.
+    sweeps: int = _CONTACT["sweeps"]
+    #: A sweep changing no force by more than this fraction of the largest ends the iteration.
+    tolerance: float = _CONTACT["tolerance"]
+    #: Normal approach speed [m/s] below which an impact is perfectly inelastic.
+    resting_speed: float = _CONTACT["resting_speed"]
+    #: A touching vertex approaching a plane or obstacle faster than this [m/s] gets an impulse.
+    approach_speed: float = _CONTACT["approach_speed"]
+    #: Slip speed [m/s] below which a sliding contact starts sticking.
+    stick_speed: float = _CONTACT["stick_speed"]
+    #: Slip speed [m/s] above which a sticking contact starts sliding.
+    slip_speed: float = _CONTACT["slip_speed"]
+    #: Rate [1/s] at which a sticking contact's slip is driven to zero.
+    stick_rate: float = _CONTACT["stick_rate"]
+    #: Rate [1/s] at which a sliding contact's friction would stop its slip (capped at μ_k f_n).
+    slide_rate: float = _CONTACT["slide_rate"]
+    #: Drift stabilization of closed contacts: ω [rad/s].
+    frequency: float = _CONTACT["frequency"]
+    #: Drift stabilization of closed contacts: ζ.
+    damping_ratio: float = _CONTACT["damping_ratio"]
+
+    def __post_init__(self) -> None:
+        try:
+            _core.check_contact_response(self)
+        except (TypeError, ValueError) as e:
+            if isinstance(e, GelatinaError):
+                raise
+            raise GelatinaError(f"contact response: {e}") from None
 
 
 @dataclass(frozen=True)

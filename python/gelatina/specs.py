@@ -235,6 +235,8 @@ class ModelSpec:
     mass_solver: str
     #: (thickness_relative, contact_gap_relative, capture_depth_relative)
     collision: tuple[float, float, float]
+    #: A gelatina.ContactResponse.
+    contact: Any
     prescriptions: tuple[PrescriptionSpec, ...] = ()
     constraints: tuple[ConstraintSpec, ...] = ()
     stabilization: StabilizationSpec = StabilizationSpec()

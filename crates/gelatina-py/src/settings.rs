@@ -1,6 +1,7 @@
 //! The engine's definitions that the Python layer checks against: the valid range of every
 //! user-set scalar, the names of every choice, and the run settings' defaults.
 
+use gelatina::collision::ContactResponse;
 use gelatina::integrator::{StepControl, Tolerances};
 use gelatina::model::CollisionParameters;
 use gelatina::{limits, vocabulary, RunSettings};
@@ -29,6 +30,12 @@ fn check_run_settings(
         .map(|(safety, min_factor, max_factor, stage_failure_shrink)| StepControl { safety, min_factor, max_factor, stage_failure_shrink })
         .unwrap_or_default();
     RunSettings { duration, fps, integrator, tolerances, step_control, ..RunSettings::default() }.validate().map_err(to_py)
+}
+
+/// Checks a `gelatina.ContactResponse` with the engine's rules; raises GelatinaError naming the bad value.
+#[pyfunction]
+fn check_contact_response(spec: crate::specs::ContactResponseSpec) -> PyResult<()> {
+    crate::specs::check_contact_response(spec)
 }
 
 /// Checks collision parameters (fractions of the model's size); raises GelatinaError naming the bad one.
@@ -67,5 +74,23 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("COLLISION_DEFAULTS", (p.thickness_relative, p.contact_gap_relative, p.capture_depth_relative))?;
     m.add_function(wrap_pyfunction!(check_run_settings, m)?)?;
     m.add_function(wrap_pyfunction!(check_collision_parameters, m)?)?;
+    m.add_function(wrap_pyfunction!(check_contact_response, m)?)?;
+    let r = ContactResponse::default();
+    let contact = PyDict::new(py);
+    contact.set_item("sweeps", r.sweeps)?;
+    for (name, value) in [
+        ("tolerance", r.tolerance),
+        ("resting_speed", r.resting_speed),
+        ("approach_speed", r.approach_speed),
+        ("stick_speed", r.stick_speed),
+        ("slip_speed", r.slip_speed),
+        ("stick_rate", r.stick_rate),
+        ("slide_rate", r.slide_rate),
+        ("frequency", r.frequency),
+        ("damping_ratio", r.damping_ratio),
+    ] {
+        contact.set_item(name, value)?;
+    }
+    m.add("CONTACT_RESPONSE_DEFAULTS", contact)?;
     Ok(())
 }

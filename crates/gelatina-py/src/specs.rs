@@ -3,7 +3,7 @@
 
 use std::sync::{Arc, Mutex};
 
-use gelatina::collision::{BodyContact, ContactMaterial};
+use gelatina::collision::{BodyContact, ContactMaterial, ContactResponse};
 use gelatina::constraint::{Baumgarte, Keyframes, Motion};
 use gelatina::force::Drag;
 use gelatina::model::CollisionParameters;
@@ -156,6 +156,43 @@ struct BodySpec<'py> {
     impact: String,
 }
 
+/// How contacts respond (`gelatina.ContactResponse`).
+#[derive(FromPyObject, Clone, Copy)]
+pub struct ContactResponseSpec {
+    sweeps: usize,
+    tolerance: f64,
+    resting_speed: f64,
+    approach_speed: f64,
+    stick_speed: f64,
+    slip_speed: f64,
+    stick_rate: f64,
+    slide_rate: f64,
+    frequency: f64,
+    damping_ratio: f64,
+}
+
+impl From<ContactResponseSpec> for ContactResponse {
+    fn from(c: ContactResponseSpec) -> Self {
+        ContactResponse {
+            sweeps: c.sweeps,
+            tolerance: c.tolerance,
+            resting_speed: c.resting_speed,
+            approach_speed: c.approach_speed,
+            stick_speed: c.stick_speed,
+            slip_speed: c.slip_speed,
+            stick_rate: c.stick_rate,
+            slide_rate: c.slide_rate,
+            frequency: c.frequency,
+            damping_ratio: c.damping_ratio,
+        }
+    }
+}
+
+/// Checks a `gelatina.ContactResponse` with the engine's rules.
+pub fn check_contact_response(spec: ContactResponseSpec) -> PyResult<()> {
+    ContactResponse::from(spec).validate().map_err(to_py)
+}
+
 /// Everything a model is built from (`gelatina.specs.ModelSpec`).
 #[derive(FromPyObject)]
 pub struct ModelSpec<'py> {
@@ -164,6 +201,7 @@ pub struct ModelSpec<'py> {
     mass: String,
     mass_solver: String,
     collision: (f64, f64, f64),
+    contact: ContactResponseSpec,
     prescriptions: Vec<PrescriptionSpec>,
     constraints: Vec<Bound<'py, PyAny>>,
     stabilization: StabilizationSpec,
@@ -242,6 +280,7 @@ impl ModelSpec<'_> {
         let mut b = ModelBuilder::new(self.gravity);
         let (thickness_relative, contact_gap_relative, capture_depth_relative) = self.collision;
         b.collision_parameters(CollisionParameters { thickness_relative, contact_gap_relative, capture_depth_relative }).map_err(to_py)?;
+        b.contact_response(ContactResponse::from(self.contact)).map_err(to_py)?;
         b.mass_kind(vocabulary::parse("mass", &self.mass, &vocabulary::MASS_KINDS).map_err(to_py)?);
         b.mass_solve(vocabulary::parse("mass_solver", &self.mass_solver, &vocabulary::MASS_SOLVERS).map_err(to_py)?);
         for spec in &self.bodies {

@@ -70,7 +70,7 @@ impl DynamicsWorkspace {
             force: vec![Vec3::zeros(); n],
             mass: model.mass.solver.workspace(),
             constraints: model.constraints.workspace(&model.mass.solver),
-            contact: ContactWorkspace::default(),
+            contact: ContactWorkspace::new(model.collision.response),
             contact_seconds: 0.0,
             x: sized(prescribed),
             v: sized(prescribed),

@@ -6,6 +6,7 @@
 use std::ops::Range;
 
 use super::contact_material::BodyContact;
+use super::contact_response::ContactResponse;
 use super::geometry::obstacle::Obstacle;
 use super::geometry::plane::PlaneCollider;
 use super::geometry::surfaces::CollisionSurfaces;
@@ -41,6 +42,8 @@ pub struct CollisionModel {
     pub capture_depth: f64,
     /// Surfaces of colliding bodies and the pairs of them (or one with itself) that collide.
     pub surfaces: CollisionSurfaces,
+    /// How contacts respond.
+    pub response: ContactResponse,
     /// Separation [m] that surfaces keep between them (between bodies and within one): contacts
     /// hold their gaps at this distance, and continuous detection stops motion at half of it.
     pub thickness: f64,

@@ -6,23 +6,8 @@
 //! as `w_i f` on each of its vertices. How contacts are solved is in `contact_solve.rs`.
 
 use super::contact_material::ContactMaterial;
-use super::contact_solve::CONTACT_FREQUENCY;
 use crate::Vec3;
 
-/// A touching vertex approaching its collider faster than this [m/s] gets an impulse (inelastic
-/// below [`RESTING_SPEED`]): contact forces alone would stop it only over the stabilization
-/// time, about a millimetre deep at 0.1 m/s.
-pub const APPROACH_SPEED: f64 = 1e-3;
-
-/// The approach speed [m/s] above which a touching pair of surface primitives, kept `thickness`
-/// apart, takes an impulse: `e ω thickness` (ω = [`CONTACT_FREQUENCY`]). From zero gap, the
-/// stabilized force (critically damped) stops an approach at speed u within `u / (e ω)`, so a
-/// slower pair stops within one thickness, before its surfaces meet, and needs no impulse.
-/// (Impulses on slower pairs keep a loaded stack rocking, pumping energy through the cycle:
-/// docs/benchmarks.md, session 11.)
-pub fn pair_approach_speed(thickness: f64) -> f64 {
-    (std::f64::consts::E * CONTACT_FREQUENCY * thickness).max(APPROACH_SPEED)
-}
 /// A contact between surfaces takes its new normal and weights when they moved by more than
 /// this (a unit normal's change, a weight's change) since they were last set.
 pub const GEOMETRY_REFRESH: f64 = 1e-6;
@@ -107,6 +92,7 @@ impl Contact {
         point: Vec3,
         normal: Vec3,
         touch: Touch,
+        approach: f64,
         material: ContactMaterial,
         source: ContactSource,
     ) -> Contact {
@@ -116,7 +102,7 @@ impl Contact {
             normal,
             offset: normal.dot(&point),
             touch,
-            approach: APPROACH_SPEED,
+            approach,
             material,
             source,
         }

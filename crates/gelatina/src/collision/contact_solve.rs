@@ -17,35 +17,12 @@
 use std::collections::HashMap;
 
 use super::contact::{Contact, ContactSource};
+use super::contact_response::ContactResponse;
 use super::rigid_impact::RigidImpactWorkspace;
 use super::CollisionModel;
 use crate::mass::Mass;
 use crate::mass::{MassSolveWorkspace, MassSolver};
 use crate::Vec3;
-
-/// Sweeps of projected Gauss–Seidel over the contacts.
-pub const PGS_SWEEPS: usize = 40;
-/// A sweep whose largest change of force (or impulse) is below this fraction of the largest
-/// value ends the iteration early.
-const PGS_TOLERANCE: f64 = 1e-7;
-/// Normal approach speed [m/s] below which an impact is perfectly inelastic: slow contacts come
-/// to rest instead of bouncing forever with ever smaller bounces (Zeno).
-pub const RESTING_SPEED: f64 = 0.1;
-/// Slip speed [m/s] below which a sliding contact starts sticking (static friction).
-pub const STICK_SPEED: f64 = 1e-4;
-/// Slip speed [m/s] above which a sticking contact starts sliding (its static friction could not
-/// hold it): ten times [`STICK_SPEED`], so that contacts do not flip at every step.
-pub const SLIP_SPEED: f64 = 1e-3;
-/// Rate [1/s] at which a sticking contact's slip is driven to zero.
-pub const STICK_RATE: f64 = 50.0;
-/// Rate [1/s] at which the friction of a sliding contact would stop its slip, were it not
-/// capped at `μ_k f_n`: a slip faster than about `μ_k g / SLIDE_RATE` (5 mm/s for μ = 0.5)
-/// feels the full kinetic friction; a slower one is stopped smoothly within about a millisecond.
-pub const SLIDE_RATE: f64 = 1000.0;
-/// Drift stabilization of closed contacts: ω [rad/s] and ζ, as `Baumgarte::default`.
-pub const CONTACT_FREQUENCY: f64 = 50.0;
-/// See [`CONTACT_FREQUENCY`].
-pub const CONTACT_DAMPING_RATIO: f64 = 1.0;
 
 /// The persistent contact set: the contacts in force, their last forces, the forces their solves
 /// start from, and whether each sticks. It lives across steps; the rest of the workspace is the
@@ -69,6 +46,8 @@ pub struct ContactSet {
 pub struct ContactWorkspace {
     /// The contacts in force, with their warm starts and stick/slide state.
     pub set: ContactSet,
+    /// How contacts respond (the model's tunables).
+    pub params: ContactResponse,
     /// Scratch of `set_contacts`: the warm forces of the previous set, by pair.
     previous_warm: HashMap<([usize; 4], ContactSource), Vec3>,
     /// Scratch of a resting solve: each contact's slip times its friction rate [m/s²] and its
@@ -100,6 +79,11 @@ pub struct ContactWorkspace {
 }
 
 impl ContactWorkspace {
+    /// An empty workspace for contacts that respond as `params` says.
+    pub fn new(params: ContactResponse) -> Self {
+        ContactWorkspace { params, ..Default::default() }
+    }
+
     /// Sets the contacts in force and prepares their Delassus block (computing inverse-mass
     /// columns not yet cached).
     pub fn set_contacts(&mut self, contacts: &[Contact], solver: &MassSolver, mass_ws: &mut MassSolveWorkspace, n: usize) {
@@ -183,7 +167,7 @@ impl ContactWorkspace {
                 }
             }
         }
-        for _ in 0..PGS_SWEEPS {
+        for _ in 0..self.params.sweeps {
             let (mut change, mut largest) = (0.0f64, 0.0f64);
             for (k, c) in contacts.iter().enumerate() {
                 let n = c.normal;
@@ -203,7 +187,7 @@ impl ContactWorkspace {
                 largest = largest.max(f.norm_squared());
                 self.set.force[k] = f;
             }
-            if change <= PGS_TOLERANCE * PGS_TOLERANCE * largest {
+            if change <= self.params.tolerance * self.params.tolerance * largest {
                 break;
             }
         }
@@ -236,7 +220,7 @@ impl ContactWorkspace {
         for (c, sticking) in self.set.contacts.iter().zip(&mut self.set.sticking) {
             let u = c.relative(v);
             let speed = (u - c.normal * c.normal.dot(&u)).norm();
-            let stick = if *sticking { speed <= SLIP_SPEED } else { speed <= STICK_SPEED };
+            let stick = if *sticking { speed <= self.params.slip_speed } else { speed <= self.params.stick_speed };
             changed |= stick != *sticking;
             *sticking = stick;
         }
@@ -249,7 +233,7 @@ impl ContactWorkspace {
         if self.set.contacts.is_empty() {
             return 0.0;
         }
-        let (omega, zeta) = (CONTACT_FREQUENCY, CONTACT_DAMPING_RATIO);
+        let (omega, zeta) = (self.params.frequency, self.params.damping_ratio);
         for (b, c) in self.base.iter_mut().zip(&self.set.contacts) {
             *b = c.relative(a);
         }
@@ -283,7 +267,11 @@ impl ContactWorkspace {
         self.friction.extend(self.set.contacts.iter().zip(&self.set.sticking).map(|(c, &sticking)| {
             let (n, u) = (c.normal, c.relative(v));
             let slip = u - n * n.dot(&u);
-            let (limit, rate) = if sticking { (c.material.static_friction, STICK_RATE) } else { (c.material.kinetic_friction, SLIDE_RATE) };
+            let (limit, rate) = if sticking {
+                (c.material.static_friction, self.params.stick_rate)
+            } else {
+                (c.material.kinetic_friction, self.params.slide_rate)
+            };
             (slip * rate, limit)
         }));
         // Moved out so that the closure can read them while the solve writes the forces.
@@ -357,7 +345,7 @@ impl ContactWorkspace {
         self.rigid.apply(model, &mass.matrix, &self.set.contacts, x, v);
         for (k, (t, (c, u))) in self.target.iter_mut().zip(self.set.contacts.iter().zip(&self.base)).enumerate() {
             let vn = c.normal.dot(u);
-            let e = if -vn > RESTING_SPEED && !self.rigid.handled[k] { c.material.restitution } else { 0.0 };
+            let e = if -vn > self.params.resting_speed && !self.rigid.handled[k] { c.material.restitution } else { 0.0 };
             // Approaching contacts leave at e times their speed; the others must not approach;
             // those not touching yet take no impulse (continuous detection watches them).
             *t = if c.touch.touches(c.gap(x)) { (-e * vn).max(0.0) } else { f64::NEG_INFINITY };

@@ -5,7 +5,7 @@
 
 use std::collections::HashSet;
 
-use super::contact::{pair_approach_speed, Contact, ContactSource, Touch};
+use super::contact::{Contact, ContactSource, Touch};
 use super::contact_material::BodyContact;
 use super::geometry::ccd::{ccd, CcdOptions, PairKind};
 use super::geometry::distance::{point_triangle, segment_segment};
@@ -108,7 +108,7 @@ impl Detector {
                     let material = p.material.combine(model.bodies[body].contact);
                     let touch = if is_flagged { Touch::Held } else { Touch::Within(touching) };
                     self.in_contact[vertex] |= touch.touches(gap);
-                    out.push(Contact::static_collider(vertex, p.point, p.normal, touch, material, source));
+                    out.push(Contact::static_collider(vertex, p.point, p.normal, touch, model.response.approach_speed, material, source));
                 }
             }
             for (k, obstacle) in model.obstacles.iter().enumerate() {
@@ -132,7 +132,8 @@ impl Detector {
                 let material = obstacle.material.combine(model.bodies[body].contact);
                 let touch = if flagged_face.is_some() { Touch::Held } else { Touch::Within(touching) };
                 self.in_contact[vertex] |= touch.touches(gap);
-                out.push(Contact::static_collider(vertex, a, normal, touch, material, ContactSource::Obstacle { obstacle: k, face }));
+                let source = ContactSource::Obstacle { obstacle: k, face };
+                out.push(Contact::static_collider(vertex, a, normal, touch, model.response.approach_speed, material, source));
             }
         }
         if model.surfaces.pairs.is_empty() {
@@ -262,7 +263,7 @@ impl Detector {
             None => BodyContact::between(model.bodies[self.vertex_body[v[0]]].contact, model.bodies[self.vertex_body[v[3]]].contact),
         };
         let touch = Touch::Within(PAIR_TOUCH_THICKNESSES * model.thickness);
-        let approach = pair_approach_speed(model.thickness);
+        let approach = model.response.pair_approach_speed(model.thickness);
         Some((Contact { vertices: v, weights, normal, offset, touch, approach, material, source }, on_boundary))
     }
 

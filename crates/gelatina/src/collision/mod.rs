@@ -6,20 +6,26 @@
 //! `contact_material.rs` (the vocabulary: coefficients, impact response, combine rules, a leaf);
 //! `collision_model.rs` (the view of a model collision code takes); `detector.rs` (which contacts
 //! there are, and the earliest new one over a step); `contact.rs` (a contact and when it
-//! touches); `contact_solve.rs` and `rigid_impact.rs` (the response).
+//! touches); `contact_response.rs` (the response's tunables); `contact_solve.rs` and
+//! `rigid_impact.rs` (the response).
 
 mod collision_model;
 mod contact;
 mod contact_material;
+mod contact_response;
 mod contact_solve;
 mod detector;
 mod geometry;
 mod rigid_impact;
 
 pub use collision_model::{CollisionBody, CollisionModel};
-pub use contact::{pair_approach_speed, Contact, ContactSource, Touch, APPROACH_SPEED, GEOMETRY_REFRESH};
+pub use contact::{Contact, ContactSource, Touch, GEOMETRY_REFRESH};
 pub use contact_material::{BodyContact, ContactMaterial, ImpactResponse, DEFAULT_BODY_FRICTION};
-pub use contact_solve::{ContactSet, ContactWorkspace, CONTACT_DAMPING_RATIO, CONTACT_FREQUENCY, PGS_SWEEPS, RESTING_SPEED, STICK_SPEED};
+pub use contact_response::{
+    ContactResponse, APPROACH_SPEED, CONTACT_DAMPING_RATIO, CONTACT_FREQUENCY, PGS_SWEEPS, PGS_TOLERANCE, RESTING_SPEED, SLIDE_RATE,
+    SLIP_SPEED, STICK_RATE, STICK_SPEED,
+};
+pub use contact_solve::{ContactSet, ContactWorkspace};
 pub use detector::{Detector, Flag};
 pub use geometry::bvh::{Aabb, Bvh};
 pub use geometry::ccd::{ccd, ccd_counted, CcdOptions, PairKind, MAX_ITERATIONS, ROUNDING_FLOOR};

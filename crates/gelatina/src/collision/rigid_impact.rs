@@ -27,7 +27,6 @@
 
 use super::contact::Contact;
 use super::contact_material::ImpactResponse;
-use super::contact_solve::RESTING_SPEED;
 use super::CollisionModel;
 use crate::mass::MassKind;
 use crate::mass::MassMatrix;
@@ -160,7 +159,7 @@ impl RigidImpactWorkspace {
         for a in &mut self.active {
             let c = &contacts[a.contact];
             let vn = c.normal.dot(&rigid_velocity(&self.parts, a, false));
-            let e = if -vn > RESTING_SPEED { c.material.restitution } else { 0.0 };
+            let e = if -vn > model.response.resting_speed { c.material.restitution } else { 0.0 };
             a.target = (-e * vn).max(0.0);
         }
         let before: f64 = self.touched_parts().map(|p| p.kinetic_energy(false)).sum();

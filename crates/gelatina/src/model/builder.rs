@@ -8,7 +8,7 @@ use super::collision_setup::CollisionParameters;
 use super::ids::{indices, BodyId, VertexId};
 use super::validation::{check_constraint, check_material};
 use super::Body;
-use crate::collision::{BodyContact, ContactMaterial, Obstacle, PlaneCollider};
+use crate::collision::{BodyContact, ContactMaterial, ContactResponse, Obstacle, PlaneCollider};
 use crate::constraint::{Baumgarte, Constraint, ConstraintKind, Keyframes, Motion, Prescription};
 use crate::error::{GelatinaError, Result};
 use crate::force::{Drag, ForceCallback, Impulse, Loads, PointForce, Spring};
@@ -36,6 +36,8 @@ pub struct ModelBuilder {
     pub(super) no_collision: Vec<(usize, usize)>,
     /// How far apart surfaces are kept and when they touch.
     pub(super) collision_parameters: CollisionParameters,
+    /// How contacts respond.
+    pub(super) contact_response: ContactResponse,
 }
 
 impl ModelBuilder {
@@ -55,6 +57,7 @@ impl ModelBuilder {
             obstacles: Vec::new(),
             no_collision: Vec::new(),
             collision_parameters: CollisionParameters::default(),
+            contact_response: ContactResponse::default(),
         }
     }
 

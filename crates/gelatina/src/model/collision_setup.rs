@@ -4,7 +4,7 @@
 
 use super::builder::ModelBuilder;
 use super::{Body, Holds};
-use crate::collision::{CollisionBody, CollisionModel, CollisionSurface, CollisionSurfaces};
+use crate::collision::{CollisionBody, CollisionModel, CollisionSurface, CollisionSurfaces, ContactResponse};
 use crate::constraint::ConstraintKind;
 use crate::error::{GelatinaError, Result};
 use crate::mesh::Surface;
@@ -62,6 +62,14 @@ impl CollisionParameters {
 }
 
 impl ModelBuilder {
+    /// Sets how contacts respond (solver sweeps, bounce and stick speeds, friction rates,
+    /// stabilization).
+    pub fn contact_response(&mut self, response: ContactResponse) -> Result<&mut Self> {
+        response.validate()?;
+        self.contact_response = response;
+        Ok(self)
+    }
+
     /// Sets how far apart surfaces are kept and when they touch.
     pub fn collision_parameters(&mut self, parameters: CollisionParameters) -> Result<&mut Self> {
         parameters.validate()?;
@@ -104,6 +112,7 @@ impl ModelBuilder {
             contact_gap: self.collision_parameters.contact_gap_relative * extent,
             capture_depth: self.collision_parameters.capture_depth_relative * extent,
             surfaces,
+            response: self.contact_response,
             thickness: self.collision_parameters.thickness_relative * extent,
         })
     }

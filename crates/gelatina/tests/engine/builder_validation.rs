@@ -107,5 +107,13 @@ fn tunables_are_checked_and_change_the_model() {
     let default = builder().finalize().unwrap();
     assert!((model.collision.thickness / default.collision.thickness - 2.0).abs() < 1e-12);
     assert!(StepControl { max_factor: 0.5, ..Default::default() }.validate().is_err());
+    use gelatina::collision::ContactResponse;
+    let e = message(builder().contact_response(ContactResponse { sweeps: 0, ..Default::default() }).unwrap_err());
+    assert!(e.contains("sweeps = 0"), "{e}");
+    let e = message(builder().contact_response(ContactResponse { slip_speed: 1e-6, ..Default::default() }).unwrap_err());
+    assert!(e.contains("slip_speed") && e.contains("stick_speed"), "{e}");
+    let mut b = builder();
+    b.contact_response(ContactResponse { sweeps: 7, ..Default::default() }).unwrap();
+    assert_eq!(b.finalize().unwrap().collision.response.sweeps, 7);
     assert!(StepControl::default().validate().is_ok());
 }
