@@ -71,8 +71,8 @@ def run(scene: Scene, model: Model, settings: RunSettings, *, progress: Progress
     constraint_names = model.constraint_names
     constraint_vertices = model._core.constraint_vertices
     surface = model.surface_faces
-    # Contacts and impulses are recorded whenever anything can collide (they are drained from
-    # the simulator at every frame either way).
+    # Contacts and impulses are recorded whenever anything can collide, draining the
+    # simulator's impulse list at every frame.
     collides = model._core.detects_collisions
     output = None if settings.output is None else Path(settings.output)
     writer = None

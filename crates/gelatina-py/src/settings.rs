@@ -78,17 +78,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let r = ContactResponse::default();
     let contact = PyDict::new(py);
     contact.set_item("sweeps", r.sweeps)?;
-    for (name, value) in [
-        ("tolerance", r.tolerance),
-        ("resting_speed", r.resting_speed),
-        ("approach_speed", r.approach_speed),
-        ("stick_speed", r.stick_speed),
-        ("slip_speed", r.slip_speed),
-        ("stick_rate", r.stick_rate),
-        ("slide_rate", r.slide_rate),
-        ("frequency", r.frequency),
-        ("damping_ratio", r.damping_ratio),
-    ] {
+    for (name, value) in r.named_values() {
         contact.set_item(name, value)?;
     }
     m.add("CONTACT_RESPONSE_DEFAULTS", contact)?;

@@ -82,17 +82,7 @@ impl ContactResponse {
         if self.sweeps == 0 {
             return Err(GelatinaError::Model("contact sweeps = 0 is invalid: use at least one sweep".into()));
         }
-        for (name, value) in [
-            ("tolerance", self.tolerance),
-            ("resting_speed", self.resting_speed),
-            ("approach_speed", self.approach_speed),
-            ("stick_speed", self.stick_speed),
-            ("slip_speed", self.slip_speed),
-            ("stick_rate", self.stick_rate),
-            ("slide_rate", self.slide_rate),
-            ("frequency", self.frequency),
-            ("damping_ratio", self.damping_ratio),
-        ] {
+        for (name, value) in self.named_values() {
             if !(value.is_finite() && value > 0.0) {
                 return Err(GelatinaError::Model(format!("contact {name} = {value} is invalid: use a finite number greater than zero")));
             }
@@ -104,6 +94,21 @@ impl ContactResponse {
             )));
         }
         Ok(())
+    }
+
+    /// Every value but `sweeps`, by field name (for checks and for the bindings' defaults).
+    pub fn named_values(&self) -> [(&'static str, f64); 9] {
+        [
+            ("tolerance", self.tolerance),
+            ("resting_speed", self.resting_speed),
+            ("approach_speed", self.approach_speed),
+            ("stick_speed", self.stick_speed),
+            ("slip_speed", self.slip_speed),
+            ("stick_rate", self.stick_rate),
+            ("slide_rate", self.slide_rate),
+            ("frequency", self.frequency),
+            ("damping_ratio", self.damping_ratio),
+        ]
     }
 
     /// The approach speed [m/s] above which a touching pair of surface primitives, kept
