@@ -4,7 +4,8 @@
 //! Since Γ² − 3Σ = (3 tr G² − Γ²)/2, the shape term is computed without Σ.
 //! P = 2α(Δ − 1/Δ) C⁻ᵀ + β(6 C G − 2 Γ C). Small strain: K = 8α, μ = 6β.
 
-use super::Hyperelastic;
+use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
+use super::{cofactor, Hyperelastic};
 use crate::error::{GelatinaError, Result};
 use crate::{limits, Mat3};
 
@@ -48,6 +49,24 @@ impl Hyperelastic for LiesenfeldStolfi {
         let shape = (g * 6.0 - Mat3::from_diagonal_element(2.0 * gamma)) * self.beta;
         cof * (2.0 * self.alpha * (delta - 1.0 / delta) / det) + c * shape
     }
+
+    fn stress_derivative(&self, c: &Mat3) -> Mat9 {
+        // P = 2α(J − J⁻³) cof C + β C(6G − 2Γ I), so
+        // dP = 2α(1 + 3J⁻⁴)(cof : dC) cof + 2α(J − J⁻³) d cof + β[dC(6G − 2Γ I) + C(6 dG − 2 dΓ I)],
+        // dG = dCᵀC + CᵀdC, dΓ = 2 C : dC.
+        let cof = cofactor(c);
+        let j = c.column(0).dot(&cof.column(0));
+        let g = c.tr_mul(c);
+        let shape = g * 6.0 - Mat3::from_diagonal_element(2.0 * g.trace());
+        let (volume, volume_rate) = (2.0 * self.alpha * (j - j.powi(-3)), 2.0 * self.alpha * (1.0 + 3.0 * j.powi(-4)));
+        from_differential(|dc| {
+            let dg = dc.tr_mul(c) + c.tr_mul(dc);
+            let d_gamma = 2.0 * c.dot(dc);
+            cof * (volume_rate * cof.dot(dc))
+                + cofactor_differential(c, dc) * volume
+                + (dc * shape + c * (dg * 6.0 - Mat3::from_diagonal_element(2.0 * d_gamma))) * self.beta
+        })
+    }
 }
 
 #[cfg(test)]
@@ -75,6 +94,11 @@ mod tests {
                 assert!((p - fd).norm() / scale < 1e-6, "P {p} fd {fd}");
             }
         }
+    }
+
+    #[test]
+    fn stress_derivative_matches_central_differences() {
+        check_stress_derivative(&model(), 4, false);
     }
 
     #[test]

@@ -1,16 +1,26 @@
 //! Materials: hyperelastic energy densities ψ(C) with their first Piola–Kirchhoff stress
-//! P = ∂ψ/∂C, density, and internal viscosity.
+//! P = ∂ψ/∂C and its derivative ∂P/∂C (for implicit steps), density, and internal viscosity.
 //!
 //! C is the deformation gradient of a tet (the paper's name; elsewhere F), a 3×3 matrix that maps
 //! rest edges to current edges.
 
 mod elastic_moduli;
+mod fixed_corotated;
+mod lame;
 mod liesenfeld_stolfi;
+mod neo_hookean;
+mod st_venant_kirchhoff;
 mod stable_neo_hookean;
+mod stress_derivative;
 
 pub use elastic_moduli::ElasticModuli;
+pub use fixed_corotated::FixedCorotated;
+pub use lame::Lame;
 pub use liesenfeld_stolfi::LiesenfeldStolfi;
+pub use neo_hookean::NeoHookean;
+pub use st_venant_kirchhoff::StVenantKirchhoff;
 pub use stable_neo_hookean::StableNeoHookean;
+pub use stress_derivative::{project_psd, Mat9};
 
 use crate::error::{GelatinaError, Result};
 use crate::{limits, Mat3};
@@ -26,6 +36,9 @@ pub trait Hyperelastic {
     }
     /// P(C) given `cof = cofactor(C)` and `det = det C`, which the force loop has already computed.
     fn stress_with_cofactor(&self, c: &Mat3, cof: &Mat3, det: f64) -> Mat3;
+    /// `∂P/∂C` [Pa] as a 9×9 matrix over C's entries in column order (the layout of
+    /// `stress_derivative.rs`); symmetric, since it is ψ's Hessian.
+    fn stress_derivative(&self, c: &Mat3) -> Mat9;
 }
 
 /// The elastic model of a material.
@@ -35,27 +48,55 @@ pub enum ElasticModel {
     LiesenfeldStolfi(LiesenfeldStolfi),
     /// Stable neo-Hookean (Smith, de Goes & Kim 2018).
     StableNeoHookean(StableNeoHookean),
+    /// Neo-Hookean with a logarithmic volume barrier.
+    NeoHookean(NeoHookean),
+    /// St. Venant–Kirchhoff.
+    StVenantKirchhoff(StVenantKirchhoff),
+    /// Fixed corotated (Stomakhin et al. 2012).
+    FixedCorotated(FixedCorotated),
+}
+
+/// `$body` with `$m` bound to the model inside whichever variant `$self` is.
+macro_rules! each_model {
+    ($self:expr, $m:ident => $body:expr) => {
+        match $self {
+            ElasticModel::LiesenfeldStolfi($m) => $body,
+            ElasticModel::StableNeoHookean($m) => $body,
+            ElasticModel::NeoHookean($m) => $body,
+            ElasticModel::StVenantKirchhoff($m) => $body,
+            ElasticModel::FixedCorotated($m) => $body,
+        }
+    };
 }
 
 impl Hyperelastic for ElasticModel {
     #[inline]
     fn energy_density(&self, c: &Mat3) -> f64 {
-        match self {
-            ElasticModel::LiesenfeldStolfi(m) => m.energy_density(c),
-            ElasticModel::StableNeoHookean(m) => m.energy_density(c),
-        }
+        each_model!(self, m => m.energy_density(c))
     }
     #[inline]
     fn stress_with_cofactor(&self, c: &Mat3, cof: &Mat3, det: f64) -> Mat3 {
-        match self {
-            ElasticModel::LiesenfeldStolfi(m) => m.stress_with_cofactor(c, cof, det),
-            ElasticModel::StableNeoHookean(m) => m.stress_with_cofactor(c, cof, det),
-        }
+        each_model!(self, m => m.stress_with_cofactor(c, cof, det))
+    }
+    #[inline]
+    fn stress_derivative(&self, c: &Mat3) -> Mat9 {
+        each_model!(self, m => m.stress_derivative(c))
     }
 }
 
 /// The names of the elastic models, as the Python layer and the scene file spell them.
-pub const MATERIAL_NAMES: [&str; 2] = ["liesenfeld-stolfi", "stable-neo-hookean"];
+pub const MATERIAL_NAMES: [&str; 5] = ["liesenfeld-stolfi", "stable-neo-hookean", "neo-hookean", "st-venant-kirchhoff", "fixed-corotated"];
+
+/// Builds a model from checked Lamé parameters.
+type LameConstructor = fn(Lame) -> Result<ElasticModel>;
+
+/// The models given by Lamé parameters (from Young's modulus and Poisson's ratio), by name.
+const LAME_MODELS: [(&str, LameConstructor); 4] = [
+    ("stable-neo-hookean", |l| Ok(ElasticModel::StableNeoHookean(StableNeoHookean::from_lame(l.lambda, l.mu)?))),
+    ("neo-hookean", |l| Ok(ElasticModel::NeoHookean(NeoHookean { lame: l }))),
+    ("st-venant-kirchhoff", |l| Ok(ElasticModel::StVenantKirchhoff(StVenantKirchhoff { lame: l }))),
+    ("fixed-corotated", |l| Ok(ElasticModel::FixedCorotated(FixedCorotated { lame: l }))),
+];
 
 impl ElasticModel {
     /// The model's name (one of [`MATERIAL_NAMES`]).
@@ -63,18 +104,25 @@ impl ElasticModel {
         match self {
             ElasticModel::LiesenfeldStolfi(_) => MATERIAL_NAMES[0],
             ElasticModel::StableNeoHookean(_) => MATERIAL_NAMES[1],
+            ElasticModel::NeoHookean(_) => MATERIAL_NAMES[2],
+            ElasticModel::StVenantKirchhoff(_) => MATERIAL_NAMES[3],
+            ElasticModel::FixedCorotated(_) => MATERIAL_NAMES[4],
         }
     }
 
-    /// Whether the energy is defined for inverted tets (det C ≤ 0). The paper's energy has a
-    /// volume barrier (ψ → ∞ as det C → 0), so a stage that inverts one of its tets is rejected;
-    /// stable neo-Hookean is finite and smooth through zero volume, so its tets may invert and
-    /// recover (the run records how many are inverted at each frame).
+    /// Whether the model named `name` is given by Lamé parameters (Young's modulus and
+    /// Poisson's ratio); the paper's model takes its own α, β or those.
+    pub fn takes_lame(name: &str) -> bool {
+        LAME_MODELS.iter().any(|(n, _)| *n == name)
+    }
+
+    /// Whether the energy is defined for inverted tets (det C ≤ 0). The paper's energy and
+    /// neo-Hookean have a volume barrier (ψ → ∞ as det C → 0), so a stage or Newton step that
+    /// inverts one of their tets is rejected; stable neo-Hookean, St. Venant–Kirchhoff and fixed
+    /// corotated are finite and smooth through zero volume, so their tets may invert and recover
+    /// (the run records how many are inverted at each frame).
     pub fn allows_inversion(&self) -> bool {
-        match self {
-            ElasticModel::LiesenfeldStolfi(_) => false,
-            ElasticModel::StableNeoHookean(_) => true,
-        }
+        !matches!(self, ElasticModel::LiesenfeldStolfi(_) | ElasticModel::NeoHookean(_))
     }
 
     /// Small-strain moduli of the model.
@@ -82,7 +130,19 @@ impl ElasticModel {
         match self {
             ElasticModel::LiesenfeldStolfi(m) => ElasticModuli::from_bulk_shear(8.0 * m.alpha, 6.0 * m.beta),
             ElasticModel::StableNeoHookean(m) => ElasticModuli::from_bulk_shear(m.lambda + 2.0 * m.mu / 3.0, m.mu),
+            ElasticModel::NeoHookean(m) => m.lame.moduli(),
+            ElasticModel::StVenantKirchhoff(m) => m.lame.moduli(),
+            ElasticModel::FixedCorotated(m) => m.lame.moduli(),
         }
+    }
+
+    /// `∂P/∂C` projected onto the positive semi-definite matrices ([`project_psd`]): what
+    /// Newton's matrix is assembled from.
+    #[inline]
+    pub fn projected_stress_derivative(&self, c: &Mat3) -> Mat9 {
+        let mut h = self.stress_derivative(c);
+        project_psd(&mut h);
+        h
     }
 }
 
@@ -128,8 +188,15 @@ impl Material {
 
     /// Stable neo-Hookean from Young's modulus [Pa] and Poisson's ratio.
     pub fn stable_neo_hookean_from_young(young: f64, poisson: f64, density: f64) -> Result<Self> {
-        let m = ElasticModuli::from_young_poisson(young, poisson)?;
-        Self::new(ElasticModel::StableNeoHookean(StableNeoHookean::from_lame(m.lame_lambda(), m.shear)?), density)
+        Self::from_young("stable-neo-hookean", young, poisson, density)
+    }
+
+    /// The model named `model`, one given by Lamé parameters ([`ElasticModel::takes_lame`]),
+    /// from Young's modulus [Pa] and Poisson's ratio.
+    pub fn from_young(model: &str, young: f64, poisson: f64, density: f64) -> Result<Self> {
+        let make = LAME_MODELS.iter().find(|(n, _)| *n == model).ok_or_else(|| GelatinaError::UnknownMaterial(model.to_owned()))?.1;
+        let moduli = ElasticModuli::from_young_poisson(young, poisson)?;
+        Self::new(make(Lame::new(moduli.lame_lambda(), moduli.shear)?)?, density)
     }
 
     /// Sets the internal viscosities η (shear) and ζ (bulk) [Pa·s].
@@ -158,6 +225,7 @@ pub fn cofactor(c: &Mat3) -> Mat3 {
 pub(crate) mod test_support {
     //! Random deformation gradients for the finite-difference checks.
     use crate::Mat3;
+    use super::Hyperelastic;
     use rand::{RngExt, SeedableRng};
 
     /// Deterministic random generator for the material tests.
@@ -182,6 +250,70 @@ pub(crate) mod test_support {
         let v = random_rotation(r);
         let s = Mat3::from_diagonal(&crate::Vec3::new(r.random_range(smin..smax), r.random_range(smin..smax), r.random_range(smin..smax)));
         u * s * v.transpose()
+    }
+
+    /// Checks P against central differences of ψ on moderate and on near-degenerate deformations
+    /// (a singular value down to 0.05), and on inverted ones when `inverted`.
+    pub fn check_stress(m: &impl Hyperelastic, seed: u64, inverted: bool) {
+        for_each_deformation(seed, inverted, |c, smin| {
+            let p = m.stress(c);
+            // Central differences err by O(h² ψ‴); h relative to the smallest singular value.
+            let fd = fd_gradient(|c| m.energy_density(c), c, 1e-6 * smin);
+            assert!((p - fd).norm() / p.norm().max(1.0) < 1e-6, "P {p} fd {fd}");
+        });
+    }
+
+    /// Checks ∂P/∂C against central differences of P, as [`check_stress`], and its symmetry.
+    pub fn check_stress_derivative(m: &impl Hyperelastic, seed: u64, inverted: bool) {
+        use crate::material::stress_derivative::test_support::fd_stress_derivative;
+        for_each_deformation(seed, inverted, |c, smin| {
+            let h = m.stress_derivative(c);
+            let fd = fd_stress_derivative(|c| m.stress(c), c, 1e-6 * smin);
+            let scale = h.norm().max(1.0);
+            assert!((h - fd).norm() / scale < 1e-6, "dP/dC\n{h}\nfd\n{fd}");
+            assert!((h - h.transpose()).norm() / scale < 1e-12);
+        });
+    }
+
+    /// 50 random deformations per range of singular values (and mirrored ones when
+    /// `inverted`), with the smallest singular value allowed.
+    fn for_each_deformation(seed: u64, inverted: bool, mut check: impl FnMut(&Mat3, f64)) {
+        let mut r = rng(seed);
+        for (smin, smax) in [(0.6, 1.5), (0.05, 0.2)] {
+            for flip in [false, true] {
+                if flip && !inverted {
+                    continue;
+                }
+                for _ in 0..50 {
+                    let mut c = random_deformation(&mut r, smin, smax);
+                    if flip {
+                        c.column_mut(0).neg_mut();
+                    }
+                    check(&c, smin);
+                }
+            }
+        }
+    }
+
+    /// ψ and P vanish at rest and under rotations, and ψ tends to linear elasticity with bulk
+    /// modulus `k` and shear modulus `mu` [Pa].
+    pub fn check_rest_and_small_strain(m: &impl Hyperelastic, (k, mu): (f64, f64), seed: u64) {
+        let mut r = rng(seed);
+        for _ in 0..20 {
+            let q = random_rotation(&mut r);
+            assert!(m.energy_density(&q).abs() < 1e-9 * mu, "ψ(R) = {}", m.energy_density(&q));
+            assert!(m.stress(&q).norm() < 1e-9 * mu);
+        }
+        for _ in 0..20 {
+            let mut e = random_deformation(&mut r, 0.5, 1.5);
+            e = (e + e.transpose()) * 0.5e-5;
+            let tr = e.trace();
+            let dev = e - Mat3::identity() * (tr / 3.0);
+            let linear = 0.5 * k * tr * tr + mu * dev.norm_squared();
+            let psi = m.energy_density(&(Mat3::identity() + e));
+            // The next term is cubic in the strain: relative error O(|ε|).
+            assert!((psi - linear).abs() <= 1e-4 * linear, "{psi} vs {linear}");
+        }
     }
 
     /// Central-difference gradient of `f` at `c` with step `h`.

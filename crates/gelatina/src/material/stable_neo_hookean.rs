@@ -6,7 +6,8 @@
 //! elasticity with Lamé parameters (λ, μ). Defined (and smooth) for inverted tets.
 //! P = μ'(1 − 1/(I_C + 1)) C + λ'(J − a) cof(C).
 
-use super::Hyperelastic;
+use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
+use super::{cofactor, Hyperelastic};
 use crate::error::{GelatinaError, Result};
 use crate::Mat3;
 
@@ -55,6 +56,19 @@ impl Hyperelastic for StableNeoHookean {
         let ic = c.norm_squared();
         c * (self.mu_s * (1.0 - 1.0 / (ic + 1.0))) + cof * (self.lambda_s * (j - self.a))
     }
+
+    fn stress_derivative(&self, c: &Mat3) -> Mat9 {
+        // dP = μ'(1 − 1/(I_C + 1)) dC + 2μ'(C : dC)/(I_C + 1)² C + λ'(cof : dC) cof + λ'(J − a) d cof.
+        let cof = cofactor(c);
+        let j = c.column(0).dot(&cof.column(0));
+        let ic = c.norm_squared();
+        let shear = self.mu_s * (1.0 - 1.0 / (ic + 1.0));
+        let shear_rate = 2.0 * self.mu_s / (ic + 1.0).powi(2);
+        let volume = self.lambda_s * (j - self.a);
+        from_differential(|dc| {
+            dc * shear + c * (shear_rate * c.dot(dc)) + cof * (self.lambda_s * cof.dot(dc)) + cofactor_differential(c, dc) * volume
+        })
+    }
 }
 
 #[cfg(test)]
@@ -83,6 +97,11 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn stress_derivative_matches_central_differences_including_inverted() {
+        check_stress_derivative(&model(), 14, true);
     }
 
     #[test]

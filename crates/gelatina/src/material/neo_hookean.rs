@@ -1,0 +1,83 @@
+//! Neo-Hookean with a logarithmic volume barrier (the classic compressible form, e.g. Bonet &
+//! Wood; the IPC papers' default):
+//!
+//! ψ = μ/2 (I_C − 3) − μ ln J + λ/2 (ln J)²,   P = μ C + (λ ln J − μ) C⁻ᵀ,
+//! with I_C = tr CᵀC, J = det C, and C⁻ᵀ = cof(C)/J. ψ → ∞ as J → 0⁺ and is undefined for
+//! J ≤ 0: like the paper's energy, tets may not invert. Small strain: Lamé parameters (λ, μ).
+
+use super::lame::Lame;
+use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
+use super::{cofactor, Hyperelastic};
+use crate::Mat3;
+
+/// Neo-Hookean with a log barrier on the volume.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NeoHookean {
+    /// Lamé parameters [Pa].
+    pub lame: Lame,
+}
+
+impl Hyperelastic for NeoHookean {
+    #[inline]
+    fn energy_density(&self, c: &Mat3) -> f64 {
+        let Lame { lambda, mu } = self.lame;
+        let j = c.determinant();
+        if !(j > 0.0) {
+            return f64::INFINITY;
+        }
+        let ln_j = j.ln();
+        0.5 * mu * (c.norm_squared() - 3.0) - mu * ln_j + 0.5 * lambda * ln_j * ln_j
+    }
+
+    #[inline]
+    fn stress_with_cofactor(&self, c: &Mat3, cof: &Mat3, j: f64) -> Mat3 {
+        let Lame { lambda, mu } = self.lame;
+        c * mu + cof * ((lambda * j.ln() - mu) / j)
+    }
+
+    fn stress_derivative(&self, c: &Mat3) -> Mat9 {
+        // With s(J) = (λ ln J − μ)/J: dP = μ dC + s'(J)(cof : dC) cof + s(J) d cof,
+        // s'(J) = (λ + μ − λ ln J)/J².
+        let Lame { lambda, mu } = self.lame;
+        let cof = cofactor(c);
+        let j = c.column(0).dot(&cof.column(0));
+        let ln_j = j.ln();
+        let s = (lambda * ln_j - mu) / j;
+        let s_rate = (lambda + mu - lambda * ln_j) / (j * j);
+        from_differential(|dc| dc * mu + cof * (s_rate * cof.dot(dc)) + cofactor_differential(c, dc) * s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::test_support::*;
+    use crate::material::ElasticModuli;
+
+    fn model() -> NeoHookean {
+        NeoHookean { lame: Lame::from_moduli(&ElasticModuli::from_young_poisson(1e6, 0.4).unwrap()) }
+    }
+
+    #[test]
+    fn check_values_of_the_handbook() {
+        // docs/physics.md §3.2: C = diag(1.1, 1, 1), E = 1 MPa, ν = 0.4.
+        let c = Mat3::from_diagonal(&crate::Vec3::new(1.1, 1.0, 1.0));
+        let m = model();
+        assert!((m.energy_density(&c) - 9949.243).abs() < 1e-3, "{}", m.energy_density(&c));
+        assert!((m.stress(&c)[(0, 0)] - 191961.27).abs() < 1e-2, "{}", m.stress(&c)[(0, 0)]);
+    }
+
+    #[test]
+    fn stress_and_its_derivative_match_central_differences() {
+        check_stress(&model(), 41, false);
+        check_stress_derivative(&model(), 42, false);
+    }
+
+    #[test]
+    fn zero_at_rest_small_strain_limit_and_barrier() {
+        check_rest_and_small_strain(&model(), (model().lame.moduli().bulk, model().lame.mu), 43);
+        let flat = Mat3::from_diagonal(&crate::Vec3::new(1.0, 1.0, 1e-8));
+        assert!(model().energy_density(&flat) > 1e2 * model().lame.mu);
+        assert_eq!(model().energy_density(&-Mat3::identity()), f64::INFINITY);
+    }
+}
