@@ -4,7 +4,7 @@
 //! line and the benchmarks replace fields of the same value.
 
 use crate::error::Result;
-use crate::integrator::{check, IntegratorKind, StepControl, Tolerances};
+use crate::integrator::{check, ImplicitSettings, IntegratorKind, StepControl, Tolerances};
 use crate::limits;
 
 /// What one run does. Where the recording goes is the Python layer's (the engine writes no files).
@@ -20,6 +20,8 @@ pub struct RunSettings {
     pub tolerances: Tolerances,
     /// The step-size controller's factors.
     pub step_control: StepControl,
+    /// The implicit methods' Newton and linear-solver settings.
+    pub implicit: ImplicitSettings,
     /// Whether each frame stores vertex velocities.
     pub store_velocities: bool,
     /// Whether each frame stores every tet's strain energy density.
@@ -34,6 +36,7 @@ impl Default for RunSettings {
             integrator: IntegratorKind::Rkf45,
             tolerances: Tolerances::default(),
             step_control: StepControl::default(),
+            implicit: ImplicitSettings::default(),
             store_velocities: true,
             store_energy_density: true,
         }
@@ -46,6 +49,7 @@ impl RunSettings {
         check("duration", self.duration, &limits::DURATION)?;
         check("fps", self.fps, &limits::FPS)?;
         self.tolerances.validate()?;
+        self.implicit.newton.validate()?;
         self.step_control.validate()
     }
 }

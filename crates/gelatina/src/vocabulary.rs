@@ -6,12 +6,21 @@
 use crate::collision::ImpactResponse;
 use crate::constraint::Interpolation;
 use crate::error::{GelatinaError, Result};
-use crate::integrator::IntegratorKind;
+use crate::integrator::{IntegratorKind, LinearSolverKind};
 use crate::mass::{MassKind, MassSolveMethod};
 use crate::material::MATERIAL_NAMES;
 
 /// Time integrators.
-pub const INTEGRATORS: [(&str, IntegratorKind); 2] = [("rkf45", IntegratorKind::Rkf45), ("dopri5", IntegratorKind::Dopri5)];
+pub const INTEGRATORS: [(&str, IntegratorKind); 5] = [
+    ("rkf45", IntegratorKind::Rkf45),
+    ("dopri5", IntegratorKind::Dopri5),
+    ("implicit-euler", IntegratorKind::ImplicitEuler),
+    ("bdf2", IntegratorKind::Bdf2),
+    ("tr-bdf2", IntegratorKind::TrBdf2),
+];
+/// How implicit methods solve Newton's linear systems.
+pub const LINEAR_SOLVERS: [(&str, LinearSolverKind); 3] =
+    [("auto", LinearSolverKind::Auto), ("cholesky", LinearSolverKind::Cholesky), ("pcg", LinearSolverKind::Pcg)];
 /// Interpolations of keyframed paths.
 pub const INTERPOLATIONS: [(&str, Interpolation); 2] = [("linear", Interpolation::Linear), ("smooth", Interpolation::Smooth)];
 /// How a body's impacts act.
@@ -47,6 +56,18 @@ impl IntegratorKind {
     }
 }
 
+impl LinearSolverKind {
+    /// Parses a name of [`LINEAR_SOLVERS`].
+    pub fn from_name(name: &str) -> Result<Self> {
+        parse("linear_solver", name, &LINEAR_SOLVERS)
+    }
+
+    /// The canonical name.
+    pub fn name(self) -> &'static str {
+        name_of(self, &LINEAR_SOLVERS)
+    }
+}
+
 impl Interpolation {
     /// Parses a name of [`INTERPOLATIONS`].
     pub fn from_name(name: &str) -> Result<Self> {
@@ -61,6 +82,7 @@ pub fn all() -> Vec<(&'static str, Vec<&'static str>)> {
     }
     vec![
         ("integrators", names(&INTEGRATORS)),
+        ("linear_solvers", names(&LINEAR_SOLVERS)),
         ("interpolations", names(&INTERPOLATIONS)),
         ("impacts", names(&IMPACTS)),
         ("mass_kinds", names(&MASS_KINDS)),

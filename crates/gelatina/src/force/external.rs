@@ -126,31 +126,7 @@ impl Loads {
                 power.drag += fi.dot(vi);
             }
         }
-        let pressure = 0.5 * drag.medium_density * drag.quadratic;
-        if pressure > 0.0 {
-            for face in faces {
-                let [i, j, k] = face.map(|i| i as usize);
-                // Area vector: outward normal times area.
-                let area = (x[j] - x[i]).cross(&(x[k] - x[i])) * 0.5;
-                let a = area.norm();
-                if a == 0.0 {
-                    continue;
-                }
-                let normal = area / a;
-                let v_face = (v[i] + v[j] + v[k]) / 3.0;
-                // Only a face moving into the medium is pushed back (a windward face); the face
-                // on the lee side feels none, so a plate's two faces do not count its drag twice.
-                let vn = normal.dot(&(v_face - drag.wind));
-                if vn <= 0.0 {
-                    continue;
-                }
-                let fi = normal * (-pressure * a * vn * vn / 3.0);
-                for idx in [i, j, k] {
-                    force[idx] += fi;
-                }
-                power.drag += fi.dot(&(v[i] + v[j] + v[k]));
-            }
-        }
+        power.drag += self.add_quadratic_drag(x, v, faces, force);
         for pf in &self.point_forces {
             let f = pf.force.at(t, t).value;
             for &i in &pf.vertices {
@@ -164,12 +140,54 @@ impl Loads {
             force[s.vertex] += f;
             power.other += f.dot(&v[s.vertex]);
         }
+        power.other += self.add_callbacks(t, x, v, scratch, force)?;
+        Ok(power)
+    }
+
+    /// Adds the quadratic drag on surface triangles `faces` (outward) into `force`; returns its
+    /// power [W].
+    pub fn add_quadratic_drag(&self, x: &[Vec3], v: &[Vec3], faces: &[[u32; 3]], force: &mut [Vec3]) -> f64 {
+        let drag = &self.drag;
+        let pressure = 0.5 * drag.medium_density * drag.quadratic;
+        let mut power = 0.0;
+        if pressure <= 0.0 {
+            return power;
+        }
+        for face in faces {
+            let [i, j, k] = face.map(|i| i as usize);
+            // Area vector: outward normal times area.
+            let area = (x[j] - x[i]).cross(&(x[k] - x[i])) * 0.5;
+            let a = area.norm();
+            if a == 0.0 {
+                continue;
+            }
+            let normal = area / a;
+            let v_face = (v[i] + v[j] + v[k]) / 3.0;
+            // Only a face moving into the medium is pushed back (a windward face); the face
+            // on the lee side feels none, so a plate's two faces do not count its drag twice.
+            let vn = normal.dot(&(v_face - drag.wind));
+            if vn <= 0.0 {
+                continue;
+            }
+            let fi = normal * (-pressure * a * vn * vn / 3.0);
+            for idx in [i, j, k] {
+                force[idx] += fi;
+            }
+            power += fi.dot(&(v[i] + v[j] + v[k]));
+        }
+        power
+    }
+
+    /// Adds the user callbacks' forces at time t into `force` (`scratch`: vertex-sized);
+    /// returns their power [W].
+    pub fn add_callbacks(&self, t: f64, x: &[Vec3], v: &[Vec3], scratch: &mut [Vec3], force: &mut [Vec3]) -> Result<f64, CallbackFailed> {
+        let mut power = 0.0;
         for cb in &self.callbacks {
             scratch.iter_mut().for_each(|s| *s = Vec3::zeros());
             cb.forces(t, x, v, scratch)?;
             for ((f, s), vi) in force.iter_mut().zip(scratch.iter()).zip(v) {
                 *f += s;
-                power.other += s.dot(vi);
+                power += s.dot(vi);
             }
         }
         Ok(power)

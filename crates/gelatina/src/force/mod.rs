@@ -3,10 +3,12 @@
 
 mod coloring;
 mod external;
+mod stiffness;
 mod tet_loop;
 mod viscosity;
 
 pub use coloring::{coloring_is_valid, ForceTet, TetColoring};
 pub use external::{CallbackFailed, Drag, ForceCallback, Impulse, LoadPower, Loads, PointForce, Spring};
+pub use stiffness::{corner_blocks, viscous_derivative};
 pub use tet_loop::{elastic_energy, inverted_tet_count, tet_forces, ElasticTets, LoopSummary, PARALLEL_MIN_TETS};
 pub use viscosity::{viscous_stress, ViscousStress};

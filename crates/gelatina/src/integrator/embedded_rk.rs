@@ -133,13 +133,20 @@ impl EmbeddedRk {
 /// Starting step size (Hairer, Nørsett & Wanner, "Solving ODEs I", II.4): balances the first
 /// derivative against a finite-difference estimate of the second.
 pub fn initial_step<S: OdeSystem>(sys: &mut S, rk: &mut EmbeddedRk, t: f64, y: &[f64], f0: &[f64], tol: &Tolerances) -> f64 {
+    let order = rk.tableau.error_order;
+    initial_step_of_order(sys, rk, t, y, f0, tol, order)
+}
+
+/// [`initial_step`] for a method whose error estimate has order `order` (rk only lends its
+/// scratch).
+pub fn initial_step_of_order<S: OdeSystem>(sys: &mut S, rk: &mut EmbeddedRk, t: f64, y: &[f64], f0: &[f64], tol: &Tolerances, order: u32) -> f64 {
     let dim = sys.error_dim();
     let scale = |m: usize| tol.atol + tol.rtol * y[m].abs();
     let rms = |v: &dyn Fn(usize) -> f64| ((0..dim).map(|m| (v(m) / scale(m)).powi(2)).sum::<f64>() / dim.max(1) as f64).sqrt();
     let d0 = rms(&|m| y[m]);
     let d1 = rms(&|m| f0[m]);
     let h0 = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
-    let order = rk.tableau.error_order as f64;
+    let order = order as f64;
     let (y1, f1) = rk.scratch();
     for m in 0..y.len() {
         y1[m] = y[m] + h0 * f0[m];

@@ -1,14 +1,20 @@
 //! Time integration (docs/physics.md §8): one embedded Runge–Kutta engine driven by a Butcher tableau,
-//! with the Fehlberg 4(5) and Dormand–Prince 5(4) pairs, and Hermite dense output.
+//! with the Fehlberg 4(5) and Dormand–Prince 5(4) pairs, and Hermite dense output; for the
+//! implicit family, Newton's method on an incremental potential and its sparse matrix (the
+//! stages themselves, which need the model, are the simulator's).
 
 mod dense_output;
 mod embedded_rk;
+mod newton;
+mod newton_matrix;
 mod stage_failure;
 mod step_controller;
 mod tableau;
 
 pub use dense_output::{hermite_cubic, hermite_quintic};
-pub use embedded_rk::{initial_step, EmbeddedRk, OdeSystem, StepOutcome};
+pub use embedded_rk::{initial_step, initial_step_of_order, EmbeddedRk, OdeSystem, StepOutcome};
+pub use newton::{minimize, IncrementalPotential, NewtonSettings, NewtonStats, NewtonWorkspace, NEWTON_MAX_ITERATIONS, NEWTON_TOLERANCE};
+pub use newton_matrix::{LinearSolverKind, NewtonMatrix, CHOLESKY_MAX_FREE_VERTICES as NEWTON_CHOLESKY_MAX_FREE_VERTICES};
 pub use stage_failure::StageFailure;
 pub use step_controller::{StepControl, StepController};
 pub use tableau::{ButcherTableau, DOPRI5, RKF45};
@@ -43,16 +49,53 @@ pub enum IntegratorKind {
     Rkf45,
     /// Dormand–Prince 5(4) with FSAL, propagating the 5th-order solution.
     Dopri5,
+    /// Backward Euler: first order, L-stable, fixed steps.
+    ImplicitEuler,
+    /// BDF2 (variable-step two-step backward differentiation): second order, L-stable, fixed
+    /// steps (a backward Euler step starts it and follows every restart).
+    Bdf2,
+    /// TR-BDF2 (Hosea & Shampine 1996): a trapezoidal stage then a BDF2 stage, second order,
+    /// L-stable, with an embedded error estimate: steps chosen by rtol/atol.
+    TrBdf2,
 }
 
 impl IntegratorKind {
-    /// The Butcher tableau.
-    pub fn tableau(self) -> &'static ButcherTableau {
+    /// The Butcher tableau of an explicit method; None for the implicit ones.
+    pub fn tableau(self) -> Option<&'static ButcherTableau> {
         match self {
-            IntegratorKind::Rkf45 => &RKF45,
-            IntegratorKind::Dopri5 => &DOPRI5,
+            IntegratorKind::Rkf45 => Some(&RKF45),
+            IntegratorKind::Dopri5 => Some(&DOPRI5),
+            IntegratorKind::ImplicitEuler | IntegratorKind::Bdf2 | IntegratorKind::TrBdf2 => None,
         }
     }
+
+    /// Whether each step solves an incremental potential by Newton's method.
+    pub fn is_implicit(self) -> bool {
+        self.tableau().is_none()
+    }
+
+    /// Whether the method estimates its error (and so can choose its steps from rtol/atol).
+    pub fn is_adaptive(self) -> bool {
+        !matches!(self, IntegratorKind::ImplicitEuler | IntegratorKind::Bdf2)
+    }
+
+    /// Order of the error estimate (the local error is O(h^(order+1))).
+    pub fn error_order(self) -> u32 {
+        match self {
+            IntegratorKind::Rkf45 | IntegratorKind::Dopri5 => 4,
+            IntegratorKind::ImplicitEuler => 1,
+            IntegratorKind::Bdf2 | IntegratorKind::TrBdf2 => 2,
+        }
+    }
+}
+
+/// What an implicit run's Newton iterations and linear solves do.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ImplicitSettings {
+    /// Newton's tolerance and iteration limit.
+    pub newton: NewtonSettings,
+    /// How Newton's linear systems are solved.
+    pub linear_solver: LinearSolverKind,
 }
 
 /// Accuracy settings of an adaptive run.

@@ -14,4 +14,16 @@ pub enum StageFailure {
     Callback,
     /// The hard constraints became singular (for instance a distance constraint of length zero).
     SingularConstraints,
+    /// A vertex reached a collider's surface (an implicit step's barrier was jumped over).
+    Penetrated {
+        /// The vertex.
+        vertex: usize,
+    },
+    /// Newton's iteration of an implicit stage did not converge.
+    NotConverged {
+        /// Iterations tried.
+        iterations: u32,
+    },
+    /// Newton's linear system could not be solved (not positive definite, or PCG stalled).
+    LinearSolve,
 }

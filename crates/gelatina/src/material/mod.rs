@@ -20,7 +20,7 @@ pub use liesenfeld_stolfi::LiesenfeldStolfi;
 pub use neo_hookean::NeoHookean;
 pub use st_venant_kirchhoff::StVenantKirchhoff;
 pub use stable_neo_hookean::StableNeoHookean;
-pub use stress_derivative::{project_psd, Mat9};
+pub use stress_derivative::{from_differential, project_psd, Mat9};
 
 use crate::error::{GelatinaError, Result};
 use crate::{limits, Mat3};

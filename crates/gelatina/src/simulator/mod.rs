@@ -12,21 +12,24 @@
 //! event's time shows the state just before it.
 //!
 //! Layout: `system.rs` (the equations as an ODE system, the typed view of y), `report.rs` (what a
-//! run reports), this file (the stepping). It stays whole at about 550 lines: steps, contact
-//! updates, events and frames all move the same `(t, y, f)` and its previous step, and read
-//! best together. An implicit family goes in `integrator/` beside `embedded_rk.rs` and is driven
-//! from here, sharing the frames, events and audit; its steps are proposed by the same
-//! [`crate::integrator::StepController`].
+//! run reports), `implicit/` (the implicit methods' stages and steps), this file (the stepping).
+//! It stays whole: steps, contact updates, events and frames all move the same `(t, y, f)` and
+//! its previous step, and read best together. Explicit and implicit steps are attempted by
+//! their own engines and driven from here alike, sharing the frames, events and audit, their
+//! steps proposed by the same [`crate::integrator::StepController`].
 
 use std::sync::Arc;
 
+mod implicit;
 mod report;
 mod system;
 
+pub use implicit::{BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS};
+use implicit::ImplicitStepper;
 pub use report::{EnergyAudit, FrameConstraints, StepStats};
 use system::{
-    place_prescribed, ElasticSystem, StateVector, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED,
-    AUDIT_VISCOUS,
+    place_prescribed, ElasticSystem, StateVector, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_NUMERICAL,
+    AUDIT_PRESCRIBED, AUDIT_VISCOUS,
 };
 
 use crate::collision::{Contact, Detector};
@@ -34,8 +37,8 @@ use crate::dynamics::{reactions, DynamicsWorkspace, StageFailure};
 use crate::error::{GelatinaError, Result};
 use crate::force::{elastic_energy, PARALLEL_MIN_TETS};
 use crate::integrator::{
-    hermite_cubic, hermite_quintic, initial_step, EmbeddedRk, IntegratorKind, OdeSystem, StepControl, StepController, StepOutcome,
-    Tolerances, MIN_STEP_RELATIVE,
+    hermite_cubic, hermite_quintic, initial_step, initial_step_of_order, EmbeddedRk, ImplicitSettings, IntegratorKind, OdeSystem,
+    StepControl, StepController, StepOutcome, Tolerances, MIN_STEP_RELATIVE, RKF45,
 };
 use crate::model::Model;
 use crate::state::State;
@@ -44,11 +47,19 @@ use crate::Vec3;
 /// A step within this fraction of the remaining time to the stop time is stretched to reach it.
 const STOP_SNAP_RELATIVE: f64 = 1e-9;
 
+/// What attempts the steps.
+enum Stepper {
+    /// An embedded explicit Runge–Kutta pair.
+    Explicit(EmbeddedRk),
+    /// An implicit method.
+    Implicit(Box<ImplicitStepper>),
+}
+
 /// Drives one run of a model.
 pub struct Simulator {
     model: Arc<Model>,
     system: ElasticSystem,
-    rk: EmbeddedRk,
+    stepper: Stepper,
     kind: IntegratorKind,
     tol: Tolerances,
     /// Proposes each next step from the last one's error.
@@ -87,6 +98,9 @@ impl Simulator {
     /// A simulator starting from `state` (positions and velocities of every vertex).
     pub fn with_state(model: Arc<Model>, kind: IntegratorKind, tol: Tolerances, state: &State) -> Result<Self> {
         tol.validate()?;
+        if kind.is_implicit() {
+            check_implicit_support(&model, kind, &tol)?;
+        }
         let n = model.vertex_count();
         if state.x.len() != n || state.v.len() != n {
             return Err(GelatinaError::InvalidArgument(format!(
@@ -118,18 +132,34 @@ impl Simulator {
         system
             .rhs(state.t, &y, &mut f)
             .map_err(|e| GelatinaError::IntegrationFailed { time: state.t, reason: describe(e, "the initial state") })?;
-        let mut rk = EmbeddedRk::new(kind.tableau(), system.dim());
-        let h = match tol.fixed_step {
-            Some(h) => h,
-            None => initial_step(&mut system, &mut rk, state.t, &y, &f, &tol).min(tol.max_step),
+        let (stepper, h) = match kind.tableau() {
+            Some(tableau) => {
+                let mut rk = EmbeddedRk::new(tableau, system.dim());
+                let h = match tol.fixed_step {
+                    Some(h) => h,
+                    None => initial_step(&mut system, &mut rk, state.t, &y, &f, &tol).min(tol.max_step),
+                };
+                (Stepper::Explicit(rk), h)
+            }
+            None => {
+                let h = match tol.fixed_step {
+                    Some(h) => h,
+                    None => {
+                        let mut scratch = EmbeddedRk::new(&RKF45, system.dim());
+                        initial_step_of_order(&mut system, &mut scratch, state.t, &y, &f, &tol, kind.error_order()).min(tol.max_step)
+                    }
+                };
+                let stepper = ImplicitStepper::new(&model, kind, ImplicitSettings::default(), layout)?;
+                (Stepper::Implicit(Box::new(stepper)), h)
+            }
         };
         let stats = StepStats { rhs_evaluations: 2, min_step: f64::INFINITY, ..Default::default() };
         Ok(Simulator {
             system,
-            rk,
+            stepper,
             kind,
             tol,
-            controller: StepController::new(kind.tableau().error_order, StepControl::default()),
+            controller: StepController::new(kind.error_order(), StepControl::default()),
             t: state.t,
             y_prev: y.clone(),
             f_prev: f.clone(),
@@ -145,7 +175,8 @@ impl Simulator {
             event_force: vec![Vec3::zeros(); n],
             event_dv: vec![Vec3::zeros(); n],
             pending_impact: false,
-            detector: model.collision.is_active().then(|| Detector::new(&model.collision, &state.x)),
+            // Implicit steps keep vertices off the planes with a barrier inside Newton's solve.
+            detector: (model.collision.is_active() && !kind.is_implicit()).then(|| Detector::new(&model.collision, &state.x)),
             next_contacts: Vec::new(),
             impulses: Vec::new(),
             scratch_y: vec![0.0; layout.dim()],
@@ -158,6 +189,25 @@ impl Simulator {
         control.validate()?;
         self.controller.control = control;
         Ok(())
+    }
+
+    /// Sets the implicit methods' Newton and linear-solver settings (before the run; ignored by
+    /// the explicit methods).
+    pub fn set_implicit_settings(&mut self, settings: ImplicitSettings) -> Result<()> {
+        settings.newton.validate()?;
+        if let Stepper::Implicit(s) = &mut self.stepper {
+            **s = ImplicitStepper::new(&self.model, self.kind, settings, self.system.layout)?;
+        }
+        Ok(())
+    }
+
+    /// The linear solver of Newton's systems ("cholesky" or "pcg"), and the entries of its
+    /// factor; None for explicit methods.
+    pub fn newton_solver(&self) -> Option<(&'static str, usize)> {
+        match &self.stepper {
+            Stepper::Implicit(s) => Some((s.linear_solver_name(), s.factor_nnz())),
+            Stepper::Explicit(_) => None,
+        }
     }
 
     /// Steps never go past `stop_time` [s] (the end of the run).
@@ -177,7 +227,11 @@ impl Simulator {
 
     /// Counters so far.
     pub fn stats(&self) -> StepStats {
-        StepStats { collision_seconds: self.stats.collision_seconds + self.system.ws.contact_seconds, ..self.stats }
+        let newton = match &self.stepper {
+            Stepper::Implicit(s) => s.stats,
+            Stepper::Explicit(_) => Default::default(),
+        };
+        StepStats { collision_seconds: self.stats.collision_seconds + self.system.ws.contact_seconds, newton, ..self.stats }
     }
 
     /// Time reached by the integrator [s] (at or past the last frame).
@@ -245,19 +299,34 @@ impl Simulator {
             if h < MIN_STEP_RELATIVE * self.t.abs().max(1.0) {
                 return Err(GelatinaError::IntegrationFailed {
                     time: self.t,
-                    reason: format!(
-                        "the step size fell to {h:e} s; the scene may be too stiff for an explicit method or tets keep inverting"
-                    ),
+                    reason: if self.kind.is_implicit() {
+                        format!("the step size fell to {h:e} s; Newton keeps failing (tets inverting, or too few iterations)")
+                    } else {
+                        format!("the step size fell to {h:e} s; the scene may be too stiff for an explicit method or tets keep inverting")
+                    },
                 });
             }
-            let outcome = self.rk.attempt(&mut self.system, self.t, &self.y, &self.f, h, &self.tol, !fixed);
-            self.stats.rhs_evaluations += self.kind.tableau().stages() as u64 - 1 + u64::from(!self.kind.tableau().fsal);
+            let outcome = match &mut self.stepper {
+                Stepper::Explicit(rk) => {
+                    let tab = rk.tableau;
+                    self.stats.rhs_evaluations += tab.stages() as u64 - 1 + u64::from(!tab.fsal);
+                    rk.attempt(&mut self.system, self.t, &self.y, &self.f, h, &self.tol, !fixed)
+                }
+                Stepper::Implicit(s) => s.attempt(&self.model, self.system.layout, self.t, &self.y, &self.f, h, &self.tol, !fixed),
+            };
             match outcome {
                 StepOutcome::Accepted { error_norm } => {
+                    let (y_new, f_new) = match &mut self.stepper {
+                        Stepper::Explicit(rk) => (&mut rk.y_new, &mut rk.f_new),
+                        Stepper::Implicit(s) => (&mut s.y_new, &mut s.f_new),
+                    };
                     std::mem::swap(&mut self.y_prev, &mut self.y);
-                    std::mem::swap(&mut self.y, &mut self.rk.y_new);
+                    std::mem::swap(&mut self.y, y_new);
                     std::mem::swap(&mut self.f_prev, &mut self.f);
-                    std::mem::swap(&mut self.f, &mut self.rk.f_new);
+                    std::mem::swap(&mut self.f, f_new);
+                    if let Stepper::Implicit(s) = &mut self.stepper {
+                        s.accept(self.system.layout, &self.y_prev, h);
+                    }
                     self.t_prev = self.t;
                     self.t = if lands_on_stop { barrier } else { self.t + h };
                     place_prescribed(&self.model, self.system.layout, self.t, self.t_prev, &mut self.y);
@@ -347,6 +416,9 @@ impl Simulator {
     /// jumped): the derivative is evaluated anew and the last step becomes one of zero length,
     /// so frames at this time interpolate from the new state. `what` names the state in errors.
     fn restart_at(&mut self, t: f64, what: &str) -> Result<()> {
+        if let Stepper::Implicit(s) = &mut self.stepper {
+            s.restart();
+        }
         self.system.t_ref = t;
         self.system.rhs(t, &self.y, &mut self.f).map_err(|e| GelatinaError::IntegrationFailed { time: t, reason: describe(e, what) })?;
         self.stats.rhs_evaluations += 1;
@@ -467,7 +539,23 @@ impl Simulator {
         }
         let mut out = std::mem::take(&mut self.frame_y);
         self.dense_output(target, &mut out);
+        if self.kind.is_implicit() && self.behind_a_plane(&out) {
+            // The interpolant may overshoot where the barrier stopped a vertex close to a plane;
+            // the segment between two states on the free side stays there (planes are convex).
+            let s = (target - self.t_prev) / h;
+            for (o, (a, b)) in out.iter_mut().zip(self.y_prev.iter().zip(&self.y)) {
+                *o = a + (b - a) * s;
+            }
+            place_prescribed(&self.model, self.system.layout, target, self.t_prev, &mut out);
+        }
         self.frame_y = out;
+    }
+
+    /// Whether a colliding vertex of state `y` lies on or behind a plane collider.
+    fn behind_a_plane(&self, y: &[f64]) -> bool {
+        let x = self.system.layout.x(y);
+        let collision = &self.model.collision;
+        collision.vertices.iter().any(|&(i, _)| collision.planes.iter().any(|p| !(p.gap(x[i]) > 0.0)))
     }
 
     /// Time of the current frame [s].
@@ -497,8 +585,8 @@ impl Simulator {
         let elastic = elastic_energy(&self.model.elastic, x);
         let gravitational = self.model.gravitational_energy(x);
         let e = self.system.layout.audit(&self.frame_y);
-        let [dissipated, drag_dissipated, external_work, prescribed_work, constraint_work, contact_dissipated] =
-            [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED, AUDIT_CONSTRAINT, AUDIT_CONTACT].map(|k| e[k]);
+        let [dissipated, drag_dissipated, external_work, prescribed_work, constraint_work, contact_dissipated, numerical_dissipated] =
+            [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_NUMERICAL].map(|k| e[k]);
         EnergyAudit {
             time: self.frame_time,
             kinetic,
@@ -510,7 +598,8 @@ impl Simulator {
             prescribed_work,
             constraint_work,
             contact_dissipated,
-            total: kinetic + elastic + gravitational + dissipated + drag_dissipated + contact_dissipated
+            numerical_dissipated,
+            total: kinetic + elastic + gravitational + dissipated + drag_dissipated + contact_dissipated + numerical_dissipated
                 - external_work
                 - prescribed_work
                 - constraint_work,
@@ -542,6 +631,31 @@ impl Simulator {
     }
 }
 
+/// Implicit steps handle everything but what needs the barrier-contact solve still to come:
+/// refuse the rest with what to do instead.
+fn check_implicit_support(model: &Model, kind: IntegratorKind, tol: &Tolerances) -> Result<()> {
+    let name = kind.name();
+    let refuse = |what: &str, instead: &str| Err(GelatinaError::InvalidArgument(format!("integrator '{name}' does not handle {what} yet: {instead}")));
+    if !kind.is_adaptive() && tol.fixed_step.is_none() {
+        return Err(GelatinaError::InvalidArgument(format!(
+            "integrator '{name}' takes fixed steps: give fixed_step (dt, for instance 1/fps), or use 'tr-bdf2' for steps chosen by rtol/atol"
+        )));
+    }
+    if !model.constraints.is_empty() {
+        return refuse("joints, attachments, plane, line or distance constraints", "use 'rkf45' or 'dopri5' for this scene");
+    }
+    if !model.collision.obstacles.is_empty() {
+        return refuse("obstacle meshes (only plane colliders)", "use 'rkf45' or 'dopri5' for this scene");
+    }
+    if !model.collision.surfaces.pairs.is_empty() {
+        return refuse(
+            "contact between bodies or within one (self-collision)",
+            "give the bodies collide = false or disable those pairs (planes still work), or use 'rkf45' or 'dopri5'",
+        );
+    }
+    Ok(())
+}
+
 fn describe(failure: StageFailure, what: &str) -> String {
     match failure {
         StageFailure::Inverted { tet } => format!("{what} inverts tet {tet} (its volume reached zero)"),
@@ -550,5 +664,10 @@ fn describe(failure: StageFailure, what: &str) -> String {
         StageFailure::SingularConstraints => {
             format!("the constraints became singular in {what} (a distance constraint's vertices met, or constraints became dependent)")
         }
+        StageFailure::Penetrated { vertex } => format!("{what} moves vertex {vertex} onto or through a collider"),
+        StageFailure::NotConverged { iterations } => {
+            format!("Newton's iteration did not converge in {iterations} iterations for {what} (raise newton_max_iterations, or use a smaller step)")
+        }
+        StageFailure::LinearSolve => format!("Newton's linear system could not be solved for {what}"),
     }
 }

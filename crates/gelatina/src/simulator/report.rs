@@ -22,6 +22,8 @@ pub struct StepStats {
     pub max_step: f64,
     /// Wall time spent on collisions [s]: detection, impacts and contact forces.
     pub collision_seconds: f64,
+    /// Implicit methods: Newton's iterations, line-search halvings and where their time went.
+    pub newton: crate::integrator::NewtonStats,
 }
 
 impl StepStats {
@@ -32,8 +34,9 @@ impl StepStats {
 }
 
 /// The energy audit at one instant [J]:
-/// `total = kinetic + elastic + gravitational + dissipated + drag_dissipated − external_work −
-/// prescribed_work − constraint_work` is constant up to the integration error.
+/// `total = kinetic + elastic + gravitational + dissipated + drag_dissipated + contact_dissipated
+/// + numerical_dissipated − external_work − prescribed_work − constraint_work` is constant up to
+/// the integration error.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EnergyAudit {
     /// Time [s].
@@ -54,8 +57,12 @@ pub struct EnergyAudit {
     pub prescribed_work: f64,
     /// Work done by constraint forces since the start (Baumgarte corrections, soft constraints).
     pub constraint_work: f64,
-    /// Energy taken by contacts since the start: impacts (restitution below 1) and friction.
+    /// Energy taken by contacts since the start: impacts (restitution below 1) and friction;
+    /// under implicit steps, the energy stored in the collider barrier.
     pub contact_dissipated: f64,
+    /// Energy the implicit methods' numerical damping took since the start (zero for the
+    /// explicit ones, whose error the audit's drift shows instead).
+    pub numerical_dissipated: f64,
     /// The balance: stored energies plus losses minus work done.
     pub total: f64,
 }

@@ -15,7 +15,9 @@ pub(super) const AUDIT_EXTERNAL: usize = 2;
 pub(super) const AUDIT_PRESCRIBED: usize = 3;
 pub(super) const AUDIT_CONSTRAINT: usize = 4;
 pub(super) const AUDIT_CONTACT: usize = 5;
-pub(super) const AUDIT_COMPONENTS: usize = 6;
+/// Energy the implicit methods' numerical damping took (zero rate in the explicit equations).
+pub(super) const AUDIT_NUMERICAL: usize = 6;
+pub(super) const AUDIT_COMPONENTS: usize = 7;
 
 /// Typed views of a state vector (or its derivative) of a model of `n` vertices:
 /// `y = (x [m], v [m/s], e [J])`, x and v of shape (n, 3), e of length [`AUDIT_COMPONENTS`].

@@ -10,6 +10,7 @@ mod conservation;
 mod constraints;
 mod contact;
 mod elastic_forces;
+mod implicit;
 mod integrator_order;
 mod inversion_rejection;
 mod mass_matrix;

@@ -1,0 +1,175 @@
+//! Newton's method on an incremental potential (docs/physics.md §8.4): direction from the
+//! projected Hessian, a step bounded first by the potential's domain (no inverted barrier tet,
+//! no vertex through a collider), then backtracking until Armijo's sufficient decrease holds.
+//! It stops when the largest change of a vertex falls below a tolerance in metres that the
+//! caller derives from its error tolerances.
+
+use std::time::Instant;
+
+use super::newton_matrix::NewtonMatrix;
+use super::StageFailure;
+use crate::Vec3;
+
+/// Armijo's constant: a step is accepted when Φ falls by at least this fraction of the
+/// decrease the linear model predicts.
+const ARMIJO: f64 = 1e-4;
+/// The line search halves the step at most this many times.
+const MAX_HALVINGS: u32 = 40;
+/// A step bounded by the domain goes this fraction of the way to its boundary (the barrier
+/// then keeps the iterate strictly inside).
+const DOMAIN_FRACTION: f64 = 0.9;
+/// Differences of Φ smaller than this fraction of |Φ| are rounding: a full step whose predicted
+/// decrease is below it is taken without the Armijo test.
+const ROUNDING_RELATIVE: f64 = 1e-13;
+
+/// A potential whose minimizer is the next state of a step or stage.
+pub trait IncrementalPotential {
+    /// Φ(x) for positions `x` [m] of every vertex (shape (vertex_count, 3)); a failure where x
+    /// is outside Φ's domain.
+    fn value(&mut self, x: &[Vec3]) -> Result<f64, StageFailure>;
+    /// Φ(x), its gradient over the free unknowns (layout of [`NewtonMatrix`]) and Newton's
+    /// matrix (the Hessian with every part projected to be positive semi-definite).
+    fn gradient_hessian(&mut self, x: &[Vec3], gradient: &mut [f64], matrix: &mut NewtonMatrix) -> Result<f64, StageFailure>;
+    /// The largest α ≤ 1 such that `x + s dx` stays inside Φ's domain for every s < α, by a
+    /// conservative bound (1 where nothing bounds it).
+    fn step_bound(&mut self, x: &[Vec3], dx: &[Vec3]) -> f64;
+}
+
+/// How hard Newton tries.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonSettings {
+    /// The iteration stops when the largest change of a vertex is below this fraction of the
+    /// step's error tolerance (see the caller).
+    pub tolerance: f64,
+    /// A stage whose Newton iteration has not converged after this many iterations fails (the
+    /// step is retried smaller).
+    pub max_iterations: u32,
+}
+
+/// Default [`NewtonSettings::tolerance`].
+pub const NEWTON_TOLERANCE: f64 = 0.01;
+/// Default [`NewtonSettings::max_iterations`].
+pub const NEWTON_MAX_ITERATIONS: u32 = 50;
+
+impl Default for NewtonSettings {
+    fn default() -> Self {
+        NewtonSettings { tolerance: NEWTON_TOLERANCE, max_iterations: NEWTON_MAX_ITERATIONS }
+    }
+}
+
+impl NewtonSettings {
+    /// Checks the tolerance in (0, 1] and at least one iteration.
+    pub fn validate(&self) -> crate::error::Result<()> {
+        if !(self.tolerance > 0.0 && self.tolerance <= 1.0) {
+            return Err(crate::error::GelatinaError::InvalidArgument(format!(
+                "newton_tolerance = {} is invalid: use a fraction in (0, 1] of the step's error tolerance",
+                self.tolerance
+            )));
+        }
+        if self.max_iterations == 0 {
+            return Err(crate::error::GelatinaError::InvalidArgument("newton_max_iterations = 0 is invalid: use at least 1".into()));
+        }
+        Ok(())
+    }
+}
+
+/// Where Newton's time went, summed over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NewtonStats {
+    /// Newton iterations.
+    pub iterations: u64,
+    /// Halvings of the line search.
+    pub line_search_cuts: u64,
+    /// Seconds assembling gradients and matrices (with the PSD projections).
+    pub assembly_seconds: f64,
+    /// Seconds factorizing (or preparing the preconditioner).
+    pub factor_seconds: f64,
+    /// Seconds in triangular solves or PCG.
+    pub solve_seconds: f64,
+    /// Seconds evaluating Φ in line searches.
+    pub line_search_seconds: f64,
+}
+
+/// Newton's scratch, sized once.
+pub struct NewtonWorkspace {
+    gradient: Vec<f64>,
+    direction: Vec<f64>,
+    dx: Vec<Vec3>,
+    trial: Vec<Vec3>,
+}
+
+impl NewtonWorkspace {
+    /// Scratch for `vertex_count` vertices of which `unknowns / 3` are free.
+    pub fn new(vertex_count: usize, unknowns: usize) -> Self {
+        NewtonWorkspace { gradient: vec![0.0; unknowns], direction: vec![0.0; unknowns], dx: vec![Vec3::zeros(); vertex_count], trial: vec![Vec3::zeros(); vertex_count] }
+    }
+}
+
+/// Minimizes `potential` from `x` (overwritten by the minimizer); returns the iterations used.
+/// Converged when no vertex moves more than `step_tolerance` [m] in an iteration.
+pub fn minimize(
+    potential: &mut impl IncrementalPotential,
+    matrix: &mut NewtonMatrix,
+    ws: &mut NewtonWorkspace,
+    x: &mut [Vec3],
+    step_tolerance: f64,
+    max_iterations: u32,
+    stats: &mut NewtonStats,
+) -> Result<u32, StageFailure> {
+    for iteration in 1..=max_iterations {
+        stats.iterations += 1;
+        let start = Instant::now();
+        let phi = potential.gradient_hessian(x, &mut ws.gradient, matrix)?;
+        let assembled = Instant::now();
+        stats.assembly_seconds += (assembled - start).as_secs_f64();
+        matrix.factorize().map_err(|_| StageFailure::LinearSolve)?;
+        let factored = Instant::now();
+        stats.factor_seconds += (factored - assembled).as_secs_f64();
+        for (d, g) in ws.direction.iter_mut().zip(&ws.gradient) {
+            *d = -g;
+        }
+        matrix.solve_in_place(&mut ws.direction).map_err(|_| StageFailure::LinearSolve)?;
+        stats.solve_seconds += factored.elapsed().as_secs_f64();
+        let decrease: f64 = -ws.gradient.iter().zip(&ws.direction).map(|(g, d)| g * d).sum::<f64>();
+        if !decrease.is_finite() {
+            return Err(StageFailure::NonFinite);
+        }
+        ws.dx.iter_mut().for_each(|d| *d = Vec3::zeros());
+        let mut largest: f64 = 0.0;
+        for (k, &i) in matrix.free_vertices.iter().enumerate() {
+            let d = Vec3::new(ws.direction[3 * k], ws.direction[3 * k + 1], ws.direction[3 * k + 2]);
+            largest = largest.max(d.amax());
+            ws.dx[i] = d;
+        }
+        let search = Instant::now();
+        let bound = potential.step_bound(x, &ws.dx);
+        let mut alpha = if bound < 1.0 { DOMAIN_FRACTION * bound } else { 1.0 };
+        let converged = largest <= step_tolerance && alpha == 1.0;
+        let skip_test = converged || decrease <= ROUNDING_RELATIVE * phi.abs();
+        let mut accepted = false;
+        for _ in 0..=MAX_HALVINGS {
+            for ((t, xi), d) in ws.trial.iter_mut().zip(x.iter()).zip(&ws.dx) {
+                *t = xi + d * alpha;
+            }
+            match potential.value(&ws.trial) {
+                Ok(value) if skip_test || value <= phi - ARMIJO * alpha * decrease => {
+                    accepted = true;
+                    break;
+                }
+                Ok(_) | Err(StageFailure::Inverted { .. }) | Err(StageFailure::Penetrated { .. }) => {}
+                Err(other) => return Err(other),
+            }
+            alpha *= 0.5;
+            stats.line_search_cuts += 1;
+        }
+        stats.line_search_seconds += search.elapsed().as_secs_f64();
+        if !accepted {
+            return Err(StageFailure::NotConverged { iterations: iteration });
+        }
+        x.copy_from_slice(&ws.trial);
+        if converged {
+            return Ok(iteration);
+        }
+    }
+    Err(StageFailure::NotConverged { iterations: max_iterations })
+}

@@ -1,0 +1,468 @@
+//! The incremental potential of one implicit stage (docs/physics.md §8.4):
+//!
+//! ```text
+//! Φ(x) = ½ |x − x̂|²_M / τ² + Ψ(x) − f_gᵀx + τ R(v(x)) + Σ loads + κ Σ b(d(x)),
+//! v(x) = (x − x_b)/τ + v_o
+//! ```
+//!
+//! Ψ the elastic energy; R the Rayleigh function of viscosity and of the linear drag and the
+//! springs' dampers (viscosity with the geometry of the stage's start: a potential exists and it
+//! is first-order consistent); point forces at the stage's time and springs at their anchors'
+//! positions; quadratic drag and user callbacks at the stage's start state, constant over the
+//! stage (lagged: they have no potential, and the callbacks no Jacobian); `b` the clamped log
+//! barrier on each colliding vertex's distance to each plane collider. Its stationarity is
+//! `M (x − x̂)/τ² = f(x, v(x))`. Eliminated vertices stay where the stage put them.
+
+use crate::dynamics::Powers;
+use crate::force::{corner_blocks, viscous_derivative, ForceTet};
+use crate::integrator::{IncrementalPotential, NewtonMatrix, StageFailure};
+use crate::material::{cofactor, Hyperelastic, Mat9, Material};
+use crate::model::Model;
+use crate::{Mat3, Vec3};
+
+/// The barrier acts within this distance of a plane, relative to the model's size: far below
+/// anything visible, far above rounding.
+pub const BARRIER_DISTANCE_RELATIVE: f64 = 1e-3;
+/// The barrier's stiffness of a vertex is this many times its weight per barrier distance
+/// (m_i max(|g|, 9.81 m/s²) / d̂): a resting vertex sits 2 % of d̂ inside the band, and one
+/// arriving at 3 m/s on a 1 m model stops at about 0.4 d̂.
+pub const BARRIER_STIFFNESS: f64 = 1e3;
+/// The acceleration that sets the barrier's stiffness when gravity is weaker [m/s²].
+const BARRIER_REFERENCE_ACCELERATION: f64 = 9.81;
+
+/// The clamped log barrier `b(d) = −(d − d̂)² ln(d/d̂)` for 0 < d < d̂ (zero beyond), with its
+/// first and second derivatives.
+#[inline]
+pub fn barrier(d: f64, d_hat: f64) -> (f64, f64, f64) {
+    if d >= d_hat {
+        return (0.0, 0.0, 0.0);
+    }
+    let (g, l) = (d - d_hat, (d / d_hat).ln());
+    (-g * g * l, -2.0 * g * l - g * g / d, -2.0 * l - 4.0 * g / d + g * g / (d * d))
+}
+
+/// What a stage minimizes over: its target and velocity map, all of shape (vertex_count, 3).
+pub(crate) struct Stage {
+    /// Time at the stage's end [s].
+    pub t: f64,
+    /// Start of the step (for paths).
+    pub t_ref: f64,
+    /// Φ's time scale τ [s].
+    pub tau: f64,
+    /// Inertial target x̂ [m].
+    pub x_hat: Vec<Vec3>,
+    /// `v(x) = (x − x_base)/τ + v_offset`.
+    pub x_base: Vec<Vec3>,
+    /// See `x_base` [m/s].
+    pub v_offset: Vec<Vec3>,
+    /// Positions and velocities at the stage's start: viscosity's geometry, lagged forces.
+    pub x_start: Vec<Vec3>,
+    /// See `x_start`.
+    pub v_start: Vec<Vec3>,
+    /// Lagged forces (quadratic drag, callbacks) at the stage's start [N].
+    pub lagged: Vec<Vec3>,
+    /// Their power at the start [W]: (drag, other).
+    pub lagged_power: (f64, f64),
+}
+
+impl Stage {
+    pub fn new(n: usize) -> Stage {
+        let z = || vec![Vec3::zeros(); n];
+        Stage {
+            t: 0.0,
+            t_ref: 0.0,
+            tau: 1.0,
+            x_hat: z(),
+            x_base: z(),
+            v_offset: z(),
+            x_start: z(),
+            v_start: z(),
+            lagged: z(),
+            lagged_power: (0.0, 0.0),
+        }
+    }
+
+    /// The velocity the stage implies at vertex i for position `x`.
+    #[inline]
+    pub fn velocity(&self, i: usize, x: Vec3) -> Vec3 {
+        (x - self.x_base[i]) / self.tau + self.v_offset[i]
+    }
+}
+
+/// Where each tet's and each mass entry's blocks go in Newton's matrix, and the scratch of
+/// an evaluation; sized once per model.
+pub(crate) struct PotentialWorkspace {
+    /// Per packed tet (the colouring's order): the offsets of its 16 corner blocks, row-major
+    /// (a, b), `u32::MAX` where a corner is eliminated.
+    tet_offsets: Vec<[u32; 16]>,
+    /// Per mass-matrix entry: the offset of its block, `u32::MAX` where one side is eliminated.
+    mass_offsets: Vec<u32>,
+    /// Forces on every vertex [N] at the point evaluated.
+    pub force: Vec<Vec3>,
+    /// M (x − x̂) [kg·m].
+    inertia: Vec<Vec3>,
+    /// Barrier distance d̂ [m].
+    pub barrier_distance: f64,
+    /// Barrier stiffness κ of each colliding vertex (the collision model's order) [J/m²].
+    barrier_stiffness: Vec<f64>,
+    /// Whether any tet's material has a volume barrier.
+    has_barrier_materials: bool,
+}
+
+impl PotentialWorkspace {
+    pub fn new(model: &Model, matrix: &NewtonMatrix) -> PotentialWorkspace {
+        let free = |i: u32| matrix.free_index[i as usize];
+        let tet_offsets = model
+            .elastic
+            .coloring
+            .tets
+            .iter()
+            .map(|t| {
+                let mut o = [u32::MAX; 16];
+                for (a, &va) in t.vertices.iter().enumerate() {
+                    for (b, &vb) in t.vertices.iter().enumerate() {
+                        let (fa, fb) = (free(va), free(vb));
+                        if fa != u32::MAX && fb != u32::MAX {
+                            o[4 * a + b] = matrix.block_offset(fa, fb).expect("tets are in the pattern");
+                        }
+                    }
+                }
+                o
+            })
+            .collect();
+        let m = &model.mass.matrix;
+        let mut mass_offsets = vec![u32::MAX; m.val.len()];
+        for i in 0..m.vertex_count() {
+            for e in m.row_start[i]..m.row_start[i + 1] {
+                let (fi, fj) = (free(i as u32), free(m.col[e] as u32));
+                if fi != u32::MAX && fj != u32::MAX {
+                    mass_offsets[e] = matrix.block_offset(fi, fj).expect("mass entries are in the pattern");
+                }
+            }
+        }
+        let n = model.vertex_count();
+        let barrier_distance = BARRIER_DISTANCE_RELATIVE * crate::model::extent(&model.mesh.vertex_rest_x);
+        let g = model.gravity.acceleration.norm().max(BARRIER_REFERENCE_ACCELERATION);
+        let barrier_stiffness =
+            model.collision.vertices.iter().map(|&(i, _)| BARRIER_STIFFNESS * m.lumped[i] * g / barrier_distance).collect();
+        PotentialWorkspace {
+            tet_offsets,
+            mass_offsets,
+            force: vec![Vec3::zeros(); n],
+            inertia: vec![Vec3::zeros(); n],
+            barrier_distance,
+            barrier_stiffness,
+            has_barrier_materials: model.elastic.materials.iter().any(|m| !m.elastic.allows_inversion()),
+        }
+    }
+
+    /// The barrier's energy κ Σ b(d) at `x` [J] (the audit counts it as the contacts').
+    pub fn barrier_energy(&self, model: &Model, x: &[Vec3]) -> f64 {
+        let mut e = 0.0;
+        for (&(i, _), &kappa) in model.collision.vertices.iter().zip(&self.barrier_stiffness) {
+            for plane in &model.collision.planes {
+                e += kappa * barrier(plane.gap(x[i]).max(f64::MIN_POSITIVE), self.barrier_distance).0;
+            }
+        }
+        e
+    }
+}
+
+/// One stage's potential over a model.
+pub(crate) struct StagePotential<'a> {
+    pub model: &'a Model,
+    pub stage: &'a Stage,
+    pub ws: &'a mut PotentialWorkspace,
+}
+
+/// What one evaluation computes besides Φ.
+#[derive(Clone, Copy, PartialEq)]
+enum Want {
+    Value,
+    Gradient,
+}
+
+#[inline]
+fn edges(x: &[Vec3], t: &ForceTet) -> Mat3 {
+    let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
+    Mat3::from_columns(&[x[i1] - x[i0], x[i2] - x[i0], x[i3] - x[i0]])
+}
+
+/// `∂E/∂x` at the four corners from `H = ∂E/∂Ds`.
+#[inline]
+fn corner_gradient(h: &Mat3) -> [Vec3; 4] {
+    let (h0, h1, h2) = (h.column(0).into_owned(), h.column(1).into_owned(), h.column(2).into_owned());
+    [-(h0 + h1 + h2), h0, h1, h2]
+}
+
+impl StagePotential<'_> {
+    /// Φ(x); with `Want::Gradient` also the forces on every vertex in `ws.force`, M(x − x̂) in
+    /// `ws.inertia`, and Newton's matrix when `matrix` is given. Returns Φ and the viscous and
+    /// drag parts of the Rayleigh function (for the audit's powers).
+    fn evaluate(&mut self, x: &[Vec3], want: Want, mut matrix: Option<&mut NewtonMatrix>) -> Result<(f64, f64, f64), StageFailure> {
+        let (model, stage) = (self.model, self.stage);
+        let ws = &mut *self.ws;
+        let tau = stage.tau;
+        let gradient = want == Want::Gradient;
+        if gradient {
+            ws.force.iter_mut().for_each(|f| *f = Vec3::zeros());
+        }
+        if let Some(m) = matrix.as_deref_mut() {
+            m.clear();
+        }
+        // Inertia: ½ (x − x̂)ᵀ M (x − x̂) / τ².
+        let mass = &model.mass.matrix;
+        let mut phi = 0.0;
+        let lumped = mass.kind == crate::mass::MassKind::Lumped;
+        for i in 0..x.len() {
+            let di = x[i] - stage.x_hat[i];
+            let mdi: Vec3 = if lumped {
+                di * mass.lumped[i]
+            } else {
+                (mass.row_start[i]..mass.row_start[i + 1]).map(|e| (x[mass.col[e]] - stage.x_hat[mass.col[e]]) * mass.val[e]).sum()
+            };
+            phi += 0.5 * di.dot(&mdi) / (tau * tau);
+            if gradient {
+                ws.inertia[i] = mdi;
+            }
+        }
+        if let Some(m) = matrix.as_deref_mut() {
+            let scale = 1.0 / (tau * tau);
+            if lumped {
+                for k in 0..m.free_vertices.len() {
+                    let i = m.free_vertices[k];
+                    m.add_diagonal(k as u32, Vec3::repeat(mass.lumped[i] * scale));
+                }
+            } else {
+                for i in 0..x.len() {
+                    for e in mass.row_start[i]..mass.row_start[i + 1] {
+                        let offset = ws.mass_offsets[e];
+                        if offset != u32::MAX {
+                            let c = m.free_index[mass.col[e]];
+                            m.add_block(c, offset, &Mat3::from_diagonal_element(mass.val[e] * scale));
+                        }
+                    }
+                }
+            }
+        }
+        // Elastic energy and viscosity, tet by tet.
+        let materials = &model.elastic.materials;
+        let mut rayleigh_viscous = 0.0;
+        for (k, t) in model.elastic.coloring.tets.iter().enumerate() {
+            let material: &Material = &materials[t.material as usize];
+            let rest = &t.rest;
+            let c = edges(x, t) * rest.inverse_edges;
+            let cof = cofactor(&c);
+            let det = c.column(0).dot(&cof.column(0));
+            if ws.has_barrier_materials && !material.elastic.allows_inversion() && !(det > 0.0) {
+                return Err(StageFailure::Inverted { tet: t.tet as usize });
+            }
+            phi += rest.volume * material.elastic.energy_density(&c);
+            let mut dedc = if gradient { material.elastic.stress_with_cofactor(&c, &cof, det) * rest.volume } else { Mat3::zeros() };
+            let mut a9 = matrix.is_some().then(|| material.elastic.projected_stress_derivative(&c) * rest.volume);
+            if material.is_viscous() {
+                let c_lag = edges(&stage.x_start, t) * rest.inverse_edges;
+                let Some(c_lag_inv) = c_lag.try_inverse() else { return Err(StageFailure::Inverted { tet: t.tet as usize }) };
+                let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
+                let vel = |i: usize| stage.velocity(i, x[i]);
+                let v0 = vel(i0);
+                let c_dot = Mat3::from_columns(&[vel(i1) - v0, vel(i2) - v0, vel(i3) - v0]) * rest.inverse_edges;
+                let visc = crate::force::viscous_stress(&(c_dot * c_lag_inv), material.shear_viscosity, material.bulk_viscosity);
+                let volume = rest.volume * c_lag.determinant();
+                // R = ½ power: the power S : d is 2R.
+                let r = 0.5 * volume * visc.power_density;
+                rayleigh_viscous += r;
+                phi += tau * r;
+                if gradient {
+                    dedc += visc.stress * c_lag_inv.transpose() * volume;
+                }
+                if let Some(a) = a9.as_mut() {
+                    let w: Mat9 = viscous_derivative(&c_lag, rest.volume, material.shear_viscosity, material.bulk_viscosity)
+                        .ok_or(StageFailure::Inverted { tet: t.tet as usize })?;
+                    *a += w / tau;
+                }
+            }
+            if gradient {
+                let g = corner_gradient(&(dedc * rest.inverse_edges.transpose()));
+                for (a, &i) in t.vertices.iter().enumerate() {
+                    ws.force[i as usize] -= g[a];
+                }
+            }
+            if let (Some(m), Some(a)) = (matrix.as_deref_mut(), a9.as_ref()) {
+                let blocks = corner_blocks(rest, a);
+                let offsets = &ws.tet_offsets[k];
+                for ka in 0..4 {
+                    for kb in 0..4 {
+                        let offset = offsets[4 * ka + kb];
+                        if offset != u32::MAX {
+                            m.add_block(m.free_index[t.vertices[kb] as usize], offset, &blocks[ka][kb]);
+                        }
+                    }
+                }
+            }
+        }
+        // Gravity and lagged forces: linear in x.
+        for i in 0..x.len() {
+            let f = model.gravity.vertex_force[i] + stage.lagged[i];
+            phi -= f.dot(&x[i]);
+            if gradient {
+                ws.force[i] += f;
+            }
+        }
+        let mut rayleigh_drag = 0.0;
+        let loads = &model.loads;
+        if loads.drag.linear > 0.0 {
+            let c = loads.drag.linear;
+            for i in 0..x.len() {
+                let m_i = mass.lumped[i];
+                let rel = stage.velocity(i, x[i]) - loads.drag.wind;
+                let r = 0.5 * c * m_i * rel.norm_squared();
+                rayleigh_drag += r;
+                phi += tau * r;
+                if gradient {
+                    ws.force[i] -= rel * (c * m_i);
+                }
+                if let Some(m) = matrix.as_deref_mut() {
+                    let k = m.free_index[i];
+                    if k != u32::MAX {
+                        m.add_diagonal(k, Vec3::repeat(c * m_i / tau));
+                    }
+                }
+            }
+        }
+        for pf in &loads.point_forces {
+            let f = pf.force.at(stage.t, stage.t_ref).value;
+            for &i in &pf.vertices {
+                phi -= f.dot(&x[i]);
+                if gradient {
+                    ws.force[i] += f;
+                }
+            }
+        }
+        for s in &loads.springs {
+            let p = s.anchor.at(stage.t, stage.t_ref);
+            let i = s.vertex;
+            let (stretch, slip) = (x[i] - p.value, stage.velocity(i, x[i]) - p.rate);
+            phi += 0.5 * s.stiffness * stretch.norm_squared() + tau * 0.5 * s.damping * slip.norm_squared();
+            if gradient {
+                ws.force[i] -= stretch * s.stiffness + slip * s.damping;
+            }
+            if let Some(m) = matrix.as_deref_mut() {
+                let k = m.free_index[i];
+                if k != u32::MAX {
+                    m.add_diagonal(k, Vec3::repeat(s.stiffness + s.damping / tau));
+                }
+            }
+        }
+        // Barrier against the planes.
+        let d_hat = ws.barrier_distance;
+        for (&(i, _), &kappa) in model.collision.vertices.iter().zip(&ws.barrier_stiffness) {
+            for plane in &model.collision.planes {
+                let d = plane.gap(x[i]);
+                if !(d > 0.0) {
+                    return Err(StageFailure::Penetrated { vertex: i });
+                }
+                if d >= d_hat {
+                    continue;
+                }
+                let (b, db, ddb) = barrier(d, d_hat);
+                phi += kappa * b;
+                if gradient {
+                    ws.force[i] -= plane.normal * (kappa * db);
+                }
+                if let Some(m) = matrix.as_deref_mut() {
+                    let k = m.free_index[i];
+                    if k != u32::MAX {
+                        let offset = m.block_offset(k, k).expect("diagonal block");
+                        m.add_block(k, offset, &(plane.normal * plane.normal.transpose() * (kappa * ddb)));
+                    }
+                }
+            }
+        }
+        if !phi.is_finite() {
+            return Err(StageFailure::NonFinite);
+        }
+        Ok((phi, rayleigh_viscous, rayleigh_drag))
+    }
+
+    /// The powers at a converged state `x` (for the audit): viscous dissipation 2R, the drag's
+    /// and the other loads' power, and the prescribed motion's, from the reactions
+    /// `R_p = (M(x − x̂))_p/τ² − f_p` at eliminated vertices. Leaves the forces in `ws.force`.
+    pub fn powers(&mut self, x: &[Vec3]) -> Result<Powers, StageFailure> {
+        let (_, viscous, drag) = self.evaluate(x, Want::Gradient, None)?;
+        let (model, stage) = (self.model, self.stage);
+        let mut p = Powers { viscous_dissipation: 2.0 * viscous, drag: -2.0 * drag, ..Default::default() };
+        let v = |i: usize| stage.velocity(i, x[i]);
+        p.drag += stage.lagged_power.0;
+        let loads = &model.loads;
+        for pf in &loads.point_forces {
+            let f = pf.force.at(stage.t, stage.t_ref).value;
+            p.external += pf.vertices.iter().map(|&i| f.dot(&v(i))).sum::<f64>();
+        }
+        for s in &loads.springs {
+            let a = s.anchor.at(stage.t, stage.t_ref);
+            let i = s.vertex;
+            p.external -= ((x[i] - a.value) * s.stiffness + (v(i) - a.rate) * s.damping).dot(&v(i));
+        }
+        // The callbacks are lagged: their power at the stage's velocity.
+        p.external += stage.lagged_power.1;
+        let tau2 = stage.tau * stage.tau;
+        model.for_each_prescribed(stage.t, stage.t_ref, |i, k| {
+            let reaction = self.ws.inertia[i] / tau2 - self.ws.force[i];
+            p.prescribed += reaction.dot(&k.v);
+        });
+        Ok(p)
+    }
+}
+
+impl IncrementalPotential for StagePotential<'_> {
+    fn value(&mut self, x: &[Vec3]) -> Result<f64, StageFailure> {
+        self.evaluate(x, Want::Value, None).map(|r| r.0)
+    }
+
+    fn gradient_hessian(&mut self, x: &[Vec3], gradient: &mut [f64], matrix: &mut NewtonMatrix) -> Result<f64, StageFailure> {
+        let (phi, _, _) = self.evaluate(x, Want::Gradient, Some(matrix))?;
+        let tau2 = self.stage.tau * self.stage.tau;
+        for (k, &i) in matrix.free_vertices.iter().enumerate() {
+            let g = self.ws.inertia[i] / tau2 - self.ws.force[i];
+            gradient[3 * k..3 * k + 3].copy_from_slice(g.as_slice());
+        }
+        Ok(phi)
+    }
+
+    fn step_bound(&mut self, x: &[Vec3], dx: &[Vec3]) -> f64 {
+        // A plane is crossed along a straight line exactly where the gap reaches zero.
+        let mut bound: f64 = 1.0;
+        for &(i, _) in &self.model.collision.vertices {
+            for plane in &self.model.collision.planes {
+                let closing = -plane.normal.dot(&dx[i]);
+                if closing > 0.0 {
+                    bound = bound.min(plane.gap(x[i]) / closing);
+                }
+            }
+        }
+        bound
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn barrier_derivatives_match_central_differences_and_vanish_at_the_band() {
+        let d_hat = 1e-3;
+        for d in [1e-6, 1e-5, 1e-4, 5e-4, 9e-4] {
+            let (_, db, ddb) = barrier(d, d_hat);
+            let h = 1e-4 * d;
+            let fd1 = (barrier(d + h, d_hat).0 - barrier(d - h, d_hat).0) / (2.0 * h);
+            let fd2 = (barrier(d + h, d_hat).1 - barrier(d - h, d_hat).1) / (2.0 * h);
+            assert!((db - fd1).abs() < 1e-6 * db.abs(), "{d}: {db} vs {fd1}");
+            assert!((ddb - fd2).abs() < 1e-6 * ddb.abs(), "{d}: {ddb} vs {fd2}");
+            assert!(db < 0.0 && ddb > 0.0);
+        }
+        // C¹ at d̂: value and slope vanish there.
+        let (b, db, _) = barrier(d_hat * (1.0 - 1e-9), d_hat);
+        assert!(b.abs() < 1e-20 && db.abs() < 1e-10);
+    }
+}
