@@ -24,6 +24,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<material::Material>()?;
     m.add_class::<model::Model>()?;
     m.add_class::<simulator::Simulator>()?;
+    m.add_function(wrap_pyfunction!(simulator::solve_static, m)?)?;
     bench::register(m)?;
     collision::register(m)?;
     settings::register(m)?;

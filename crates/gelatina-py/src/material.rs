@@ -2,7 +2,9 @@
 
 use gelatina::material::{ElasticModel, Hyperelastic, LiesenfeldStolfi, StableNeoHookean};
 use gelatina::Mat3;
+use numpy::ndarray::Array5;
 use numpy::ndarray::{Array1, Array3};
+use numpy::PyArray5;
 use numpy::{IntoPyArray, PyArray1, PyArray3, PyReadonlyArray3};
 use pyo3::prelude::*;
 
@@ -44,8 +46,10 @@ impl Material {
             ("liesenfeld-stolfi", ..) => {
                 return Err(GelatinaError::new_err("material 'liesenfeld-stolfi' takes either alpha and beta, or young and poisson"));
             }
-            ("stable-neo-hookean", None, None, Some(e), Some(nu)) => gelatina::Material::stable_neo_hookean_from_young(e, nu, density),
-            ("stable-neo-hookean", ..) => return Err(GelatinaError::new_err("material 'stable-neo-hookean' takes young and poisson")),
+            (name, None, None, Some(e), Some(nu)) if ElasticModel::takes_lame(name) => gelatina::Material::from_young(name, e, nu, density),
+            (name, ..) if ElasticModel::takes_lame(name) => {
+                return Err(GelatinaError::new_err(format!("material '{name}' takes young and poisson")));
+            }
             (other, ..) => return Err(to_py(gelatina::GelatinaError::UnknownMaterial(other.to_owned()))),
         }
         .map_err(to_py)?;
@@ -56,10 +60,13 @@ impl Material {
     /// Model name.
     #[getter]
     fn model(&self) -> &'static str {
-        match self.inner.elastic {
-            ElasticModel::LiesenfeldStolfi(_) => "liesenfeld-stolfi",
-            ElasticModel::StableNeoHookean(_) => "stable-neo-hookean",
-        }
+        self.inner.elastic.name()
+    }
+
+    /// Whether the model's tets may invert (no volume barrier).
+    #[getter]
+    fn allows_inversion(&self) -> bool {
+        self.inner.elastic.allows_inversion()
     }
 
     /// Density [kg/m³].
@@ -85,6 +92,9 @@ impl Material {
         match self.inner.elastic {
             ElasticModel::LiesenfeldStolfi(LiesenfeldStolfi { alpha, beta }) => vec![("alpha", alpha), ("beta", beta)],
             ElasticModel::StableNeoHookean(m @ StableNeoHookean { .. }) => vec![("mu", m.mu), ("lambda", m.lambda)],
+            ElasticModel::NeoHookean(m) => vec![("mu", m.lame.mu), ("lambda", m.lame.lambda)],
+            ElasticModel::StVenantKirchhoff(m) => vec![("mu", m.lame.mu), ("lambda", m.lame.lambda)],
+            ElasticModel::FixedCorotated(m) => vec![("mu", m.lame.mu), ("lambda", m.lame.lambda)],
         }
     }
 
@@ -114,4 +124,22 @@ impl Material {
         }
         Ok(out.into_pyarray(py))
     }
+
+    /// ∂P/∂C [Pa] for C of shape (k,3,3); returns shape (k,3,3,3,3), entry [k,i,j,m,n] = ∂P_ij/∂C_mn.
+    fn stress_derivative<'py>(&self, py: Python<'py>, c: PyReadonlyArray3<'py, f64>) -> PyResult<Bound<'py, PyArray5<f64>>> {
+        let cs = read_c(&c)?;
+        let mut out = Array5::<f64>::zeros((cs.len(), 3, 3, 3, 3));
+        for (k, c) in cs.iter().enumerate() {
+            let a = self.inner.elastic.stress_derivative(c);
+            for (i, j, m, n) in itertools_product() {
+                out[[k, i, j, m, n]] = a[(3 * j + i, 3 * n + m)];
+            }
+        }
+        Ok(out.into_pyarray(py))
+    }
+}
+
+/// Every (i, j, m, n) in 0..3⁴.
+fn itertools_product() -> impl Iterator<Item = (usize, usize, usize, usize)> {
+    (0..81).map(|k| (k / 27, (k / 9) % 3, (k / 3) % 3, k % 3))
 }

@@ -2,7 +2,7 @@
 //! user-set scalar, the names of every choice, and the run settings' defaults.
 
 use gelatina::collision::ContactResponse;
-use gelatina::integrator::{StepControl, Tolerances};
+use gelatina::integrator::{ImplicitSettings, LinearSolverKind, NewtonSettings, StepControl, Tolerances};
 use gelatina::model::CollisionParameters;
 use gelatina::{limits, vocabulary, RunSettings};
 use pyo3::prelude::*;
@@ -10,9 +10,20 @@ use pyo3::types::PyDict;
 
 use crate::errors::to_py;
 
+/// The implicit methods' settings from (newton_tolerance, newton_max_iterations, linear_solver).
+pub fn implicit_settings(implicit: Option<(f64, u32, String)>) -> PyResult<ImplicitSettings> {
+    let Some((tolerance, max_iterations, solver)) = implicit else { return Ok(ImplicitSettings::default()) };
+    let settings = ImplicitSettings {
+        newton: NewtonSettings { tolerance, max_iterations },
+        linear_solver: LinearSolverKind::from_name(&solver).map_err(to_py)?,
+    };
+    settings.newton.validate().map_err(to_py)?;
+    Ok(settings)
+}
+
 /// Checks one run's settings with the engine's rules; raises GelatinaError naming the bad one.
 #[pyfunction]
-#[pyo3(signature = (duration, fps, integrator, rtol, atol, max_step=None, fixed_step=None, step_control=None))]
+#[pyo3(signature = (duration, fps, integrator, rtol, atol, max_step=None, fixed_step=None, step_control=None, implicit=None))]
 #[allow(clippy::too_many_arguments)]
 fn check_run_settings(
     duration: f64,
@@ -23,13 +34,15 @@ fn check_run_settings(
     max_step: Option<f64>,
     fixed_step: Option<f64>,
     step_control: Option<(f64, f64, f64, f64)>,
+    implicit: Option<(f64, u32, String)>,
 ) -> PyResult<()> {
+    let implicit = implicit_settings(implicit)?;
     let integrator = vocabulary::parse("integrator", integrator, &vocabulary::INTEGRATORS).map_err(to_py)?;
     let tolerances = Tolerances { rtol, atol, max_step: max_step.unwrap_or(f64::INFINITY), fixed_step };
     let step_control = step_control
         .map(|(safety, min_factor, max_factor, stage_failure_shrink)| StepControl { safety, min_factor, max_factor, stage_failure_shrink })
         .unwrap_or_default();
-    RunSettings { duration, fps, integrator, tolerances, step_control, ..RunSettings::default() }.validate().map_err(to_py)
+    RunSettings { duration, fps, integrator, tolerances, step_control, implicit, ..RunSettings::default() }.validate().map_err(to_py)
 }
 
 /// Checks a `gelatina.ContactResponse` with the engine's rules; raises GelatinaError naming the bad value.
@@ -65,6 +78,9 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     defaults.set_item("atol", d.tolerances.atol)?;
     defaults.set_item("max_step", d.tolerances.max_step.is_finite().then_some(d.tolerances.max_step))?;
     defaults.set_item("fixed_step", d.tolerances.fixed_step)?;
+    defaults.set_item("newton_tolerance", d.implicit.newton.tolerance)?;
+    defaults.set_item("newton_max_iterations", d.implicit.newton.max_iterations)?;
+    defaults.set_item("linear_solver", d.implicit.linear_solver.name())?;
     defaults.set_item("store_velocities", d.store_velocities)?;
     defaults.set_item("store_energy_density", d.store_energy_density)?;
     m.add("RUN_SETTINGS_DEFAULTS", defaults)?;

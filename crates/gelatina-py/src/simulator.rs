@@ -33,7 +33,7 @@ impl Simulator {
 #[pymethods]
 impl Simulator {
     #[new]
-    #[pyo3(signature = (model, integrator="rkf45", rtol=1e-6, atol=1e-9, max_step=None, fixed_step=None, x=None, v=None, step_control=None))]
+    #[pyo3(signature = (model, integrator="rkf45", rtol=1e-6, atol=1e-9, max_step=None, fixed_step=None, x=None, v=None, step_control=None, implicit=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -46,7 +46,9 @@ impl Simulator {
         x: Option<PyReadonlyArray2<'_, f64>>,
         v: Option<PyReadonlyArray2<'_, f64>>,
         step_control: Option<(f64, f64, f64, f64)>,
+        implicit: Option<(f64, u32, String)>,
     ) -> PyResult<Self> {
+        let implicit = crate::settings::implicit_settings(implicit)?;
         let kind = IntegratorKind::from_name(integrator).map_err(to_py)?;
         let tol = Tolerances { rtol, atol, max_step: max_step.unwrap_or(f64::INFINITY), fixed_step };
         let m = model.inner.clone();
@@ -60,7 +62,12 @@ impl Simulator {
         }
         let state = State { t: 0.0, ..state };
         let callbacks = model.callbacks.clone();
-        match py.detach(|| gelatina::Simulator::with_state(m, kind, tol, &state)) {
+        let made: gelatina::error::Result<gelatina::Simulator> = py.detach(|| {
+            let mut sim = gelatina::Simulator::with_state(m, kind, tol, &state)?;
+            sim.set_implicit_settings(implicit)?;
+            Ok(sim)
+        });
+        match made {
             Ok(mut inner) => {
                 if let Some((safety, min_factor, max_factor, stage_failure_shrink)) = step_control {
                     inner.set_step_control(StepControl { safety, min_factor, max_factor, stage_failure_shrink }).map_err(to_py)?;
@@ -172,6 +179,7 @@ impl Simulator {
         d.set_item("prescribed_work", a.prescribed_work)?;
         d.set_item("constraint_work", a.constraint_work)?;
         d.set_item("contact_dissipated", a.contact_dissipated)?;
+        d.set_item("numerical_dissipated", a.numerical_dissipated)?;
         d.set_item("total", a.total)?;
         Ok(d)
     }
@@ -189,6 +197,37 @@ impl Simulator {
         d.set_item("min_step", if s.steps > 0 { s.min_step } else { f64::NAN })?;
         d.set_item("max_step", s.max_step)?;
         d.set_item("collision_seconds", s.collision_seconds)?;
+        let n = s.newton;
+        d.set_item("newton_iterations", n.iterations)?;
+        d.set_item("line_search_cuts", n.line_search_cuts)?;
+        d.set_item("assembly_seconds", n.assembly_seconds)?;
+        d.set_item("factor_seconds", n.factor_seconds)?;
+        d.set_item("solve_seconds", n.solve_seconds)?;
+        d.set_item("line_search_seconds", n.line_search_seconds)?;
+        if let Some((solver, nnz)) = self.inner.newton_solver() {
+            d.set_item("linear_solver", solver)?;
+            d.set_item("factor_nnz", nnz)?;
+        }
         Ok(d)
     }
+}
+
+/// The static equilibrium of `model`: {x (n,3), reactions (r,3), residual, load_scale,
+/// load_steps, newton_iterations, seconds}; `implicit` as for `Simulator`.
+#[pyfunction]
+#[pyo3(signature = (model, implicit=None))]
+pub fn solve_static<'py>(py: Python<'py>, model: &Model, implicit: Option<(f64, u32, String)>) -> PyResult<Bound<'py, PyDict>> {
+    let settings = crate::settings::implicit_settings(implicit)?;
+    let m = model.inner.clone();
+    let start = std::time::Instant::now();
+    let solution = py.detach(|| gelatina::solve_static(&m, settings)).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("x", vec3_array(py, &solution.x))?;
+    d.set_item("reactions", vec3_array(py, &solution.reactions))?;
+    d.set_item("residual", solution.residual)?;
+    d.set_item("load_scale", solution.load_scale)?;
+    d.set_item("load_steps", solution.load_steps)?;
+    d.set_item("newton_iterations", solution.newton.iterations)?;
+    d.set_item("seconds", start.elapsed().as_secs_f64())?;
+    Ok(d)
 }

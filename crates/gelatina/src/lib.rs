@@ -38,12 +38,12 @@ pub mod state;
 pub mod vocabulary;
 
 pub use error::{GelatinaError, MeshError};
-pub use integrator::{IntegratorKind, Tolerances};
+pub use integrator::{ImplicitSettings, IntegratorKind, LinearSolverKind, NewtonSettings, Tolerances};
 pub use material::Material;
 pub use mesh::TetMesh;
 pub use model::{BodyId, Model, ModelBuilder, VertexId};
 pub use run_settings::RunSettings;
-pub use simulator::{EnergyAudit, FrameConstraints, Simulator, StepStats};
+pub use simulator::{solve_static, EnergyAudit, FrameConstraints, Simulator, StaticSolution, StepStats};
 pub use state::State;
 
 /// A 3-vector of `f64`.

@@ -38,7 +38,8 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 fn allocations_while_stepping(model: Arc<gelatina::Model>, kind: IntegratorKind) -> usize {
-    let mut sim = Simulator::new(model, kind, Tolerances { rtol: 1e-5, atol: 1e-8, ..Default::default() }).unwrap();
+    let fixed_step = (!kind.is_adaptive()).then_some(2e-3);
+    let mut sim = Simulator::new(model, kind, Tolerances { rtol: 1e-5, atol: 1e-8, fixed_step, ..Default::default() }).unwrap();
     // Warm up: the first parallel call starts rayon's thread pool.
     sim.advance_to(0.01).unwrap();
     let before = ALLOCATIONS.load(Ordering::SeqCst);
@@ -103,4 +104,27 @@ fn stepping_allocates_nothing() {
     assert!(model.tet_count() >= gelatina::force::PARALLEL_MIN_TETS);
     let n = allocations_while_stepping(model, IntegratorKind::Dopri5);
     assert_eq!(n, 0, "parallel loop allocated {n} times");
+    // The implicit methods: Newton, its sparse factorization and line search, with viscosity,
+    // drag, a spring, a prescribed path, an impulse and a plane barrier.
+    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+    let material = gelatina::Material::from_young("neo-hookean", 1e5, 0.3, 1000.0).unwrap().with_viscosity(1.0, 1.0).unwrap();
+    let mut mesh = common::small_box();
+    mesh.translate(Vec3::new(0.0, 0.0, 0.26));
+    let body = b.add_body("box", mesh, material).unwrap();
+    b.disable_collision(body, body).unwrap();
+    b.prescribe(&[VertexId(0)], Motion::Displacement(Keyframes::new(&keys, Interpolation::Linear, "path").unwrap())).unwrap();
+    b.drag(Drag { linear: 0.5, quadratic: 1.0, medium_density: 1.2, wind: Vec3::new(1.0, 0.0, 0.0) }).unwrap();
+    b.add_spring(VertexId(4), Keyframes::new(&keys, Interpolation::Smooth, "anchor").unwrap(), 10.0, 0.1).unwrap();
+    b.add_impulse(&[VertexId(6)], Vec3::new(0.0, 0.01, 0.0), 0.03).unwrap();
+    b.add_plane(
+        [0.0; 3],
+        [0.0, 0.0, 1.0],
+        gelatina::collision::ContactMaterial { static_friction: 0.0, kinetic_friction: 0.0, restitution: 0.0 },
+    )
+    .unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    for kind in [IntegratorKind::TrBdf2, IntegratorKind::ImplicitEuler, IntegratorKind::Bdf2] {
+        let n = allocations_while_stepping(model.clone(), kind);
+        assert_eq!(n, 0, "{kind:?} allocated {n} times");
+    }
 }

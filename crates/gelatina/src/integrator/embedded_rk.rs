@@ -139,7 +139,15 @@ pub fn initial_step<S: OdeSystem>(sys: &mut S, rk: &mut EmbeddedRk, t: f64, y: &
 
 /// [`initial_step`] for a method whose error estimate has order `order` (rk only lends its
 /// scratch).
-pub fn initial_step_of_order<S: OdeSystem>(sys: &mut S, rk: &mut EmbeddedRk, t: f64, y: &[f64], f0: &[f64], tol: &Tolerances, order: u32) -> f64 {
+pub fn initial_step_of_order<S: OdeSystem>(
+    sys: &mut S,
+    rk: &mut EmbeddedRk,
+    t: f64,
+    y: &[f64],
+    f0: &[f64],
+    tol: &Tolerances,
+    order: u32,
+) -> f64 {
     let dim = sys.error_dim();
     let scale = |m: usize| tol.atol + tol.rtol * y[m].abs();
     let rms = |v: &dyn Fn(usize) -> f64| ((0..dim).map(|m| (v(m) / scale(m)).powi(2)).sum::<f64>() / dim.max(1) as f64).sqrt();

@@ -18,9 +18,12 @@ const MAX_HALVINGS: u32 = 40;
 /// A step bounded by the domain goes this fraction of the way to its boundary (the barrier
 /// then keeps the iterate strictly inside).
 const DOMAIN_FRACTION: f64 = 0.9;
-/// Differences of Φ smaller than this fraction of |Φ| are rounding: a full step whose predicted
-/// decrease is below it is taken without the Armijo test.
-const ROUNDING_RELATIVE: f64 = 1e-13;
+/// Differences of Φ smaller than this fraction of the magnitude of its terms are rounding (≈ 50
+/// ulps: the terms of an energy density cancel to much less than themselves, and thousands of
+/// them are summed): a full step whose predicted decrease is below it is taken without the
+/// Armijo test, which could not tell it from noise (near the minimum Newton converges
+/// quadratically without one).
+const ROUNDING_RELATIVE: f64 = 1e-14;
 
 /// A potential whose minimizer is the next state of a step or stage.
 pub trait IncrementalPotential {
@@ -30,6 +33,9 @@ pub trait IncrementalPotential {
     /// Φ(x), its gradient over the free unknowns (layout of [`NewtonMatrix`]) and Newton's
     /// matrix (the Hessian with every part projected to be positive semi-definite).
     fn gradient_hessian(&mut self, x: &[Vec3], gradient: &mut [f64], matrix: &mut NewtonMatrix) -> Result<f64, StageFailure>;
+    /// The sum of the magnitudes of Φ's terms at the last [`IncrementalPotential::gradient_hessian`]
+    /// (what sets Φ's rounding error).
+    fn magnitude(&self) -> f64;
     /// The largest α ≤ 1 such that `x + s dx` stays inside Φ's domain for every s < α, by a
     /// conservative bound (1 where nothing bounds it).
     fn step_bound(&mut self, x: &[Vec3], dx: &[Vec3]) -> f64;
@@ -101,7 +107,12 @@ pub struct NewtonWorkspace {
 impl NewtonWorkspace {
     /// Scratch for `vertex_count` vertices of which `unknowns / 3` are free.
     pub fn new(vertex_count: usize, unknowns: usize) -> Self {
-        NewtonWorkspace { gradient: vec![0.0; unknowns], direction: vec![0.0; unknowns], dx: vec![Vec3::zeros(); vertex_count], trial: vec![Vec3::zeros(); vertex_count] }
+        NewtonWorkspace {
+            gradient: vec![0.0; unknowns],
+            direction: vec![0.0; unknowns],
+            dx: vec![Vec3::zeros(); vertex_count],
+            trial: vec![Vec3::zeros(); vertex_count],
+        }
     }
 }
 
@@ -145,7 +156,7 @@ pub fn minimize(
         let bound = potential.step_bound(x, &ws.dx);
         let mut alpha = if bound < 1.0 { DOMAIN_FRACTION * bound } else { 1.0 };
         let converged = largest <= step_tolerance && alpha == 1.0;
-        let skip_test = converged || decrease <= ROUNDING_RELATIVE * phi.abs();
+        let skip_test = converged || decrease <= ROUNDING_RELATIVE * potential.magnitude();
         let mut accepted = false;
         for _ in 0..=MAX_HALVINGS {
             for ((t, xi), d) in ws.trial.iter_mut().zip(x.iter()).zip(&ws.dx) {

@@ -131,9 +131,9 @@ impl NewtonMatrix {
         let (mut lower_row_idx, mut lower_from_full) = (Vec::new(), Vec::new());
         lower_col_ptr.push(0);
         for c in 0..n {
-            for e in col_ptr[c]..col_ptr[c + 1] {
-                if row_idx[e] >= c {
-                    lower_row_idx.push(row_idx[e]);
+            for (e, &r) in row_idx.iter().enumerate().take(col_ptr[c + 1]).skip(col_ptr[c]) {
+                if r >= c {
+                    lower_row_idx.push(r);
                     lower_from_full.push(e as u32);
                 }
             }
@@ -296,7 +296,7 @@ impl NewtonMatrix {
         for it in 0..p.max_iterations {
             spmv(&self.col_ptr, &self.row_idx, &self.values, d, q);
             let dq = dot(d, q);
-            if !(dq > 0.0) {
+            if dq.is_nan() || dq <= 0.0 {
                 return Err(GelatinaError::Factorization("Newton's matrix is not positive definite (PCG)".into()));
             }
             let alpha = rz / dq;

@@ -73,7 +73,9 @@ impl Hyperelastic for FixedCorotated {
         from_differential(|dc| {
             let a = u.transpose() * dc * v;
             let omega = (a - a.transpose()).component_mul(&weights);
-            (dc - u * omega * v.transpose()) * (2.0 * mu) + cof * (lambda * cof.dot(dc)) + cofactor_differential(c, dc) * (lambda * (j - 1.0))
+            (dc - u * omega * v.transpose()) * (2.0 * mu)
+                + cof * (lambda * cof.dot(dc))
+                + cofactor_differential(c, dc) * (lambda * (j - 1.0))
         })
     }
 }

@@ -224,8 +224,8 @@ pub fn cofactor(c: &Mat3) -> Mat3 {
 #[cfg(test)]
 pub(crate) mod test_support {
     //! Random deformation gradients for the finite-difference checks.
-    use crate::Mat3;
     use super::Hyperelastic;
+    use crate::Mat3;
     use rand::{RngExt, SeedableRng};
 
     /// Deterministic random generator for the material tests.

@@ -22,7 +22,7 @@ impl Hyperelastic for NeoHookean {
     fn energy_density(&self, c: &Mat3) -> f64 {
         let Lame { lambda, mu } = self.lame;
         let j = c.determinant();
-        if !(j > 0.0) {
+        if j.is_nan() || j <= 0.0 {
             return f64::INFINITY;
         }
         let ln_j = j.ln();

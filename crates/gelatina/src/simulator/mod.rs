@@ -24,8 +24,8 @@ mod implicit;
 mod report;
 mod system;
 
-pub use implicit::{BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS};
 use implicit::ImplicitStepper;
+pub use implicit::{StaticSolution, BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, STATIC_TOLERANCE_RELATIVE};
 pub use report::{EnergyAudit, FrameConstraints, StepStats};
 use system::{
     place_prescribed, ElasticSystem, StateVector, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_NUMERICAL,
@@ -555,7 +555,7 @@ impl Simulator {
     fn behind_a_plane(&self, y: &[f64]) -> bool {
         let x = self.system.layout.x(y);
         let collision = &self.model.collision;
-        collision.vertices.iter().any(|&(i, _)| collision.planes.iter().any(|p| !(p.gap(x[i]) > 0.0)))
+        collision.vertices.iter().any(|&(i, _)| collision.planes.iter().any(|p| p.gap(x[i]).is_nan() || p.gap(x[i]) <= 0.0))
     }
 
     /// Time of the current frame [s].
@@ -631,11 +631,21 @@ impl Simulator {
     }
 }
 
+/// The static equilibrium of `model` (see [`implicit::solve_static`]); refuses what implicit
+/// steps do not handle yet.
+pub fn solve_static(model: &Model, settings: ImplicitSettings) -> Result<StaticSolution> {
+    let tol = Tolerances { fixed_step: Some(1.0), ..Default::default() };
+    check_implicit_support(model, IntegratorKind::ImplicitEuler, &tol)?;
+    implicit::solve_static(model, settings)
+}
+
 /// Implicit steps handle everything but what needs the barrier-contact solve still to come:
 /// refuse the rest with what to do instead.
 fn check_implicit_support(model: &Model, kind: IntegratorKind, tol: &Tolerances) -> Result<()> {
     let name = kind.name();
-    let refuse = |what: &str, instead: &str| Err(GelatinaError::InvalidArgument(format!("integrator '{name}' does not handle {what} yet: {instead}")));
+    let refuse = |what: &str, instead: &str| {
+        Err(GelatinaError::InvalidArgument(format!("integrator '{name}' does not handle {what} yet: {instead}")))
+    };
     if !kind.is_adaptive() && tol.fixed_step.is_none() {
         return Err(GelatinaError::InvalidArgument(format!(
             "integrator '{name}' takes fixed steps: give fixed_step (dt, for instance 1/fps), or use 'tr-bdf2' for steps chosen by rtol/atol"

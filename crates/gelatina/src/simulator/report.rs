@@ -34,9 +34,9 @@ impl StepStats {
 }
 
 /// The energy audit at one instant [J]:
-/// `total = kinetic + elastic + gravitational + dissipated + drag_dissipated + contact_dissipated
-/// + numerical_dissipated − external_work − prescribed_work − constraint_work` is constant up to
-/// the integration error.
+/// `total = kinetic + elastic + gravitational + dissipated + drag_dissipated + contact_dissipated +
+/// numerical_dissipated − external_work − prescribed_work − constraint_work` is constant up to the
+/// integration error.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EnergyAudit {
     /// Time [s].

@@ -1,9 +1,11 @@
 //! The implicit family (docs/physics.md §8.4): each stage's incremental potential over the
-//! model (`potential.rs`) and the methods' steps built from those stages (`stepper.rs`).
+//! model (`potential.rs`) and the methods' steps built from those stages (`stepper.rs`), and static equilibrium (`static_solve.rs`).
 //! Newton's method and its matrix, which need no model, are in `integrator/`.
 
 mod potential;
+mod static_solve;
 mod stepper;
 
 pub use potential::{BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS};
+pub use static_solve::{solve_static, StaticSolution, STATIC_TOLERANCE_RELATIVE};
 pub(crate) use stepper::ImplicitStepper;

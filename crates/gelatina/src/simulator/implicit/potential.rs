@@ -63,6 +63,19 @@ pub(crate) struct Stage {
     pub lagged: Vec<Vec3>,
     /// Their power at the start [W]: (drag, other).
     pub lagged_power: (f64, f64),
+    /// A static solve: no inertia and no rates (viscosity, drag, dampers), loads scaled by
+    /// `load_scale`, and `regularization · M` [1/s²] added to Newton's matrix only (it keeps
+    /// the matrix definite along free rigid motions; the minimizer is Φ's).
+    pub statics: Option<Statics>,
+}
+
+/// What a static solve changes in a stage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Statics {
+    /// Fraction of the external loads applied (load stepping).
+    pub load_scale: f64,
+    /// Weight of the mass matrix in Newton's matrix [1/s²].
+    pub regularization: f64,
 }
 
 impl Stage {
@@ -79,6 +92,7 @@ impl Stage {
             v_start: z(),
             lagged: z(),
             lagged_power: (0.0, 0.0),
+            statics: None,
         }
     }
 
@@ -107,6 +121,11 @@ pub(crate) struct PotentialWorkspace {
     barrier_stiffness: Vec<f64>,
     /// Whether any tet's material has a volume barrier.
     has_barrier_materials: bool,
+    /// Σ |terms| of Φ at the last evaluation [J].
+    magnitude: f64,
+    /// Per material: K + μ [Pa], the size of the terms an energy density sums before they
+    /// cancel to ψ (ψ ≈ μ|ε|² while its terms are ≈ μ|C|²): what its rounding error scales with.
+    material_scale: Vec<f64>,
 }
 
 impl PotentialWorkspace {
@@ -133,10 +152,11 @@ impl PotentialWorkspace {
         let m = &model.mass.matrix;
         let mut mass_offsets = vec![u32::MAX; m.val.len()];
         for i in 0..m.vertex_count() {
-            for e in m.row_start[i]..m.row_start[i + 1] {
-                let (fi, fj) = (free(i as u32), free(m.col[e] as u32));
+            let range = m.row_start[i]..m.row_start[i + 1];
+            for (offset, &j) in mass_offsets[range.clone()].iter_mut().zip(&m.col[range]) {
+                let (fi, fj) = (free(i as u32), free(j as u32));
                 if fi != u32::MAX && fj != u32::MAX {
-                    mass_offsets[e] = matrix.block_offset(fi, fj).expect("mass entries are in the pattern");
+                    *offset = matrix.block_offset(fi, fj).expect("mass entries are in the pattern");
                 }
             }
         }
@@ -153,6 +173,8 @@ impl PotentialWorkspace {
             barrier_distance,
             barrier_stiffness,
             has_barrier_materials: model.elastic.materials.iter().any(|m| !m.elastic.allows_inversion()),
+            magnitude: 0.0,
+            material_scale: model.elastic.materials.iter().map(|m| m.elastic.moduli().bulk + m.elastic.moduli().shear).collect(),
         }
     }
 
@@ -213,8 +235,20 @@ impl StagePotential<'_> {
         // Inertia: ½ (x − x̂)ᵀ M (x − x̂) / τ².
         let mass = &model.mass.matrix;
         let mut phi = 0.0;
+        // Σ |terms|: Φ's rounding error scale (inertia and elastic terms are non-negative).
+        let (mut magnitude, mut linear) = (0.0, 0.0);
         let lumped = mass.kind == crate::mass::MassKind::Lumped;
+        let (dynamic, load_scale) = match stage.statics {
+            Some(s) => (false, s.load_scale),
+            None => (true, 1.0),
+        };
         for i in 0..x.len() {
+            if !dynamic {
+                if gradient {
+                    ws.inertia[i] = Vec3::zeros();
+                }
+                continue;
+            }
             let di = x[i] - stage.x_hat[i];
             let mdi: Vec3 = if lumped {
                 di * mass.lumped[i]
@@ -227,7 +261,10 @@ impl StagePotential<'_> {
             }
         }
         if let Some(m) = matrix.as_deref_mut() {
-            let scale = 1.0 / (tau * tau);
+            let scale = match stage.statics {
+                Some(s) => s.regularization,
+                None => 1.0 / (tau * tau),
+            };
             if lumped {
                 for k in 0..m.free_vertices.len() {
                     let i = m.free_vertices[k];
@@ -254,13 +291,14 @@ impl StagePotential<'_> {
             let c = edges(x, t) * rest.inverse_edges;
             let cof = cofactor(&c);
             let det = c.column(0).dot(&cof.column(0));
-            if ws.has_barrier_materials && !material.elastic.allows_inversion() && !(det > 0.0) {
+            if ws.has_barrier_materials && !material.elastic.allows_inversion() && (det.is_nan() || det <= 0.0) {
                 return Err(StageFailure::Inverted { tet: t.tet as usize });
             }
             phi += rest.volume * material.elastic.energy_density(&c);
+            magnitude += rest.volume * ws.material_scale[t.material as usize] * c.norm_squared();
             let mut dedc = if gradient { material.elastic.stress_with_cofactor(&c, &cof, det) * rest.volume } else { Mat3::zeros() };
             let mut a9 = matrix.is_some().then(|| material.elastic.projected_stress_derivative(&c) * rest.volume);
-            if material.is_viscous() {
+            if material.is_viscous() && dynamic {
                 let c_lag = edges(&stage.x_start, t) * rest.inverse_edges;
                 let Some(c_lag_inv) = c_lag.try_inverse() else { return Err(StageFailure::Inverted { tet: t.tet as usize }) };
                 let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
@@ -302,20 +340,22 @@ impl StagePotential<'_> {
             }
         }
         // Gravity and lagged forces: linear in x.
-        for i in 0..x.len() {
-            let f = model.gravity.vertex_force[i] + stage.lagged[i];
-            phi -= f.dot(&x[i]);
+        for (i, xi) in x.iter().enumerate() {
+            let f = (model.gravity.vertex_force[i] + stage.lagged[i]) * load_scale;
+            phi -= f.dot(xi);
+            magnitude += f.dot(xi).abs();
+            linear += f.dot(xi);
             if gradient {
                 ws.force[i] += f;
             }
         }
         let mut rayleigh_drag = 0.0;
         let loads = &model.loads;
-        if loads.drag.linear > 0.0 {
+        if loads.drag.linear > 0.0 && dynamic {
             let c = loads.drag.linear;
-            for i in 0..x.len() {
+            for (i, &xi) in x.iter().enumerate() {
                 let m_i = mass.lumped[i];
-                let rel = stage.velocity(i, x[i]) - loads.drag.wind;
+                let rel = stage.velocity(i, xi) - loads.drag.wind;
                 let r = 0.5 * c * m_i * rel.norm_squared();
                 rayleigh_drag += r;
                 phi += tau * r;
@@ -331,7 +371,7 @@ impl StagePotential<'_> {
             }
         }
         for pf in &loads.point_forces {
-            let f = pf.force.at(stage.t, stage.t_ref).value;
+            let f = pf.force.at(stage.t, stage.t_ref).value * load_scale;
             for &i in &pf.vertices {
                 phi -= f.dot(&x[i]);
                 if gradient {
@@ -342,15 +382,16 @@ impl StagePotential<'_> {
         for s in &loads.springs {
             let p = s.anchor.at(stage.t, stage.t_ref);
             let i = s.vertex;
-            let (stretch, slip) = (x[i] - p.value, stage.velocity(i, x[i]) - p.rate);
-            phi += 0.5 * s.stiffness * stretch.norm_squared() + tau * 0.5 * s.damping * slip.norm_squared();
+            let stretch = x[i] - p.value;
+            let (slip, damping) = if dynamic { (stage.velocity(i, x[i]) - p.rate, s.damping) } else { (Vec3::zeros(), 0.0) };
+            phi += 0.5 * s.stiffness * stretch.norm_squared() + tau * 0.5 * damping * slip.norm_squared();
             if gradient {
-                ws.force[i] -= stretch * s.stiffness + slip * s.damping;
+                ws.force[i] -= stretch * s.stiffness + slip * damping;
             }
             if let Some(m) = matrix.as_deref_mut() {
                 let k = m.free_index[i];
                 if k != u32::MAX {
-                    m.add_diagonal(k, Vec3::repeat(s.stiffness + s.damping / tau));
+                    m.add_diagonal(k, Vec3::repeat(s.stiffness + damping / tau));
                 }
             }
         }
@@ -359,7 +400,7 @@ impl StagePotential<'_> {
         for (&(i, _), &kappa) in model.collision.vertices.iter().zip(&ws.barrier_stiffness) {
             for plane in &model.collision.planes {
                 let d = plane.gap(x[i]);
-                if !(d > 0.0) {
+                if d.is_nan() || d <= 0.0 {
                     return Err(StageFailure::Penetrated { vertex: i });
                 }
                 if d >= d_hat {
@@ -382,6 +423,8 @@ impl StagePotential<'_> {
         if !phi.is_finite() {
             return Err(StageFailure::NonFinite);
         }
+        // The other terms (inertia, elastic, dissipation, barrier) are non-negative.
+        ws.magnitude = magnitude + (phi + linear).abs();
         Ok((phi, rayleigh_viscous, rayleigh_drag))
     }
 
@@ -428,6 +471,10 @@ impl IncrementalPotential for StagePotential<'_> {
             gradient[3 * k..3 * k + 3].copy_from_slice(g.as_slice());
         }
         Ok(phi)
+    }
+
+    fn magnitude(&self) -> f64 {
+        self.ws.magnitude
     }
 
     fn step_bound(&mut self, x: &[Vec3], dx: &[Vec3]) -> f64 {

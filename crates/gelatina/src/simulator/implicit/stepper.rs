@@ -23,8 +23,8 @@ use crate::dynamics::Powers;
 use crate::error::Result;
 use crate::force::elastic_energy;
 use crate::integrator::{
-    minimize, ImplicitSettings, IncrementalPotential, IntegratorKind, NewtonMatrix, NewtonStats, NewtonWorkspace, StageFailure, StepOutcome,
-    Tolerances,
+    minimize, ImplicitSettings, IncrementalPotential, IntegratorKind, NewtonMatrix, NewtonStats, NewtonWorkspace, StageFailure,
+    StepOutcome, Tolerances,
 };
 use crate::model::Model;
 use crate::simulator::system::{
@@ -276,7 +276,16 @@ impl ImplicitStepper {
                 let tau2 = d * (1.0 - GAMMA) * h;
                 let (xm, vm) = (std::mem::take(&mut self.mid.x), std::mem::take(&mut self.mid.v));
                 let base = |i: usize| xm[i] * a - xn[i] * b;
-                let set = self.set_stage(model, t, t + h, tau2, (&xm, &vm), base, |_| Vec3::zeros(), |i| base(i) + (vm[i] * a - vn[i] * b) * tau2);
+                let set = self.set_stage(
+                    model,
+                    t,
+                    t + h,
+                    tau2,
+                    (&xm, &vm),
+                    base,
+                    |_| Vec3::zeros(),
+                    |i| base(i) + (vm[i] * a - vn[i] * b) * tau2,
+                );
                 for i in 0..xn.len() {
                     self.end.x[i] = xm[i] + vm[i] * ((1.0 - GAMMA) * h);
                 }
@@ -293,7 +302,8 @@ impl ImplicitStepper {
                 let tau = d * h;
                 let (xp, vp) = (std::mem::take(&mut self.x_previous), std::mem::take(&mut self.v_previous));
                 let base = |i: usize| xn[i] * a - xp[i] * b;
-                let set = self.set_stage(model, t, t + h, tau, (xn, vn), base, |_| Vec3::zeros(), |i| base(i) + (vn[i] * a - vp[i] * b) * tau);
+                let set =
+                    self.set_stage(model, t, t + h, tau, (xn, vn), base, |_| Vec3::zeros(), |i| base(i) + (vn[i] * a - vp[i] * b) * tau);
                 (self.x_previous, self.v_previous) = (xp, vp);
                 set?;
                 for i in 0..xn.len() {
@@ -340,7 +350,8 @@ impl ImplicitStepper {
             }
             let filtered = self.matrix.solve_in_place(&mut self.estimate).is_ok();
             for (kf, &i) in self.matrix.free_vertices.iter().enumerate() {
-                let e = if filtered { Vec3::new(self.estimate[3 * kf], self.estimate[3 * kf + 1], self.estimate[3 * kf + 2]) } else { raw(i) };
+                let e =
+                    if filtered { Vec3::new(self.estimate[3 * kf], self.estimate[3 * kf + 1], self.estimate[3 * kf + 2]) } else { raw(i) };
                 let (y0, y1) = if block == 0 { (xn[i], self.end.x[i]) } else { (vn[i], self.end.v[i]) };
                 for c in 0..3 {
                     let scale = tol.atol + tol.rtol * y0[c].abs().max(y1[c].abs());
@@ -387,7 +398,10 @@ impl ImplicitStepper {
         let (b0, b1) = (self.potential.barrier_energy(model, xn), self.potential.barrier_energy(model, x1));
         e1[AUDIT_CONTACT] += b1 - b0;
         let mechanical = |x: &[Vec3], v: &[Vec3], e: &[f64]| {
-            model.mass.matrix.kinetic_energy(v) + elastic_energy(&model.elastic, x) + model.gravitational_energy(x) + e[AUDIT_VISCOUS]
+            model.mass.matrix.kinetic_energy(v)
+                + elastic_energy(&model.elastic, x)
+                + model.gravitational_energy(x)
+                + e[AUDIT_VISCOUS]
                 + e[AUDIT_DRAG]
                 + e[AUDIT_CONTACT]
                 - e[AUDIT_EXTERNAL]
