@@ -8,11 +8,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from gelatina.errors import GelatinaError
-from gelatina.vocabulary import INTEGRATORS
+from gelatina.vocabulary import INTEGRATORS, LINEAR_SOLVERS
 
 __all__ = ["main"]
 
@@ -48,6 +49,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--integrator", choices=INTEGRATORS, help="time integrator (overrides the scene)")
     run.add_argument("--rtol", type=float, help="relative tolerance (overrides the scene)")
     run.add_argument("--atol", type=float, help="absolute tolerance (overrides the scene)")
+    run.add_argument("--fixed-step", "--dt", type=float, help="fixed time step dt [s] (overrides the scene)")
+    run.add_argument("--newton-tolerance", type=float, help="implicit methods: Newton's tolerance (fraction of the step's)")
+    run.add_argument("--newton-max-iterations", type=int, help="implicit methods: Newton iterations before a stage fails")
+    run.add_argument("--linear-solver", choices=LINEAR_SOLVERS, help="implicit methods: how Newton's systems are solved")
+    run.add_argument("--static", action="store_true", default=None, help="solve for the static equilibrium (one frame)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
     info = sub.add_parser("info", help="summarize a recording", description="Summarize a recording file.")
@@ -101,7 +107,16 @@ def _run(args: argparse.Namespace) -> int:
     console = Console(stderr=True, soft_wrap=True)
     scene = Scene.from_toml(args.scene)
     settings = scene.settings.replace(
-        duration=args.duration, fps=args.fps, integrator=args.integrator, rtol=args.rtol, atol=args.atol
+        duration=args.duration,
+        fps=args.fps,
+        integrator=args.integrator,
+        rtol=args.rtol,
+        atol=args.atol,
+        fixed_step=args.fixed_step,
+        newton_tolerance=args.newton_tolerance,
+        newton_max_iterations=args.newton_max_iterations,
+        linear_solver=args.linear_solver,
+        static=args.static,
     )
     output = args.output or Path(settings.output or args.scene.with_suffix(".h5"))
     settings = settings.replace(output=str(output))
@@ -111,24 +126,51 @@ def _run(args: argparse.Namespace) -> int:
         f"{len(model.pinned_vertices)} pinned"
         + (f", {len(model.prescribed_vertices)} prescribed" if model.prescribed_vertices else "")
         + (f", {len(model.constraint_names)} constraints" if model.constraint_names else "")
-        + f"; {settings.integrator} rtol={settings.rtol:g} "
-        f"for {settings.duration:g} s at {settings.fps:g} fps"
+        + (
+            "; static equilibrium"
+            if settings.static
+            else f"; {settings.integrator} "
+            + (f"dt={settings.step:g} s" if settings.step is not None else f"rtol={settings.rtol:g}")
+            + f" for {settings.duration:g} s at {settings.fps:g} fps"
+        )
     )
+    if settings.static:
+        rec = scene.simulate(settings=settings, model=model)
+        st = rec.stats
+        console.print(
+            f"[green]done[/]: equilibrium in {st['newton_iterations']} Newton iterations over {st['load_steps']} load "
+            f"step(s), residual force {st['residual']:.3g} N (largest load on a vertex {st['load_scale']:.3g} N), "
+            f"wall time {st['wall_time']:.3f} s"
+        )
+        _tell_where(console, output)
+        return 0
     with RunProgress(console, float(settings.duration), enabled=not args.quiet) as progress:
         rec = scene.simulate(settings=settings, progress=progress, model=model)
     st = rec.stats
+    newton = (
+        f", {st['newton_iterations']} Newton iterations ({st['linear_solver']})" if st.get("newton_iterations") else ""
+    )
     console.print(
         f"[green]done[/]: {rec.frame_count} frames, {st['steps']} steps ({st['rejected']} rejected), "
-        f"{st['rhs_evaluations']} force evaluations, wall time {st['wall_time']:.3f} s, "
+        f"{st['rhs_evaluations']} force evaluations{newton}, wall time {st['wall_time']:.3f} s, "
         f"energy audit drift {st['audit_drift']:.3g} J ({st['audit_relative_drift']:.2e} of the energy exchanged)"
         + (f", largest constraint drift {st['max_constraint_drift']:.2e} m" if rec.constraint_names else "")
+        + (
+            f"; numerical damping took {rec.energy.numerical_dissipated[-1]:.3g} J"
+            if rec.frame_count and rec.energy.numerical_dissipated[-1] != 0
+            else ""
+        )
     )
+    _tell_where(console, output)
+    return 0
+
+
+def _tell_where(console: Any, output: Path) -> None:
     console.print(f"recording: {output}")
     console.print(f"inspect it with: gelatina info {output}")
     console.print(
         f"watch it with: gelatina view {output}   (or export it: gelatina export {output} --to usd -o out.usda)"
     )
-    return 0
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -163,7 +205,16 @@ def _info(args: argparse.Namespace) -> int:
     t.add_row("integrator", f"{a.get('integrator')} rtol={a.get('rtol')} atol={a.get('atol')}, {a.get('mass')} mass")
     if rec.stats:
         s = rec.stats
-        t.add_row("steps", f"{s['steps']} accepted, {s['rejected']} rejected, {s['rhs_evaluations']} force evaluations")
+        if s.get("static"):
+            t.add_row(
+                "static equilibrium",
+                f"residual force {s['residual']:.3g} N (largest load {s['load_scale']:.3g} N), "
+                f"{s['newton_iterations']} Newton iterations, {s['load_steps']} load step(s)",
+            )
+        else:
+            t.add_row("steps", f"{s['steps']} accepted, {s['rejected']} rejected, {s['rhs_evaluations']} force evaluations")
+            if s.get("newton_iterations"):
+                t.add_row("newton", f"{s['newton_iterations']} iterations ({s.get('linear_solver')}), {s['line_search_cuts']} line-search cuts")
         t.add_row("wall time", f"{s['wall_time']:.3f} s")
     if rec.frame_count:
         e = rec.energy
@@ -180,6 +231,7 @@ def _info(args: argparse.Namespace) -> int:
                 ("work of prescribed motion", e.prescribed_work),
                 ("work of constraint forces", e.constraint_work),
                 ("taken by contacts", e.contact_dissipated),
+                ("taken by numerical damping", e.numerical_dissipated),
             )
             if np.any(series != 0)
         ]

@@ -1,4 +1,18 @@
-"""Materials: the paper's model and stable neo-Hookean, with density and internal viscosity."""
+"""Materials: the paper's model and four standard ones, with density and internal viscosity.
+
+When to use each (docs/scene-format.md has the full table):
+
+- ``liesenfeld-stolfi`` — the paper's invariant-based energy with a volume barrier: tets never
+  invert; the model of the paper's results.
+- ``neo-hookean`` — the classic compressible neo-Hookean with a ``ln J`` barrier: tets never
+  invert; the usual choice of the IPC papers for rubber-like solids.
+- ``stable-neo-hookean`` — Smith et al. 2018: no barrier, smooth through zero volume; tets may
+  invert and recover (robust for extreme squashing, flesh).
+- ``fixed-corotated`` — Stomakhin et al. 2012: no barrier, robust when inverted; common in
+  graphics for large deformation at low cost.
+- ``st-venant-kirchhoff`` — linear elasticity in the Green strain: exact for large rotations with
+  small strains, but it softens under strong compression and can collapse.
+"""
 
 from __future__ import annotations
 
@@ -14,6 +28,9 @@ __all__ = ["MODELS", "Material"]
 MODELS: dict[str, tuple[tuple[str, ...], ...]] = {
     "liesenfeld-stolfi": (("alpha", "beta"), ("young", "poisson")),
     "stable-neo-hookean": (("young", "poisson"),),
+    "neo-hookean": (("young", "poisson"),),
+    "st-venant-kirchhoff": (("young", "poisson"),),
+    "fixed-corotated": (("young", "poisson"),),
 }
 
 
@@ -21,7 +38,9 @@ class Material:
     """An elastic material.
 
     ``Material("liesenfeld-stolfi", alpha=..., beta=...)`` uses the paper's coefficients [Pa];
-    ``Material("liesenfeld-stolfi", young=E, poisson=nu)`` converts through K = 8α, μ = 6β.
+    ``Material("liesenfeld-stolfi", young=E, poisson=nu)`` converts through K = 8α, μ = 6β; the
+    other models (``neo-hookean``, ``stable-neo-hookean``, ``st-venant-kirchhoff``,
+    ``fixed-corotated``) take ``young`` and ``poisson`` (see the module's notes on when to use each).
     ``density`` is in kg/m³; ``shear_viscosity`` and ``bulk_viscosity`` in Pa·s damp the rate of
     deformation (never rigid motion).
     """
@@ -60,6 +79,12 @@ class Material:
     @property
     def model(self) -> str:
         return self._core.model
+
+    @property
+    def allows_inversion(self) -> bool:
+        """Whether tets of this material may invert: False for the barrier models
+        (``liesenfeld-stolfi``, ``neo-hookean``), whose steps that would invert a tet are rejected."""
+        return bool(self._core.allows_inversion)
 
     @property
     def density(self) -> float:
@@ -112,6 +137,12 @@ class Material:
         c, single = _as_stack(C)
         p = self._core.stress(c)
         return p[0] if single else p
+
+    def stress_derivative(self, C: ArrayLike) -> NDArray[np.float64]:
+        """∂P/∂C [Pa], shape (k, 3, 3, 3, 3): entry [k, i, j, m, n] is ∂P_ij/∂C_mn."""
+        c, single = _as_stack(C)
+        d = self._core.stress_derivative(c)
+        return d[0] if single else d
 
 
 def _as_stack(C: ArrayLike) -> tuple[NDArray[np.float64], bool]:

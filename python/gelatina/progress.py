@@ -1,4 +1,5 @@
-"""Progress bar of a run: simulated time, steps, current step size and ETA."""
+"""Progress bar of a run: simulated time, steps (and Newton iterations for implicit methods),
+current step size and ETA."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ class RunProgress:
         self._progress = Progress(
             TextColumn("t = {task.completed:.3f} / {task.total:.3f} s"),
             BarColumn(),
-            TextColumn("{task.fields[steps]} steps, h = {task.fields[h]}"),
+            TextColumn("{task.fields[steps]} steps{task.fields[newton]}, h = {task.fields[h]}"),
             TimeElapsedColumn(),
             TextColumn("ETA"),
             TimeRemainingColumn(),
@@ -27,7 +28,7 @@ class RunProgress:
             transient=False,
             disable=not enabled,
         )
-        self._task = self._progress.add_task("run", total=duration, steps=0, h="—")
+        self._task = self._progress.add_task("run", total=duration, steps=0, newton="", h="—")
 
     def __enter__(self) -> RunProgress:
         self._progress.start()
@@ -37,4 +38,8 @@ class RunProgress:
         self._progress.stop()
 
     def __call__(self, frame: int, frame_count: int, t: float, stats: dict[str, float]) -> None:
-        self._progress.update(self._task, completed=t, steps=int(stats["steps"]), h=f"{stats['last_step']:.2e} s")
+        iterations = int(stats.get("newton_iterations", 0))
+        newton = f" ({iterations} Newton iterations)" if iterations else ""
+        self._progress.update(
+            self._task, completed=t, steps=int(stats["steps"]), newton=newton, h=f"{stats['last_step']:.2e} s"
+        )

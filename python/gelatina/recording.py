@@ -65,6 +65,7 @@ ENERGY_KEYS = (
     "prescribed_work",
     "constraint_work",
     "contact_dissipated",
+    "numerical_dissipated",
     "total",
 )
 #: Denominator floor for the relative audit drift [J], so a body at rest does not divide by zero.
@@ -74,8 +75,8 @@ ENERGY_SCALE_FLOOR = 1e-300
 @dataclass(frozen=True)
 class EnergyAudit:
     """Per-frame energies [J], each (F,). The balance ``total = kinetic + elastic + gravitational
-    + dissipated + drag_dissipated + contact_dissipated − external_work − prescribed_work −
-    constraint_work`` stays constant up to the integration error."""
+    + dissipated + drag_dissipated + contact_dissipated + numerical_dissipated − external_work −
+    prescribed_work − constraint_work`` stays constant up to the integration error."""
 
     kinetic: NDArray[np.float64]
     elastic: NDArray[np.float64]
@@ -90,8 +91,10 @@ class EnergyAudit:
     prescribed_work: NDArray[np.float64]
     #: Done by constraint forces (drift corrections, soft constraints).
     constraint_work: NDArray[np.float64]
-    #: Taken by contacts: impacts and friction.
+    #: Taken by contacts: impacts and friction (under implicit steps: the collider barrier's energy).
     contact_dissipated: NDArray[np.float64]
+    #: Taken by the implicit methods' numerical damping (zero for the explicit ones).
+    numerical_dissipated: NDArray[np.float64]
     total: NDArray[np.float64]
 
     @property
@@ -107,7 +110,14 @@ class EnergyAudit:
             return 0.0
         g = np.abs(self.gravitational - self.gravitational[0])
         works = sum(
-            np.abs(w) for w in (self.drag_dissipated, self.external_work, self.prescribed_work, self.constraint_work)
+            np.abs(w)
+            for w in (
+                self.drag_dissipated,
+                self.external_work,
+                self.prescribed_work,
+                self.constraint_work,
+                self.numerical_dissipated,
+            )
         )
         return float(np.max(self.kinetic + self.elastic + self.dissipated + g + works))
 

@@ -795,6 +795,10 @@ class Scene:
         output: str | Path | None = None,
         store_velocities: bool | None = None,
         store_energy_density: bool | None = None,
+        newton_tolerance: float | None = None,
+        newton_max_iterations: int | None = None,
+        linear_solver: str | None = None,
+        static: bool | None = None,
         settings: RunSettings | None = None,
         progress: Progress | None = None,
         model: Model | None = None,
@@ -804,7 +808,10 @@ class Scene:
         defaults), with each keyword given here replacing that field. With an ``output``, the
         recording is written frame by frame to that HDF5 file (a killed run keeps every frame
         written so far). ``store_velocities`` and ``store_energy_density`` (per-tet strain energy
-        density, float32) add those series."""
+        density, float32) add those series. The implicit integrators (``implicit-euler``,
+        ``bdf2``, ``tr-bdf2``) take ``newton_tolerance``, ``newton_max_iterations`` and
+        ``linear_solver``; ``static=True`` solves for the equilibrium instead (see
+        :meth:`solve_static`)."""
         from gelatina.simulate import run
 
         base = settings if settings is not None else self.settings
@@ -819,8 +826,40 @@ class Scene:
             output=None if output is None else str(output),
             store_velocities=store_velocities,
             store_energy_density=store_energy_density,
+            newton_tolerance=newton_tolerance,
+            newton_max_iterations=newton_max_iterations,
+            linear_solver=linear_solver,
+            static=static,
         )
         return run(self, model or self.build(), run_settings, progress=progress)
+
+    def solve_static(
+        self,
+        *,
+        output: str | Path | None = None,
+        newton_tolerance: float | None = None,
+        newton_max_iterations: int | None = None,
+        linear_solver: str | None = None,
+        settings: RunSettings | None = None,
+        model: Model | None = None,
+    ) -> Recording:
+        """The scene's static equilibrium under its loads (gravity, point forces, springs, the
+        plane colliders), by Newton's method on the potential energy with load stepping when the
+        full load fails, as a one-frame recording that the viewer and exporters read: its
+        positions, the reactions at pinned and prescribed vertices (``rec.reactions[0]``), and in
+        ``rec.stats`` the largest force imbalance left (``residual`` [N], beside ``load_scale``,
+        the largest load on a vertex), ``load_steps`` and ``newton_iterations``."""
+        from gelatina.simulate import run_static
+
+        base = settings if settings is not None else self.settings
+        run_settings = base.replace(
+            output=None if output is None else str(output),
+            newton_tolerance=newton_tolerance,
+            newton_max_iterations=newton_max_iterations,
+            linear_solver=linear_solver,
+            static=True,
+        )
+        return run_static(self, model or self.build(), run_settings)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> Scene:

@@ -31,6 +31,7 @@ from gelatina.vocabulary import (
     MASS_SOLVERS,
     MATERIALS,
     RANGES,
+    LINEAR_SOLVERS,
 )
 
 __all__ = ["load_scene", "parse_scene"]
@@ -189,6 +190,10 @@ SIMULATION_KEYS: dict[str, tuple[Check, str]] = {
     "store_velocities": (lambda v, w: _bool(v, w), "store per-frame velocities"),
     "store_energy_density": (lambda v, w: _bool(v, w), "store per-frame strain energy density of each tet"),
     "step_control": (_fields(StepControl, _number()), "step-size controller factors"),
+    "newton_tolerance": (_number(0, 1, lo_open=True), "Newton's tolerance, a fraction of the step's error tolerance"),
+    "newton_max_iterations": (_integer(1), "Newton iterations before a stage fails"),
+    "linear_solver": (_choice(LINEAR_SOLVERS), "how implicit methods solve Newton's systems"),
+    "static": (lambda v, w: _bool(v, w), "solve for the static equilibrium instead of the motion"),
 }
 MATERIAL_KEYS: dict[str, tuple[Check, str]] = {
     "model": (_choice(MATERIALS), "elastic model"),

@@ -12,9 +12,11 @@ from typing import Any
 from gelatina import _core
 from gelatina.errors import GelatinaError
 
-__all__ = ["DEFAULTS", "CollisionParameters", "ContactResponse", "RunSettings", "StepControl"]
+__all__ = ["DEFAULTS", "FIXED_STEP_INTEGRATORS", "CollisionParameters", "ContactResponse", "RunSettings", "StepControl"]
 
 _D = _core.RUN_SETTINGS_DEFAULTS
+#: Integrators without an error estimate: they take fixed steps (one per frame by default).
+FIXED_STEP_INTEGRATORS = ("implicit-euler", "bdf2")
 _STEP = _core.STEP_CONTROL_DEFAULTS
 _COLLISION = _core.COLLISION_DEFAULTS
 _CONTACT = _core.CONTACT_RESPONSE_DEFAULTS
@@ -38,7 +40,7 @@ class StepControl:
         # The engine's rules, through its run-settings check with every other field at its default.
         try:
             _core.check_run_settings(
-                _D["duration"], _D["fps"], _D["integrator"], _D["rtol"], _D["atol"], None, None, self.as_tuple()
+                _D["duration"], _D["fps"], _D["integrator"], _D["rtol"], _D["atol"], None, None, self.as_tuple(), None
             )
         except (TypeError, ValueError) as e:
             if isinstance(e, GelatinaError):
@@ -124,8 +126,20 @@ class RunSettings:
     atol: float = _D["atol"]
     #: Largest step [s] (None: no limit).
     max_step: float | None = _D["max_step"]
-    #: Every step of this size [s], no error control (None: adaptive).
+    #: Every step of this size [s], the time step dt, no error control (None: adaptive; the
+    #: fixed-step implicit methods ``implicit-euler`` and ``bdf2`` then step once per frame).
     fixed_step: float | None = _D["fixed_step"]
+    #: Implicit methods: Newton stops when no vertex moves more than this fraction of the
+    #: step's error tolerance (τ · (atol + rtol · |v|max)) in an iteration, in (0, 1].
+    newton_tolerance: float = _D["newton_tolerance"]
+    #: Implicit methods: a stage fails (and the step is retried smaller) after this many Newton
+    #: iterations.
+    newton_max_iterations: int = _D["newton_max_iterations"]
+    #: Implicit methods: how Newton's linear systems are solved: ``auto`` (sparse Cholesky up to
+    #: a size, PCG above), ``cholesky`` or ``pcg``.
+    linear_solver: str = _D["linear_solver"]
+    #: Solve for the static equilibrium instead of the motion (a one-frame recording).
+    static: bool = False
     #: Where the recording is written (None: kept in memory).
     output: str | None = None
     #: Whether frames store vertex velocities.
@@ -146,11 +160,30 @@ class RunSettings:
                 None if self.max_step is None else float(self.max_step),
                 None if self.fixed_step is None else float(self.fixed_step),
                 self.step_control.as_tuple(),
+                self.implicit_tuple(),
             )
         except (TypeError, ValueError) as e:
             if isinstance(e, GelatinaError):
                 raise
             raise GelatinaError(f"run settings: {e}") from None
+        if not isinstance(self.static, bool):
+            raise GelatinaError(f"static = {self.static!r} is invalid: use true or false")
+
+    def implicit_tuple(self) -> tuple[float, int, str]:
+        """(newton_tolerance, newton_max_iterations, linear_solver) as the engine takes them."""
+        if isinstance(self.newton_max_iterations, bool) or not isinstance(self.newton_max_iterations, int):
+            raise GelatinaError(
+                f"newton_max_iterations = {self.newton_max_iterations!r} is invalid: use a whole number of iterations"
+            )
+        return (float(self.newton_tolerance), int(self.newton_max_iterations), str(self.linear_solver))
+
+    @property
+    def step(self) -> float | None:
+        """The fixed step the engine runs with: ``fixed_step``, or one frame (1 / fps) for the
+        implicit methods without error control (``implicit-euler``, ``bdf2``)."""
+        if self.fixed_step is None and self.integrator in FIXED_STEP_INTEGRATORS:
+            return 1.0 / float(self.fps)
+        return self.fixed_step
 
     def replace(self, **changes: Any) -> RunSettings:
         """A copy with the given fields changed; a change of None keeps the field as it is (so

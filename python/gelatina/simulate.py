@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from gelatina.scene import Scene
     from gelatina.settings import RunSettings
 
-__all__ = ["Progress", "frame_times", "run"]
+__all__ = ["Progress", "frame_times", "run", "run_static"]
 
 #: Frame times within this fraction of a frame of the duration count as reaching it.
 FRAME_TIME_SLACK = 1e-9
@@ -44,7 +44,10 @@ def frame_times(duration: float, fps: float) -> np.ndarray:
 
 def run(scene: Scene, model: Model, settings: RunSettings, *, progress: Progress | None = None) -> Recording:
     """Simulates `model` as `settings` say and returns its recording (written frame by frame to
-    ``settings.output`` when it is set)."""
+    ``settings.output`` when it is set); with ``settings.static``, solves for its static
+    equilibrium instead (a one-frame recording)."""
+    if settings.static:
+        return run_static(scene, model, settings)
     times = frame_times(settings.duration, settings.fps)
     sim = _core.Simulator(
         model._core,
@@ -52,121 +55,171 @@ def run(scene: Scene, model: Model, settings: RunSettings, *, progress: Progress
         settings.rtol,
         settings.atol,
         settings.max_step,
-        settings.fixed_step,
+        settings.step,
         step_control=settings.step_control.as_tuple(),
+        implicit=settings.implicit_tuple(),
     )
     sim.set_stop_time(float(times[-1]))
-    attrs: dict[str, Any] = {
-        "scene": scene.source_text or "",
-        "fps": float(settings.fps),
-        "duration": float(times[-1]),
-        "integrator": settings.integrator,
-        "rtol": float(settings.rtol),
-        "atol": float(settings.atol),
-        "mass": scene.mass,
-        "gravity": np.asarray(scene.gravity, dtype=np.float64),
-    }
-    pinned = model.pinned_vertices
-    reaction_vertices = model.reaction_vertices
-    constraint_names = model.constraint_names
-    constraint_vertices = model._core.constraint_vertices
-    surface = model.surface_faces
-    # Contacts and impulses are recorded whenever anything can collide, draining the
-    # simulator's impulse list at every frame.
-    collides = model._core.detects_collisions
-    output = None if settings.output is None else Path(settings.output)
-    writer = None
-    if output is not None:
-        writer = RecordingWriter(
-            output,
-            rest_positions=model.rest_positions,
-            tets=model.tets,
-            surface_faces=surface,
-            pinned=pinned,
-            bodies=model._core.bodies,
-            attrs=attrs,
-            reaction_vertices=reaction_vertices,
-            constraint_names=constraint_names,
-            constraint_vertices=constraint_vertices,
-            store_velocities=settings.store_velocities,
-            store_energy_density=settings.store_energy_density,
-        )
-    series: dict[str, list[Any]] = {}
-    start = time.perf_counter()
+    rec = _Recorder(scene, model, settings, float(times[-1]))
     try:
         for k, t in enumerate(times):
             sim.advance_to(float(t))
-            audit = sim.audit()
             stats = sim.stats()
-            if reaction_vertices or constraint_names:
-                reactions, constraint_forces, constraint_drift = sim.constraints()
-            else:
-                reactions, constraint_forces, constraint_drift = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
-            frame: dict[str, Any] = {}
-            if collides:
-                frame["contacts"] = sim.contacts()
-                frame["impulses"] = sim.impulses()
-            positions = sim.positions()
-            frame |= {
-                "frames/time": float(t),
-                "frames/positions": positions,
-                "frames/reactions": reactions,
-                "frames/constraint_forces": constraint_forces,
-                "frames/constraint_drift": constraint_drift,
-                "frames/steps": int(stats["steps"]),
-                "frames/rejected": int(stats["rejected"]),
-                "frames/step_size": float(stats["last_step"]),
-                "frames/inverted_tets": model._core.inverted_tet_count(positions),
-            }
-            if settings.store_velocities:
-                frame["frames/velocities"] = sim.velocities()
-            if settings.store_energy_density:
-                frame["frames/energy_density"] = model.energy_density(positions).astype(np.float32)
-            for key in ENERGY_KEYS:
-                frame[f"energy/{key}"] = audit[key]
-            if writer is not None:
-                writer.append(frame)
-            # In memory, every series is kept; with a file, only what the summary needs.
-            for name in frame if writer is None else SUMMARY_SERIES:
-                series.setdefault(name, []).append(frame[name])
+            rec.append(sim, float(t), stats)
             if progress is not None:
                 progress(k, len(times), float(t), stats)
     except BaseException:
-        if writer is not None:
-            writer.abort()
+        rec.abort()
         raise
-    summary = _summary(sim.stats(), series, wall=time.perf_counter() - start, events=len(model._core.event_times))
-    if writer is not None:
-        writer.finish(summary)
-        return load(output)  # type: ignore[arg-type]
-    return Recording(
-        path=None,
-        attrs=attrs,
-        rest_positions=model.rest_positions,
-        tets=model.tets,
-        surface_faces=surface,
-        pinned=np.asarray(pinned, dtype=np.int64),
-        bodies=model.bodies,
-        times=np.asarray(series["frames/time"]),
-        positions=np.stack(series["frames/positions"]),
-        velocities=np.stack(series["frames/velocities"]) if settings.store_velocities else None,
-        energy_density=np.stack(series["frames/energy_density"]) if settings.store_energy_density else None,
-        reactions=np.stack(series["frames/reactions"]),
-        energy=_energy(series),
-        reaction_vertices=np.asarray(reaction_vertices, dtype=np.int64),
-        constraint_names=constraint_names,
-        constraint_vertices=np.asarray(constraint_vertices, dtype=np.int64),
-        constraint_forces=np.stack(series["frames/constraint_forces"]),
-        constraint_drift=np.stack(series["frames/constraint_drift"]),
-        contacts=_ragged(series.get("contacts"), len(times)),
-        impulses=_ragged(series.get("impulses"), len(times)),
-        frame_steps=np.asarray(series["frames/steps"], dtype=np.int64),
-        frame_rejected=np.asarray(series["frames/rejected"], dtype=np.int64),
-        frame_step_size=np.asarray(series["frames/step_size"]),
-        frame_inverted_tets=np.asarray(series["frames/inverted_tets"], dtype=np.int64),
-        stats=summary,
-        complete=True,
-    )
+    summary = _summary(sim.stats(), rec.series, wall=rec.wall(), events=len(model._core.event_times))
+    return rec.finish(summary)
+
+
+def run_static(scene: Scene, model: Model, settings: RunSettings) -> Recording:
+    """The static equilibrium of `model` under its loads (docs/physics.md §8.5) as a one-frame
+    recording: positions, reactions at pinned and prescribed vertices, and the energies there;
+    its summary has the residual force, the load steps and Newton's iterations."""
+    rec = _Recorder(scene, model, settings, 0.0, static=True)
+    try:
+        solution = _core.solve_static(model._core, implicit=settings.implicit_tuple())
+        # A simulator standing at the equilibrium gives the frame's audit and series.
+        sim = _core.Simulator(model._core, "rkf45", x=solution["x"])
+        stats = sim.stats()
+        rec.append(sim, 0.0, stats, reactions=np.asarray(solution["reactions"]))
+    except BaseException:
+        rec.abort()
+        raise
+    summary = _summary(stats, rec.series, wall=rec.wall(), events=0)
+    summary |= {
+        "static": True,
+        "residual": float(solution["residual"]),
+        "load_scale": float(solution["load_scale"]),
+        "load_steps": int(solution["load_steps"]),
+        "newton_iterations": int(solution["newton_iterations"]),
+    }
+    return rec.finish(summary)
+
+
+class _Recorder:
+    """Collects a run's frames: into the HDF5 file as they come when the settings name one, and
+    in memory otherwise (with a file, only what the summary needs stays in memory)."""
+
+    def __init__(self, scene: Scene, model: Model, settings: RunSettings, duration: float, *, static: bool = False) -> None:
+        self.model, self.settings = model, settings
+        self.attrs: dict[str, Any] = {
+            "scene": scene.source_text or "",
+            "fps": float(settings.fps),
+            "duration": duration,
+            "integrator": "static" if static else settings.integrator,
+            "rtol": float(settings.rtol),
+            "atol": float(settings.atol),
+            "fixed_step": float(settings.step) if settings.step is not None and not static else float("nan"),
+            "mass": scene.mass,
+            "gravity": np.asarray(scene.gravity, dtype=np.float64),
+        }
+        self.reaction_vertices = model.reaction_vertices
+        self.constraint_names = model.constraint_names
+        self.constraint_vertices = model._core.constraint_vertices
+        # Contacts and impulses are recorded whenever anything can collide, draining the
+        # simulator's impulse list at every frame.
+        self.collides = model._core.detects_collisions
+        self.output = None if settings.output is None else Path(settings.output)
+        self.writer = None
+        if self.output is not None:
+            self.writer = RecordingWriter(
+                self.output,
+                rest_positions=model.rest_positions,
+                tets=model.tets,
+                surface_faces=model.surface_faces,
+                pinned=model.pinned_vertices,
+                bodies=model._core.bodies,
+                attrs=self.attrs,
+                reaction_vertices=self.reaction_vertices,
+                constraint_names=self.constraint_names,
+                constraint_vertices=self.constraint_vertices,
+                store_velocities=settings.store_velocities,
+                store_energy_density=settings.store_energy_density,
+            )
+        self.series: dict[str, list[Any]] = {}
+        self.start = time.perf_counter()
+
+    def wall(self) -> float:
+        return time.perf_counter() - self.start
+
+    def append(self, sim: Any, t: float, stats: dict[str, Any], *, reactions: np.ndarray | None = None) -> None:
+        model, settings = self.model, self.settings
+        audit = sim.audit()
+        if self.reaction_vertices or self.constraint_names:
+            frame_reactions, constraint_forces, constraint_drift = sim.constraints()
+        else:
+            frame_reactions, constraint_forces, constraint_drift = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+        if reactions is not None:
+            frame_reactions = reactions
+        frame: dict[str, Any] = {}
+        if self.collides:
+            frame["contacts"] = sim.contacts()
+            frame["impulses"] = sim.impulses()
+        positions = sim.positions()
+        frame |= {
+            "frames/time": t,
+            "frames/positions": positions,
+            "frames/reactions": frame_reactions,
+            "frames/constraint_forces": constraint_forces,
+            "frames/constraint_drift": constraint_drift,
+            "frames/steps": int(stats["steps"]),
+            "frames/rejected": int(stats["rejected"]),
+            "frames/step_size": float(stats["last_step"]),
+            "frames/inverted_tets": model._core.inverted_tet_count(positions),
+        }
+        if settings.store_velocities:
+            frame["frames/velocities"] = sim.velocities()
+        if settings.store_energy_density:
+            frame["frames/energy_density"] = model.energy_density(positions).astype(np.float32)
+        for key in ENERGY_KEYS:
+            frame[f"energy/{key}"] = audit[key]
+        if self.writer is not None:
+            self.writer.append(frame)
+        for name in frame if self.writer is None else SUMMARY_SERIES:
+            self.series.setdefault(name, []).append(frame[name])
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            self.writer.abort()
+
+    def finish(self, summary: dict[str, Any]) -> Recording:
+        if self.writer is not None:
+            self.writer.finish(summary)
+            return load(self.output)  # type: ignore[arg-type]
+        model, settings, series = self.model, self.settings, self.series
+        count = len(series["frames/time"])
+        return Recording(
+            path=None,
+            attrs=self.attrs,
+            rest_positions=model.rest_positions,
+            tets=model.tets,
+            surface_faces=model.surface_faces,
+            pinned=np.asarray(model.pinned_vertices, dtype=np.int64),
+            bodies=model.bodies,
+            times=np.asarray(series["frames/time"]),
+            positions=np.stack(series["frames/positions"]),
+            velocities=np.stack(series["frames/velocities"]) if settings.store_velocities else None,
+            energy_density=np.stack(series["frames/energy_density"]) if settings.store_energy_density else None,
+            reactions=np.stack(series["frames/reactions"]),
+            energy=_energy(series),
+            reaction_vertices=np.asarray(self.reaction_vertices, dtype=np.int64),
+            constraint_names=self.constraint_names,
+            constraint_vertices=np.asarray(self.constraint_vertices, dtype=np.int64),
+            constraint_forces=np.stack(series["frames/constraint_forces"]),
+            constraint_drift=np.stack(series["frames/constraint_drift"]),
+            contacts=_ragged(series.get("contacts"), count),
+            impulses=_ragged(series.get("impulses"), count),
+            frame_steps=np.asarray(series["frames/steps"], dtype=np.int64),
+            frame_rejected=np.asarray(series["frames/rejected"], dtype=np.int64),
+            frame_step_size=np.asarray(series["frames/step_size"]),
+            frame_inverted_tets=np.asarray(series["frames/inverted_tets"], dtype=np.int64),
+            stats=summary,
+            complete=True,
+        )
 
 
 def _energy(series: dict[str, list[Any]]) -> EnergyAudit:
@@ -188,6 +241,13 @@ def _summary(stats: dict[str, float], series: dict[str, list[Any]], *, wall: flo
         "min_step": float(stats["min_step"]),
         "max_step": float(stats["max_step"]),
         "collision_seconds": float(stats["collision_seconds"]),
+        "newton_iterations": int(stats["newton_iterations"]),
+        "line_search_cuts": int(stats["line_search_cuts"]),
+        "factorizations": int(stats["factorizations"]),
+        "newton_seconds": {
+            phase: float(stats[f"{phase}_seconds"]) for phase in ("assembly", "factor", "solve", "line_search")
+        },
+        "linear_solver": str(stats.get("linear_solver", "")),
         "wall_time": wall,
         "frames": len(series["frames/inverted_tets"]),
         "audit_drift": float(np.max(np.abs(energy.drift))),

@@ -13,6 +13,7 @@ __all__ = [
     "IMPACTS",
     "INTEGRATORS",
     "INTERPOLATIONS",
+    "LINEAR_SOLVERS",
     "MASS_KINDS",
     "MASS_SOLVERS",
     "MATERIALS",
@@ -21,8 +22,11 @@ __all__ = [
 ]
 
 _V = _core.VOCABULARIES
-#: Time integrators.
+#: Time integrators: explicit ``rkf45``, ``dopri5``; implicit ``implicit-euler``, ``bdf2`` (fixed
+#: steps) and ``tr-bdf2`` (steps chosen by rtol/atol).
 INTEGRATORS: tuple[str, ...] = tuple(_V["integrators"])
+#: How implicit methods solve Newton's linear systems.
+LINEAR_SOLVERS: tuple[str, ...] = tuple(_V["linear_solvers"])
 #: How keyframed paths are interpolated: "linear" (rate jumps at keys) or "smooth" (C¹ cubic,
 #: at rest at the first and last key).
 INTERPOLATIONS: tuple[str, ...] = tuple(_V["interpolations"])

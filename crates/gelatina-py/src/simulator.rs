@@ -200,6 +200,7 @@ impl Simulator {
         let n = s.newton;
         d.set_item("newton_iterations", n.iterations)?;
         d.set_item("line_search_cuts", n.line_search_cuts)?;
+        d.set_item("factorizations", n.factorizations)?;
         d.set_item("assembly_seconds", n.assembly_seconds)?;
         d.set_item("factor_seconds", n.factor_seconds)?;
         d.set_item("solve_seconds", n.solve_seconds)?;

@@ -3,6 +3,12 @@
 //! no vertex through a collider), then backtracking until Armijo's sufficient decrease holds.
 //! It stops when the largest change of a vertex falls below a tolerance in metres that the
 //! caller derives from its error tolerances.
+//!
+//! The factorized matrix is kept between iterations, stages and steps and reused (a chord
+//! iteration: only the gradient is evaluated) while the iteration still contracts fast; it is
+//! assembled and factorized anew when a reused one gives no descent, needs a line-search cut,
+//! or contracts slower than [`CHORD_MAX_CONTRACTION`] — the assembly with its projections and
+//! the factorization are most of an iteration's cost.
 
 use std::time::Instant;
 
@@ -25,6 +31,9 @@ const DOMAIN_FRACTION: f64 = 0.9;
 /// quadratically without one).
 const ROUNDING_RELATIVE: f64 = 1e-14;
 
+/// A reused matrix is replaced when an iteration shrinks the step by less than this factor.
+pub const CHORD_MAX_CONTRACTION: f64 = 0.3;
+
 /// A potential whose minimizer is the next state of a step or stage.
 pub trait IncrementalPotential {
     /// Φ(x) for positions `x` [m] of every vertex (shape (vertex_count, 3)); a failure where x
@@ -33,6 +42,8 @@ pub trait IncrementalPotential {
     /// Φ(x), its gradient over the free unknowns (layout of [`NewtonMatrix`]) and Newton's
     /// matrix (the Hessian with every part projected to be positive semi-definite).
     fn gradient_hessian(&mut self, x: &[Vec3], gradient: &mut [f64], matrix: &mut NewtonMatrix) -> Result<f64, StageFailure>;
+    /// Φ(x) and its gradient only (for iterations that reuse a factorized matrix).
+    fn gradient(&mut self, x: &[Vec3], gradient: &mut [f64], matrix: &NewtonMatrix) -> Result<f64, StageFailure>;
     /// The sum of the magnitudes of Φ's terms at the last [`IncrementalPotential::gradient_hessian`]
     /// (what sets Φ's rounding error).
     fn magnitude(&self) -> f64;
@@ -86,6 +97,8 @@ pub struct NewtonStats {
     pub iterations: u64,
     /// Halvings of the line search.
     pub line_search_cuts: u64,
+    /// Assemblies and factorizations of Newton's matrix (the other iterations reused one).
+    pub factorizations: u64,
     /// Seconds assembling gradients and matrices (with the PSD projections).
     pub assembly_seconds: f64,
     /// Seconds factorizing (or preparing the preconditioner).
@@ -102,6 +115,9 @@ pub struct NewtonWorkspace {
     direction: Vec<f64>,
     dx: Vec<Vec3>,
     trial: Vec<Vec3>,
+    /// Whether the matrix holds a factorization that later iterations may reuse. The caller
+    /// clears it when the potential changes in kind (a static solve after steps, another model).
+    pub factor_ready: bool,
 }
 
 impl NewtonWorkspace {
@@ -112,12 +128,14 @@ impl NewtonWorkspace {
             direction: vec![0.0; unknowns],
             dx: vec![Vec3::zeros(); vertex_count],
             trial: vec![Vec3::zeros(); vertex_count],
+            factor_ready: false,
         }
     }
 }
 
 /// Minimizes `potential` from `x` (overwritten by the minimizer); returns the iterations used.
-/// Converged when no vertex moves more than `step_tolerance` [m] in an iteration.
+/// Converged when no vertex moves more than `step_tolerance` [m] in an iteration (with a reused
+/// matrix, the change bounds the error only once the contraction is known to be fast).
 pub fn minimize(
     potential: &mut impl IncrementalPotential,
     matrix: &mut NewtonMatrix,
@@ -127,23 +145,43 @@ pub fn minimize(
     max_iterations: u32,
     stats: &mut NewtonStats,
 ) -> Result<u32, StageFailure> {
-    for iteration in 1..=max_iterations {
+    let mut refresh = !ws.factor_ready;
+    let mut previous: Option<f64> = None;
+    let mut iteration = 0;
+    while iteration < max_iterations {
+        iteration += 1;
         stats.iterations += 1;
+        let fresh = refresh || !ws.factor_ready;
         let start = Instant::now();
-        let phi = potential.gradient_hessian(x, &mut ws.gradient, matrix)?;
-        let assembled = Instant::now();
-        stats.assembly_seconds += (assembled - start).as_secs_f64();
-        matrix.factorize().map_err(|_| StageFailure::LinearSolve)?;
-        let factored = Instant::now();
-        stats.factor_seconds += (factored - assembled).as_secs_f64();
+        let phi = if fresh {
+            ws.factor_ready = false;
+            let phi = potential.gradient_hessian(x, &mut ws.gradient, matrix)?;
+            let assembled = Instant::now();
+            stats.assembly_seconds += (assembled - start).as_secs_f64();
+            matrix.factorize().map_err(|_| StageFailure::LinearSolve)?;
+            stats.factor_seconds += assembled.elapsed().as_secs_f64();
+            stats.factorizations += 1;
+            ws.factor_ready = true;
+            refresh = false;
+            phi
+        } else {
+            let phi = potential.gradient(x, &mut ws.gradient, matrix)?;
+            stats.assembly_seconds += start.elapsed().as_secs_f64();
+            phi
+        };
+        let solving = Instant::now();
         for (d, g) in ws.direction.iter_mut().zip(&ws.gradient) {
             *d = -g;
         }
         matrix.solve_in_place(&mut ws.direction).map_err(|_| StageFailure::LinearSolve)?;
-        stats.solve_seconds += factored.elapsed().as_secs_f64();
+        stats.solve_seconds += solving.elapsed().as_secs_f64();
         let decrease: f64 = -ws.gradient.iter().zip(&ws.direction).map(|(g, d)| g * d).sum::<f64>();
         if !decrease.is_finite() {
-            return Err(StageFailure::NonFinite);
+            if fresh {
+                return Err(StageFailure::NonFinite);
+            }
+            refresh = true;
+            continue;
         }
         ws.dx.iter_mut().for_each(|d| *d = Vec3::zeros());
         let mut largest: f64 = 0.0;
@@ -152,10 +190,26 @@ pub fn minimize(
             largest = largest.max(d.amax());
             ws.dx[i] = d;
         }
+        let contraction = previous.map(|p| if p > 0.0 { largest / p } else { 0.0 });
+        previous = Some(largest);
+        if !fresh && contraction.is_some_and(|c| c > CHORD_MAX_CONTRACTION) {
+            // A reused matrix that converges this slowly costs more iterations than a new one.
+            refresh = true;
+        }
         let search = Instant::now();
         let bound = potential.step_bound(x, &ws.dx);
         let mut alpha = if bound < 1.0 { DOMAIN_FRACTION * bound } else { 1.0 };
-        let converged = largest <= step_tolerance && alpha == 1.0;
+        // With a reused matrix the step's size bounds the error once the contraction c is
+        // known: the remaining error is at most c/(1 − c) of it.
+        let error_bound = match (fresh, contraction) {
+            (true, _) => largest,
+            (false, Some(c)) if c < 1.0 => largest * (c / (1.0 - c)).max(1.0),
+            (false, _) => f64::INFINITY,
+        };
+        let converged = error_bound <= step_tolerance && alpha == 1.0;
+        if std::env::var_os("GELATINA_NEWTON_DEBUG").is_some() {
+            eprintln!("it {iteration} fresh {fresh} largest {largest:.3e} c {contraction:?} tol {step_tolerance:.3e} decrease {decrease:.3e} bound {bound}");
+        }
         let skip_test = converged || decrease <= ROUNDING_RELATIVE * potential.magnitude();
         let mut accepted = false;
         for _ in 0..=MAX_HALVINGS {
@@ -170,11 +224,20 @@ pub fn minimize(
                 Ok(_) | Err(StageFailure::Inverted { .. }) | Err(StageFailure::Penetrated { .. }) => {}
                 Err(other) => return Err(other),
             }
+            if !fresh {
+                // A reused matrix's direction that needs cutting is not worth searching along.
+                break;
+            }
             alpha *= 0.5;
             stats.line_search_cuts += 1;
         }
         stats.line_search_seconds += search.elapsed().as_secs_f64();
         if !accepted {
+            if !fresh {
+                refresh = true;
+                previous = None;
+                continue;
+            }
             return Err(StageFailure::NotConverged { iterations: iteration });
         }
         x.copy_from_slice(&ws.trial);

@@ -42,6 +42,55 @@ pub enum LinearSolverKind {
     Pcg,
 }
 
+/// The entries of a [`NewtonMatrix`], to add 3×3 blocks into.
+pub struct Blocks<'a> {
+    col_ptr: &'a [usize],
+    values: &'a mut [f64],
+}
+
+impl Blocks<'_> {
+    /// Adds `block` at block (r, c) given by its [`NewtonMatrix::block_offset`].
+    #[inline]
+    pub fn add_block(&mut self, c: u32, offset: u32, block: &Mat3) {
+        for j in 0..3 {
+            let start = self.col_ptr[3 * c as usize + j] + offset as usize;
+            for i in 0..3 {
+                self.values[start + i] += block[(i, j)];
+            }
+        }
+    }
+
+    /// A copyable handle for threads that add disjoint blocks.
+    pub fn shared(&mut self) -> SharedBlocks<'_> {
+        SharedBlocks { col_ptr: self.col_ptr, values: self.values.as_mut_ptr(), _values: std::marker::PhantomData }
+    }
+}
+
+/// [`Blocks`] shared between threads that never add to the same block at once.
+#[derive(Clone, Copy)]
+pub struct SharedBlocks<'a> {
+    col_ptr: &'a [usize],
+    values: *mut f64,
+    _values: std::marker::PhantomData<&'a mut [f64]>,
+}
+
+impl SharedBlocks<'_> {
+    /// Adds `block` at block (r, c), as [`Blocks::add_block`].
+    ///
+    /// # Safety
+    /// No other thread may add to the same block while this one does.
+    #[inline]
+    pub unsafe fn add_block(&self, c: u32, offset: u32, block: &Mat3) {
+        for j in 0..3 {
+            let start = self.col_ptr[3 * c as usize + j] + offset as usize;
+            for i in 0..3 {
+                // SAFETY: the caller's promise; start + i is an entry of the matrix.
+                unsafe { *self.values.add(start + i) += block[(i, j)] };
+            }
+        }
+    }
+}
+
 /// The numeric side of the Cholesky path.
 struct Cholesky {
     symbolic: SymbolicCholesky<usize>,
@@ -54,6 +103,8 @@ struct Cholesky {
     factor_stack: MemBuffer,
     solve_stack: MemBuffer,
     factorized: bool,
+    /// Parallelism of the numeric factorization.
+    par: Par,
 }
 
 /// The scratch of the PCG path.
@@ -142,7 +193,10 @@ impl NewtonMatrix {
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, &lower_col_ptr, None, &lower_row_idx);
         let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, Default::default())
             .map_err(|e| GelatinaError::Factorization(format!("Newton's matrix: {e:?}")))?;
-        let factor_stack = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
+        // Sequential: on the reference machine's two threads faer's parallel factorization of the
+        // bunny's matrix (14k unknowns) ran slower than one thread (docs/benchmarks.md).
+        let par = Par::Seq;
+        let factor_stack = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()));
         let solve_stack = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
         Ok(Cholesky {
             l_values: vec![0.0; symbolic.len_val()],
@@ -154,6 +208,7 @@ impl NewtonMatrix {
             factor_stack,
             solve_stack,
             factorized: false,
+            par,
         })
     }
 
@@ -197,12 +252,12 @@ impl NewtonMatrix {
     /// Adds `block` at block (r, c) given by its [`NewtonMatrix::block_offset`].
     #[inline]
     pub fn add_block(&mut self, c: u32, offset: u32, block: &Mat3) {
-        for j in 0..3 {
-            let start = self.col_ptr[3 * c as usize + j] + offset as usize;
-            for i in 0..3 {
-                self.values[start + i] += block[(i, j)];
-            }
-        }
+        self.split().1.add_block(c, offset, block);
+    }
+
+    /// The free index of every vertex, and the entries to add blocks into, borrowed apart.
+    pub fn split(&mut self) -> (&[u32], Blocks<'_>) {
+        (&self.free_index, Blocks { col_ptr: &self.col_ptr, values: &mut self.values })
     }
 
     /// Adds `s` to the diagonal entries of free vertex `k`.
@@ -233,7 +288,7 @@ impl NewtonMatrix {
                         SparseColMatRef::new(pattern, &c.lower_values),
                         Side::Lower,
                         LltRegularization::default(),
-                        Par::Seq,
+                        c.par,
                         MemStack::new(&mut c.factor_stack),
                         Default::default(),
                     )

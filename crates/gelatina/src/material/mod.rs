@@ -20,7 +20,7 @@ pub use liesenfeld_stolfi::LiesenfeldStolfi;
 pub use neo_hookean::NeoHookean;
 pub use st_venant_kirchhoff::StVenantKirchhoff;
 pub use stable_neo_hookean::StableNeoHookean;
-pub use stress_derivative::{from_differential, project_psd, Mat9};
+pub use stress_derivative::{from_differential, project_psd, project_psd_isotropic, Mat9};
 
 use crate::error::{GelatinaError, Result};
 use crate::{limits, Mat3};
@@ -136,12 +136,12 @@ impl ElasticModel {
         }
     }
 
-    /// `∂P/∂C` projected onto the positive semi-definite matrices ([`project_psd`]): what
-    /// Newton's matrix is assembled from.
+    /// `∂P/∂C` projected onto the positive semi-definite matrices (every model is isotropic,
+    /// so by [`project_psd_isotropic`]): what Newton's matrix is assembled from.
     #[inline]
     pub fn projected_stress_derivative(&self, c: &Mat3) -> Mat9 {
         let mut h = self.stress_derivative(c);
-        project_psd(&mut h);
+        project_psd_isotropic(&mut h, c);
         h
     }
 }

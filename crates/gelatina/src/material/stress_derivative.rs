@@ -49,6 +49,89 @@ pub fn project_psd(h: &mut Mat9) -> bool {
     true
 }
 
+/// [`project_psd`] for an isotropic energy's `∂P/∂C` at C, by its structure: with the signed
+/// SVD C = U Σ Vᵀ and `T = V ⊗ U` (so `vec(U M Vᵀ) = T vec(M)`), `Tᵀ A T` splits into a 3×3 block
+/// over the stretches (entries (0,0), (1,1), (2,2)) and three 2×2 blocks over the pairs
+/// (i,j), (j,i) (Smith, de Goes & Kim 2019, "Analytic eigensystems for isotropic distortion
+/// energies"). Each block is clamped on its own, which is the same nearest PSD matrix at a
+/// fraction of a 9×9 eigendecomposition's cost. Returns whether `h` changed.
+pub fn project_psd_isotropic(h: &mut Mat9, c: &Mat3) -> bool {
+    let sym = (*h + h.transpose()) * 0.5;
+    if nalgebra::Cholesky::new(sym).is_some() {
+        *h = sym;
+        return false;
+    }
+    let svd = c.svd(true, true);
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return project_psd(h);
+    };
+    let v = v_t.transpose();
+    // T[3q + p, 3n + m] = V[q, n] U[p, m]: column (m, n) of T is vec(u_m v_nᵀ).
+    let t = Mat9::from_fn(|r, col| v[(r / 3, col / 3)] * u[(r % 3, col % 3)]);
+    let mut a = t.transpose() * sym * t;
+    // The stretch block, then the three pairs, by their positions in vec order.
+    let stretch = [0usize, 4, 8];
+    let block3 = nalgebra::Matrix3::from_fn(|i, j| a[(stretch[i], stretch[j])]);
+    let mut eig = nalgebra::SymmetricEigen::new(block3);
+    let mut changed = false;
+    if eig.eigenvalues.min() < 0.0 {
+        eig.eigenvalues.iter_mut().for_each(|l| *l = l.max(0.0));
+        let fixed = eig.recompose();
+        for i in 0..3 {
+            for j in 0..3 {
+                a[(stretch[i], stretch[j])] = fixed[(i, j)];
+            }
+        }
+        changed = true;
+    }
+    for (p, q) in [(3usize, 1usize), (6, 2), (7, 5)] {
+        // [[x, y], [y, z]]: eigenvalues (x + z)/2 ± √(((x − z)/2)² + y²).
+        let (x, y, z) = (a[(p, p)], 0.5 * (a[(p, q)] + a[(q, p)]), a[(q, q)]);
+        let (mean, radius) = (0.5 * (x + z), (0.25 * (x - z).powi(2) + y * y).sqrt());
+        if mean - radius >= 0.0 {
+            continue;
+        }
+        // The smaller eigenvalue is negative: it becomes zero, the larger one stays.
+        let l1 = (mean + radius).max(0.0);
+        // Eigenvector of the larger eigenvalue.
+        let (ex, ey) = if radius > 0.0 {
+            let (dx, dy) = (y, mean + radius - x);
+            let n = (dx * dx + dy * dy).sqrt();
+            if n > 0.0 {
+                (dx / n, dy / n)
+            } else {
+                (1.0, 0.0)
+            }
+        } else {
+            (1.0, 0.0)
+        };
+        a[(p, p)] = l1 * ex * ex;
+        a[(p, q)] = l1 * ex * ey;
+        a[(q, p)] = l1 * ex * ey;
+        a[(q, q)] = l1 * ey * ey;
+        changed = true;
+    }
+    if changed {
+        // Only the blocks are kept: every other entry of Tᵀ A T is zero for an isotropic energy
+        // (rounding aside).
+        let mut blocks = Mat9::zeros();
+        for &i in &stretch {
+            for &j in &stretch {
+                blocks[(i, j)] = a[(i, j)];
+            }
+        }
+        for (p, q) in [(3usize, 1usize), (6, 2), (7, 5)] {
+            for (i, j) in [(p, p), (p, q), (q, p), (q, q)] {
+                blocks[(i, j)] = a[(i, j)];
+            }
+        }
+        *h = t * blocks * t.transpose();
+    } else {
+        *h = sym;
+    }
+    changed
+}
+
 #[cfg(test)]
 pub(crate) mod test_support {
     //! The finite-difference check every material's `∂P/∂C` passes.
@@ -85,6 +168,39 @@ mod tests {
             // The cofactor is quadratic in C: central differences are exact but for rounding.
             assert!((cofactor_differential(&c, &d) - fd).norm() < 1e-8 * fd.norm().max(1.0));
         }
+    }
+
+    #[test]
+    fn isotropic_projection_equals_the_eigendecomposition_one() {
+        use crate::material::{
+            ElasticModel, FixedCorotated, Hyperelastic, Lame, LiesenfeldStolfi, NeoHookean, StVenantKirchhoff, StableNeoHookean,
+        };
+        let lame = Lame::new(4e5, 1e5).unwrap();
+        let models = [
+            ElasticModel::LiesenfeldStolfi(LiesenfeldStolfi::new(3e4, 1e4).unwrap()),
+            ElasticModel::StableNeoHookean(StableNeoHookean::from_lame(4e5, 1e5).unwrap()),
+            ElasticModel::NeoHookean(NeoHookean { lame }),
+            ElasticModel::StVenantKirchhoff(StVenantKirchhoff { lame }),
+            ElasticModel::FixedCorotated(FixedCorotated { lame }),
+        ];
+        let mut r = rng(33);
+        let mut projected = 0;
+        for m in &models {
+            for k in 0..200 {
+                let mut c = random_deformation(&mut r, 0.3, 1.8);
+                if k % 4 == 0 && m.allows_inversion() {
+                    c.column_mut(0).neg_mut();
+                }
+                let a = m.stress_derivative(&c);
+                let (mut reference, mut fast) = (a, a);
+                let changed = project_psd(&mut reference);
+                assert_eq!(project_psd_isotropic(&mut fast, &c), changed);
+                projected += usize::from(changed);
+                assert!((fast - reference).norm() <= 1e-9 * a.norm(), "{}: {:e}", m.name(), (fast - reference).norm() / a.norm());
+            }
+        }
+        // Most of these deformations have an indefinite ∂P/∂C: the comparison is not vacuous.
+        assert!(projected > 300, "{projected}");
     }
 
     #[test]

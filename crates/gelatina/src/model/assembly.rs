@@ -76,7 +76,7 @@ impl ModelBuilder {
         event_times.sort_by(f64::total_cmp);
         event_times.dedup();
         let gravity = Gravity { acceleration: self.gravity, vertex_force: matrix.lumped.iter().map(|&m| self.gravity * m).collect() };
-        let coloring = TetColoring::new(n, &tet_vertices, &tet_rest, &tet_material, tet_vertices.len() >= PARALLEL_MIN_TETS);
+        let coloring = TetColoring::new(&vertex_rest_x, &tet_vertices, &tet_rest, &tet_material, tet_vertices.len() >= PARALLEL_MIN_TETS);
         let collision = self.collision_model(&bodies, &holds, &vertex_rest_x, &surface_faces, extent(&vertex_rest_x))?;
         Ok(Model {
             mesh: ModelMesh { vertex_rest_x, tet_vertices, tet_rest, surface_faces },

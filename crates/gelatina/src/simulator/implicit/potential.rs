@@ -15,7 +15,9 @@
 
 use crate::dynamics::Powers;
 use crate::force::{corner_blocks, viscous_derivative, ForceTet};
-use crate::integrator::{IncrementalPotential, NewtonMatrix, StageFailure};
+use rayon::prelude::*;
+
+use crate::integrator::{Blocks, IncrementalPotential, NewtonMatrix, SharedBlocks, StageFailure};
 use crate::material::{cofactor, Hyperelastic, Mat9, Material};
 use crate::model::Model;
 use crate::{Mat3, Vec3};
@@ -283,62 +285,10 @@ impl StagePotential<'_> {
             }
         }
         // Elastic energy and viscosity, tet by tet.
-        let materials = &model.elastic.materials;
-        let mut rayleigh_viscous = 0.0;
-        for (k, t) in model.elastic.coloring.tets.iter().enumerate() {
-            let material: &Material = &materials[t.material as usize];
-            let rest = &t.rest;
-            let c = edges(x, t) * rest.inverse_edges;
-            let cof = cofactor(&c);
-            let det = c.column(0).dot(&cof.column(0));
-            if ws.has_barrier_materials && !material.elastic.allows_inversion() && (det.is_nan() || det <= 0.0) {
-                return Err(StageFailure::Inverted { tet: t.tet as usize });
-            }
-            phi += rest.volume * material.elastic.energy_density(&c);
-            magnitude += rest.volume * ws.material_scale[t.material as usize] * c.norm_squared();
-            let mut dedc = if gradient { material.elastic.stress_with_cofactor(&c, &cof, det) * rest.volume } else { Mat3::zeros() };
-            let mut a9 = matrix.is_some().then(|| material.elastic.projected_stress_derivative(&c) * rest.volume);
-            if material.is_viscous() && dynamic {
-                let c_lag = edges(&stage.x_start, t) * rest.inverse_edges;
-                let Some(c_lag_inv) = c_lag.try_inverse() else { return Err(StageFailure::Inverted { tet: t.tet as usize }) };
-                let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
-                let vel = |i: usize| stage.velocity(i, x[i]);
-                let v0 = vel(i0);
-                let c_dot = Mat3::from_columns(&[vel(i1) - v0, vel(i2) - v0, vel(i3) - v0]) * rest.inverse_edges;
-                let visc = crate::force::viscous_stress(&(c_dot * c_lag_inv), material.shear_viscosity, material.bulk_viscosity);
-                let volume = rest.volume * c_lag.determinant();
-                // R = ½ power: the power S : d is 2R.
-                let r = 0.5 * volume * visc.power_density;
-                rayleigh_viscous += r;
-                phi += tau * r;
-                if gradient {
-                    dedc += visc.stress * c_lag_inv.transpose() * volume;
-                }
-                if let Some(a) = a9.as_mut() {
-                    let w: Mat9 = viscous_derivative(&c_lag, rest.volume, material.shear_viscosity, material.bulk_viscosity)
-                        .ok_or(StageFailure::Inverted { tet: t.tet as usize })?;
-                    *a += w / tau;
-                }
-            }
-            if gradient {
-                let g = corner_gradient(&(dedc * rest.inverse_edges.transpose()));
-                for (a, &i) in t.vertices.iter().enumerate() {
-                    ws.force[i as usize] -= g[a];
-                }
-            }
-            if let (Some(m), Some(a)) = (matrix.as_deref_mut(), a9.as_ref()) {
-                let blocks = corner_blocks(rest, a);
-                let offsets = &ws.tet_offsets[k];
-                for ka in 0..4 {
-                    for kb in 0..4 {
-                        let offset = offsets[4 * ka + kb];
-                        if offset != u32::MAX {
-                            m.add_block(m.free_index[t.vertices[kb] as usize], offset, &blocks[ka][kb]);
-                        }
-                    }
-                }
-            }
-        }
+        let sums = tet_loop(model, stage, ws, x, gradient, dynamic, matrix.as_deref_mut())?;
+        phi += sums.phi;
+        magnitude += sums.magnitude;
+        let rayleigh_viscous = sums.rayleigh;
         // Gravity and lagged forces: linear in x.
         for (i, xi) in x.iter().enumerate() {
             let f = (model.gravity.vertex_force[i] + stage.lagged[i]) * load_scale;
@@ -458,6 +408,208 @@ impl StagePotential<'_> {
     }
 }
 
+/// What the tets add to Φ: the energy (with τR), the magnitude of its terms, and R.
+#[derive(Debug, Clone, Copy, Default)]
+struct TetSums {
+    phi: f64,
+    magnitude: f64,
+    rayleigh: f64,
+}
+
+impl TetSums {
+    fn merge(a: Result<TetSums, StageFailure>, b: Result<TetSums, StageFailure>) -> Result<TetSums, StageFailure> {
+        match (a, b) {
+            (Ok(a), Ok(b)) => Ok(TetSums { phi: a.phi + b.phi, magnitude: a.magnitude + b.magnitude, rayleigh: a.rayleigh + b.rayleigh }),
+            // The lowest-numbered failing tet, whatever the order the threads ran in.
+            (Err(StageFailure::Inverted { tet: a }), Err(StageFailure::Inverted { tet: b })) => {
+                Err(StageFailure::Inverted { tet: a.min(b) })
+            }
+            (Err(e), _) | (_, Err(e)) => Err(e),
+        }
+    }
+}
+
+/// Where a tet's terms go: the vertex forces and Newton's matrix.
+trait TetSink {
+    fn force(&mut self, vertex: usize, f: Vec3);
+    fn block(&mut self, column: u32, offset: u32, block: &Mat3);
+}
+
+/// One thread's sink: straight into the arrays.
+struct Direct<'a, 'b> {
+    force: &'a mut [Vec3],
+    blocks: Option<&'a mut Blocks<'b>>,
+}
+
+impl TetSink for Direct<'_, '_> {
+    #[inline]
+    fn force(&mut self, vertex: usize, f: Vec3) {
+        self.force[vertex] += f;
+    }
+    #[inline]
+    fn block(&mut self, column: u32, offset: u32, block: &Mat3) {
+        if let Some(b) = self.blocks.as_deref_mut() {
+            b.add_block(column, offset, block);
+        }
+    }
+}
+
+/// The sink of one colour's threads: the blocks of a colour share no vertex, so no two threads
+/// write the same force or matrix block.
+#[derive(Clone, Copy)]
+struct Shared<'a> {
+    force: *mut Vec3,
+    blocks: Option<SharedBlocks<'a>>,
+}
+// SAFETY: used only within one colour (see the type's doc); the arrays outlive the loop.
+unsafe impl Send for Shared<'_> {}
+unsafe impl Sync for Shared<'_> {}
+
+impl TetSink for Shared<'_> {
+    #[inline]
+    fn force(&mut self, vertex: usize, f: Vec3) {
+        // SAFETY: see the type's doc; vertex < vertex_count (the mesh was validated).
+        unsafe { *self.force.add(vertex) += f }
+    }
+    #[inline]
+    fn block(&mut self, column: u32, offset: u32, block: &Mat3) {
+        if let Some(b) = &self.blocks {
+            // SAFETY: see the type's doc.
+            unsafe { b.add_block(column, offset, block) }
+        }
+    }
+}
+
+/// One tet's energy, forces (into `sink`, when `gradient`) and matrix blocks (when `hessian`).
+#[allow(clippy::too_many_arguments)] // the kernel's inputs, read once per tet
+#[inline]
+fn tet_terms(
+    t: &ForceTet,
+    offsets: &[u32; 16],
+    model: &Model,
+    stage: &Stage,
+    ws: &PotentialWorkspace,
+    x: &[Vec3],
+    (gradient, hessian, dynamic): (bool, bool, bool),
+    free_index: &[u32],
+    sink: &mut impl TetSink,
+) -> Result<TetSums, StageFailure> {
+    let material: &Material = &model.elastic.materials[t.material as usize];
+    let rest = &t.rest;
+    let c = edges(x, t) * rest.inverse_edges;
+    let cof = cofactor(&c);
+    let det = c.column(0).dot(&cof.column(0));
+    if ws.has_barrier_materials && !material.elastic.allows_inversion() && (det.is_nan() || det <= 0.0) {
+        return Err(StageFailure::Inverted { tet: t.tet as usize });
+    }
+    let mut sums = TetSums {
+        phi: rest.volume * material.elastic.energy_density(&c),
+        magnitude: rest.volume * ws.material_scale[t.material as usize] * c.norm_squared(),
+        rayleigh: 0.0,
+    };
+    let mut dedc = if gradient { material.elastic.stress_with_cofactor(&c, &cof, det) * rest.volume } else { Mat3::zeros() };
+    let mut a9 = hessian.then(|| material.elastic.projected_stress_derivative(&c) * rest.volume);
+    if material.is_viscous() && dynamic {
+        let tau = stage.tau;
+        let c_lag = edges(&stage.x_start, t) * rest.inverse_edges;
+        let Some(c_lag_inv) = c_lag.try_inverse() else { return Err(StageFailure::Inverted { tet: t.tet as usize }) };
+        let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
+        let vel = |i: usize| stage.velocity(i, x[i]);
+        let v0 = vel(i0);
+        let c_dot = Mat3::from_columns(&[vel(i1) - v0, vel(i2) - v0, vel(i3) - v0]) * rest.inverse_edges;
+        let visc = crate::force::viscous_stress(&(c_dot * c_lag_inv), material.shear_viscosity, material.bulk_viscosity);
+        let volume = rest.volume * c_lag.determinant();
+        // R = ½ power: the power S : d is 2R.
+        let r = 0.5 * volume * visc.power_density;
+        sums.rayleigh = r;
+        sums.phi += tau * r;
+        if gradient {
+            dedc += visc.stress * c_lag_inv.transpose() * volume;
+        }
+        if let Some(a) = a9.as_mut() {
+            let w: Mat9 = viscous_derivative(&c_lag, rest.volume, material.shear_viscosity, material.bulk_viscosity)
+                .ok_or(StageFailure::Inverted { tet: t.tet as usize })?;
+            *a += w / tau;
+        }
+    }
+    if gradient {
+        let g = corner_gradient(&(dedc * rest.inverse_edges.transpose()));
+        for (a, &i) in t.vertices.iter().enumerate() {
+            sink.force(i as usize, -g[a]);
+        }
+    }
+    if let Some(a) = a9.as_ref() {
+        let blocks = corner_blocks(rest, a);
+        for ka in 0..4 {
+            for kb in 0..4 {
+                let offset = offsets[4 * ka + kb];
+                if offset != u32::MAX {
+                    sink.block(free_index[t.vertices[kb] as usize], offset, &blocks[ka][kb]);
+                }
+            }
+        }
+    }
+    Ok(sums)
+}
+
+/// Every tet's terms: in one pass on the calling thread for small models, colour by colour on
+/// rayon's threads for large ones (the force loop's colouring).
+fn tet_loop(
+    model: &Model,
+    stage: &Stage,
+    ws: &mut PotentialWorkspace,
+    x: &[Vec3],
+    gradient: bool,
+    dynamic: bool,
+    matrix: Option<&mut NewtonMatrix>,
+) -> Result<TetSums, StageFailure> {
+    let coloring = &model.elastic.coloring;
+    let flags = (gradient, matrix.is_some(), dynamic);
+    let (free_index, mut blocks) = match matrix {
+        Some(m) => {
+            let (free_index, blocks) = m.split();
+            (free_index, Some(blocks))
+        }
+        None => (&[][..], None),
+    };
+    let mut force = std::mem::take(&mut ws.force);
+    let read: &PotentialWorkspace = ws;
+    let run = |range: std::ops::Range<usize>, sink: &mut dyn FnMut(&ForceTet, usize) -> Result<TetSums, StageFailure>| {
+        let mut sums = Ok(TetSums::default());
+        for k in range {
+            sums = TetSums::merge(sums, sink(&coloring.tets[k], k));
+            if sums.is_err() {
+                break;
+            }
+        }
+        sums
+    };
+    let result = if coloring.block_start.len() == 2 {
+        let mut sink = Direct { force: &mut force, blocks: blocks.as_mut() };
+        run(0..coloring.tets.len(), &mut |t, k| tet_terms(t, &read.tet_offsets[k], model, stage, read, x, flags, free_index, &mut sink))
+    } else {
+        let shared = Shared { force: force.as_mut_ptr(), blocks: blocks.as_mut().map(|b| b.shared()) };
+        let mut total = Ok(TetSums::default());
+        for c in 0..coloring.color_count() {
+            let part = (coloring.color_start[c]..coloring.color_start[c + 1])
+                .into_par_iter()
+                .map(|b| {
+                    let mut sink = shared;
+                    let range = coloring.block_start[b]..coloring.block_start[b + 1];
+                    run(range, &mut |t, k| tet_terms(t, &read.tet_offsets[k], model, stage, read, x, flags, free_index, &mut sink))
+                })
+                .reduce(|| Ok(TetSums::default()), TetSums::merge);
+            total = TetSums::merge(total, part);
+            if total.is_err() {
+                break;
+            }
+        }
+        total
+    };
+    ws.force = force;
+    result
+}
+
 impl IncrementalPotential for StagePotential<'_> {
     fn value(&mut self, x: &[Vec3]) -> Result<f64, StageFailure> {
         self.evaluate(x, Want::Value, None).map(|r| r.0)
@@ -465,6 +617,16 @@ impl IncrementalPotential for StagePotential<'_> {
 
     fn gradient_hessian(&mut self, x: &[Vec3], gradient: &mut [f64], matrix: &mut NewtonMatrix) -> Result<f64, StageFailure> {
         let (phi, _, _) = self.evaluate(x, Want::Gradient, Some(matrix))?;
+        let tau2 = self.stage.tau * self.stage.tau;
+        for (k, &i) in matrix.free_vertices.iter().enumerate() {
+            let g = self.ws.inertia[i] / tau2 - self.ws.force[i];
+            gradient[3 * k..3 * k + 3].copy_from_slice(g.as_slice());
+        }
+        Ok(phi)
+    }
+
+    fn gradient(&mut self, x: &[Vec3], gradient: &mut [f64], matrix: &NewtonMatrix) -> Result<f64, StageFailure> {
+        let (phi, _, _) = self.evaluate(x, Want::Gradient, None)?;
         let tau2 = self.stage.tau * self.stage.tau;
         for (k, &i) in matrix.free_vertices.iter().enumerate() {
             let g = self.ws.inertia[i] / tau2 - self.ws.force[i];
