@@ -64,7 +64,7 @@ impl TetColoring {
         // Blocks of consecutive tets: meshes from grids number neighbouring tets closely, and
         // visiting in index order streams the vertex arrays (measured faster than a Morton order
         // of the centroids on the box benchmarks), so index order is tried first.
-        let well_coloured = |c: &TetColoring| c.block_start.len() - 1 >= MIN_BLOCKS_PER_COLOR * c.color_count();
+        let well_coloured = |c: &TetColoring| c.block_start.len() > MIN_BLOCKS_PER_COLOR * c.color_count();
         let index_order: Vec<usize> = (0..k).collect();
         if let Some(c) = Self::colour(vertex_x.len(), tet_vertices, &index_order, BLOCK_TETS, &pack).filter(well_coloured) {
             return c;
