@@ -50,9 +50,15 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--rtol", type=float, help="relative tolerance (overrides the scene)")
     run.add_argument("--atol", type=float, help="absolute tolerance (overrides the scene)")
     run.add_argument("--fixed-step", "--dt", type=float, help="fixed time step dt [s] (overrides the scene)")
-    run.add_argument("--newton-tolerance", type=float, help="implicit methods: Newton's tolerance (fraction of the step's)")
-    run.add_argument("--newton-max-iterations", type=int, help="implicit methods: Newton iterations before a stage fails")
-    run.add_argument("--linear-solver", choices=LINEAR_SOLVERS, help="implicit methods: how Newton's systems are solved")
+    run.add_argument(
+        "--newton-tolerance", type=float, help="implicit methods: Newton's tolerance (fraction of the step's)"
+    )
+    run.add_argument(
+        "--newton-max-iterations", type=int, help="implicit methods: Newton iterations before a stage fails"
+    )
+    run.add_argument(
+        "--linear-solver", choices=LINEAR_SOLVERS, help="implicit methods: how Newton's systems are solved"
+    )
     run.add_argument("--static", action="store_true", default=None, help="solve for the static equilibrium (one frame)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -212,9 +218,15 @@ def _info(args: argparse.Namespace) -> int:
                 f"{s['newton_iterations']} Newton iterations, {s['load_steps']} load step(s)",
             )
         else:
-            t.add_row("steps", f"{s['steps']} accepted, {s['rejected']} rejected, {s['rhs_evaluations']} force evaluations")
+            t.add_row(
+                "steps", f"{s['steps']} accepted, {s['rejected']} rejected, {s['rhs_evaluations']} force evaluations"
+            )
             if s.get("newton_iterations"):
-                t.add_row("newton", f"{s['newton_iterations']} iterations ({s.get('linear_solver')}), {s['line_search_cuts']} line-search cuts")
+                t.add_row(
+                    "newton",
+                    f"{s['newton_iterations']} iterations ({s.get('linear_solver')}), "
+                    f"{s['line_search_cuts']} line-search cuts",
+                )
         t.add_row("wall time", f"{s['wall_time']:.3f} s")
     if rec.frame_count:
         e = rec.energy

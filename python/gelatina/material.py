@@ -141,7 +141,7 @@ class Material:
     def stress_derivative(self, C: ArrayLike) -> NDArray[np.float64]:
         """∂P/∂C [Pa], shape (k, 3, 3, 3, 3): entry [k, i, j, m, n] is ∂P_ij/∂C_mn."""
         c, single = _as_stack(C)
-        d = self._core.stress_derivative(c)
+        d: NDArray[np.float64] = self._core.stress_derivative(c)
         return d[0] if single else d
 
 

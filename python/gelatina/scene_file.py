@@ -27,11 +27,11 @@ from gelatina.vocabulary import (
     IMPACTS,
     INTEGRATORS,
     INTERPOLATIONS,
+    LINEAR_SOLVERS,
     MASS_KINDS,
     MASS_SOLVERS,
     MATERIALS,
     RANGES,
-    LINEAR_SOLVERS,
 )
 
 __all__ = ["load_scene", "parse_scene"]

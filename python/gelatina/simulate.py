@@ -104,7 +104,9 @@ class _Recorder:
     """Collects a run's frames: into the HDF5 file as they come when the settings name one, and
     in memory otherwise (with a file, only what the summary needs stays in memory)."""
 
-    def __init__(self, scene: Scene, model: Model, settings: RunSettings, duration: float, *, static: bool = False) -> None:
+    def __init__(
+        self, scene: Scene, model: Model, settings: RunSettings, duration: float, *, static: bool = False
+    ) -> None:
         self.model, self.settings = model, settings
         self.attrs: dict[str, Any] = {
             "scene": scene.source_text or "",

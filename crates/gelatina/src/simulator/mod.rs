@@ -25,7 +25,7 @@ mod report;
 mod system;
 
 use implicit::ImplicitStepper;
-pub use implicit::{StaticSolution, BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, STATIC_TOLERANCE_RELATIVE};
+pub use implicit::{StaticSolution, BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, FRICTION_SLIP_SPEED, STATIC_TOLERANCE_RELATIVE};
 pub use report::{EnergyAudit, FrameConstraints, StepStats};
 use system::{
     place_prescribed, ElasticSystem, StateVector, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_NUMERICAL,

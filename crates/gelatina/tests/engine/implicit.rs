@@ -294,3 +294,44 @@ fn a_very_stiff_beam_at_frame_rate_steps_stays_bounded_and_settles_to_its_static
     assert!(largest < 2.5 * s, "overshoot {largest:e} vs static {s:e}");
     assert!((d - s).abs() < 1e-3 * s, "{d:e} vs {s:e}");
 }
+
+#[test]
+fn coulomb_friction_on_a_plane_stops_a_sliding_box_at_v2_over_2mug() {
+    // A stiff box set sliding at 1 m/s on a floor with μ = 0.5: it stops after v²/(2μg).
+    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+    let material = gelatina::Material::from_young("neo-hookean", 1e7, 0.3, 1000.0).unwrap();
+    let mut mesh = common::small_box();
+    let bottom = mesh.vertex_x.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    // Just above the barrier's band (d̂ = 1e-3 of the model's size, 1.2 mm here): it settles onto the floor.
+    mesh.translate(Vec3::new(0.0, 0.0, 1.5e-3 - bottom));
+    let body = b.add_body("box", mesh, material).unwrap();
+    b.set_initial_motion(body, [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]).unwrap();
+    b.disable_collision(body, body).unwrap();
+    let mu = 0.5;
+    b.add_plane([0.0; 3], [0.0, 0.0, 1.0], ContactMaterial { static_friction: mu, kinetic_friction: mu, restitution: 0.0 }).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    let mut sim =
+        Simulator::new(model.clone(), IntegratorKind::TrBdf2, Tolerances { rtol: 1e-4, atol: 1e-7, ..Default::default() }).unwrap();
+    let start = model.mesh.vertex_rest_x.iter().map(|p| p.x).sum::<f64>() / model.vertex_count() as f64;
+    sim.set_stop_time(0.5);
+    sim.advance_to(0.5).unwrap();
+    let x = sim.frame_positions();
+    let travelled = x.iter().map(|p| p.x).sum::<f64>() / x.len() as f64 - start;
+    let speed = sim.frame_velocities().iter().map(|v| v.x).sum::<f64>() / x.len() as f64;
+    // It first falls the 0.3 mm to the band, sliding freely, then decelerates at μg.
+    let d_hat = gelatina::simulator::BARRIER_DISTANCE_RELATIVE * gelatina::model::extent(&model.mesh.vertex_rest_x);
+    let fall = (2.0 * (1.5e-3 - d_hat) / 9.81).sqrt();
+    let expected = fall + 1.0 / (2.0 * mu * 9.81);
+    let a = sim.audit();
+    println!(
+        "travelled {travelled:.4} m (Coulomb {expected:.4}), speed {speed:e}; friction took {:e} J, numerical {:e} J",
+        a.contact_dissipated, a.numerical_dissipated
+    );
+    // The smoothing lets a sticking contact creep below 1 mm/s, and the box first settles onto
+    // the barrier: a few per cent.
+    assert!((travelled - expected).abs() < 0.05 * expected, "{travelled} vs {expected}");
+    assert!(speed.abs() < 5.0 * gelatina::simulator::FRICTION_SLIP_SPEED, "still sliding at {speed:e} m/s");
+    // Friction's loss is the contacts' line of the audit: the kinetic energy ½ m v².
+    let kinetic = 0.5 * model.mass.matrix.total();
+    assert!((a.contact_dissipated - kinetic).abs() < 0.05 * kinetic, "{:e} vs {kinetic:e}", a.contact_dissipated);
+}

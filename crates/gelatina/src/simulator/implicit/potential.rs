@@ -10,7 +10,9 @@
 //! is first-order consistent); point forces at the stage's time and springs at their anchors'
 //! positions; quadratic drag and user callbacks at the stage's start state, constant over the
 //! stage (lagged: they have no potential, and the callbacks no Jacobian); `b` the clamped log
-//! barrier on each colliding vertex's distance to each plane collider. Its stationarity is
+//! barrier on each colliding vertex's distance to each plane collider, and Coulomb friction
+//! against the planes as a dissipation potential (`τ μ λ f₀(|v_T|)`, IPC's smoothed friction with
+//! the normal force λ lagged at the stage's start). Its stationarity is
 //! `M (x − x̂)/τ² = f(x, v(x))`. Eliminated vertices stay where the stage put them.
 
 use crate::dynamics::Powers;
@@ -31,6 +33,38 @@ pub const BARRIER_DISTANCE_RELATIVE: f64 = 1e-3;
 pub const BARRIER_STIFFNESS: f64 = 1e3;
 /// The acceleration that sets the barrier's stiffness when gravity is weaker [m/s²].
 const BARRIER_REFERENCE_ACCELERATION: f64 = 9.81;
+/// Below this tangential speed friction is smoothed from zero to Coulomb's μλ (IPC's ε_v): a
+/// sticking contact creeps at most this fast [m/s].
+pub const FRICTION_SLIP_SPEED: f64 = 1e-3;
+
+/// IPC's friction mollifier f₁(y) = f₀'(y): 2y/ε − y²/ε² below ε, 1 above, and f₁'(y).
+#[inline]
+fn friction_mollifier(y: f64, eps: f64) -> (f64, f64) {
+    if y >= eps {
+        (1.0, 0.0)
+    } else {
+        (2.0 * y / eps - y * y / (eps * eps), 2.0 / eps - 2.0 * y / (eps * eps))
+    }
+}
+
+/// f₀(y) = ∫ f₁: −y³/(3ε²) + y²/ε + ε/3 below ε, y above.
+#[inline]
+fn friction_potential(y: f64, eps: f64) -> f64 {
+    if y >= eps {
+        y
+    } else {
+        -y * y * y / (3.0 * eps * eps) + y * y / eps + eps / 3.0
+    }
+}
+
+/// A vertex touching a plane at a stage's start, with its lagged Coulomb bound.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FrictionContact {
+    pub vertex: usize,
+    pub normal: Vec3,
+    /// μ λ [N]: kinetic friction coefficient times the barrier's normal force at the start.
+    pub bound: f64,
+}
 
 /// The clamped log barrier `b(d) = −(d − d̂)² ln(d/d̂)` for 0 < d < d̂ (zero beyond), with its
 /// first and second derivatives.
@@ -65,6 +99,8 @@ pub(crate) struct Stage {
     pub lagged: Vec<Vec3>,
     /// Their power at the start [W]: (drag, other).
     pub lagged_power: (f64, f64),
+    /// Contacts with friction, from the stage's start (capacity for every vertex and plane).
+    pub friction: Vec<FrictionContact>,
     /// A static solve: no inertia and no rates (viscosity, drag, dampers), loads scaled by
     /// `load_scale`, and `regularization · M` [1/s²] added to Newton's matrix only (it keeps
     /// the matrix definite along free rigid motions; the minimizer is Φ's).
@@ -94,6 +130,7 @@ impl Stage {
             v_start: z(),
             lagged: z(),
             lagged_power: (0.0, 0.0),
+            friction: Vec::new(),
             statics: None,
         }
     }
@@ -125,6 +162,8 @@ pub(crate) struct PotentialWorkspace {
     has_barrier_materials: bool,
     /// Σ |terms| of Φ at the last evaluation [J].
     magnitude: f64,
+    /// Power of the friction forces at the last evaluation [W] (≤ 0).
+    friction_power: f64,
     /// Per material: K + μ [Pa], the size of the terms an energy density sums before they
     /// cancel to ψ (ψ ≈ μ|ε|² while its terms are ≈ μ|C|²): what its rounding error scales with.
     material_scale: Vec<f64>,
@@ -176,7 +215,27 @@ impl PotentialWorkspace {
             barrier_stiffness,
             has_barrier_materials: model.elastic.materials.iter().any(|m| !m.elastic.allows_inversion()),
             magnitude: 0.0,
+            friction_power: 0.0,
             material_scale: model.elastic.materials.iter().map(|m| m.elastic.moduli().bulk + m.elastic.moduli().shear).collect(),
+        }
+    }
+
+    /// The friction contacts of a stage starting at positions `x`: vertices within the barrier's
+    /// band of a plane with friction, μ from the plane's and the body's coefficients.
+    pub fn friction_contacts(&self, model: &Model, x: &[Vec3], out: &mut Vec<FrictionContact>) {
+        out.clear();
+        for (&(i, body), &kappa) in model.collision.vertices.iter().zip(&self.barrier_stiffness) {
+            for plane in &model.collision.planes {
+                let d = plane.gap(x[i]);
+                if d <= 0.0 || d >= self.barrier_distance {
+                    continue;
+                }
+                let mu = plane.material.combine(model.collision.bodies[body].contact).kinetic_friction;
+                let normal_force = -kappa * barrier(d, self.barrier_distance).1;
+                if mu > 0.0 && normal_force > 0.0 {
+                    out.push(FrictionContact { vertex: i, normal: plane.normal, bound: mu * normal_force });
+                }
+            }
         }
     }
 
@@ -370,6 +429,37 @@ impl StagePotential<'_> {
                 }
             }
         }
+        // Friction against the planes: D = τ μλ f₀(|v_T|), force −μλ f₁(|v_T|) v̂_T.
+        let mut friction_power = 0.0;
+        if dynamic {
+            for fc in &stage.friction {
+                let i = fc.vertex;
+                let v = stage.velocity(i, x[i]);
+                let v_t = v - fc.normal * fc.normal.dot(&v);
+                let y = v_t.norm();
+                let (f1, df1) = friction_mollifier(y, FRICTION_SLIP_SPEED);
+                phi += tau * fc.bound * friction_potential(y, FRICTION_SLIP_SPEED);
+                // f₁(y)/y, with its limit 2/ε at y = 0.
+                let ratio = if y > 0.0 { f1 / y } else { 2.0 / FRICTION_SLIP_SPEED };
+                let force = -v_t * (fc.bound * ratio);
+                friction_power += force.dot(&v);
+                if gradient {
+                    ws.force[i] += force;
+                }
+                if let Some(m) = matrix.as_deref_mut() {
+                    let k = m.free_index[i];
+                    if k != u32::MAX {
+                        let tangent = Mat3::identity() - fc.normal * fc.normal.transpose();
+                        let along = if y > 0.0 { v_t / y } else { Vec3::zeros() };
+                        let slip = along * along.transpose();
+                        let block = (slip * df1 + (tangent - slip) * ratio) * (fc.bound / tau);
+                        let offset = m.block_offset(k, k).expect("diagonal block");
+                        m.add_block(k, offset, &block);
+                    }
+                }
+            }
+        }
+        ws.friction_power = friction_power;
         if !phi.is_finite() {
             return Err(StageFailure::NonFinite);
         }
@@ -384,7 +474,7 @@ impl StagePotential<'_> {
     pub fn powers(&mut self, x: &[Vec3]) -> Result<Powers, StageFailure> {
         let (_, viscous, drag) = self.evaluate(x, Want::Gradient, None)?;
         let (model, stage) = (self.model, self.stage);
-        let mut p = Powers { viscous_dissipation: 2.0 * viscous, drag: -2.0 * drag, ..Default::default() };
+        let mut p = Powers { viscous_dissipation: 2.0 * viscous, drag: -2.0 * drag, contact: self.ws.friction_power, ..Default::default() };
         let v = |i: usize| stage.velocity(i, x[i]);
         p.drag += stage.lagged_power.0;
         let loads = &model.loads;

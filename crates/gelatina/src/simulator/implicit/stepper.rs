@@ -102,12 +102,14 @@ impl ImplicitStepper {
         drop(neighbours);
         let potential = PotentialWorkspace::new(model, &matrix);
         let unknowns = matrix.dim();
+        let mut stage = Stage::new(n);
+        stage.friction.reserve(model.collision.vertices.len() * model.collision.planes.len());
         Ok(ImplicitStepper {
             kind,
             settings,
             newton: NewtonWorkspace::new(n, unknowns),
             potential,
-            stage: Stage::new(n),
+            stage,
             mid: StageEnd::new(n),
             end: StageEnd::new(n),
             previous: None,
@@ -175,6 +177,7 @@ impl ImplicitStepper {
         });
         st.x_start.copy_from_slice(start.0);
         st.v_start.copy_from_slice(start.1);
+        self.potential.friction_contacts(model, start.0, &mut st.friction);
         // Lagged forces: quadratic drag and callbacks at the stage's start.
         st.lagged.iter_mut().for_each(|f| *f = Vec3::zeros());
         let loads = &model.loads;
@@ -377,11 +380,13 @@ impl ImplicitStepper {
             r[AUDIT_DRAG] = -p.drag;
             r[AUDIT_EXTERNAL] = p.external;
             r[AUDIT_PRESCRIBED] = p.prescribed;
+            r[AUDIT_CONTACT] = -p.contact;
             r
         };
         let end_rates = rates(&self.end.powers);
         let mut e1: [f64; AUDIT_COMPONENTS] = std::array::from_fn(|k| e0[k]);
-        let physical = [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED];
+        // Contact: the friction's loss here, the barrier's energy change below.
+        let physical = [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED, AUDIT_CONTACT];
         let stages: &[(f64, [f64; AUDIT_COMPONENTS])] = if self.kind == IntegratorKind::TrBdf2 {
             &[(GAMMA * h, rates(&self.mid.powers)), ((1.0 - GAMMA) * h, end_rates)]
         } else {
@@ -411,7 +416,6 @@ impl ImplicitStepper {
         let lost = mechanical(xn, vn, e0) - mechanical(x1, v1, &e1);
         e1[AUDIT_NUMERICAL] += lost;
         let mut r1 = end_rates;
-        r1[AUDIT_CONTACT] = (b1 - b0) / h;
         r1[AUDIT_NUMERICAL] = lost / h;
         let (yx, yv, ye) = layout.blocks_mut(&mut self.y_new);
         yx.copy_from_slice(x1);
