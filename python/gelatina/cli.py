@@ -153,12 +153,14 @@ def _run(args: argparse.Namespace) -> int:
     with RunProgress(console, float(settings.duration), enabled=not args.quiet) as progress:
         rec = scene.simulate(settings=settings, progress=progress, model=model)
     st = rec.stats
-    newton = (
-        f", {st['newton_iterations']} Newton iterations ({st['linear_solver']})" if st.get("newton_iterations") else ""
+    work = (
+        f"{st['newton_iterations']} Newton iterations ({st['linear_solver']}, {st['factorizations']} factorizations)"
+        if st.get("newton_iterations")
+        else f"{st['rhs_evaluations']} force evaluations"
     )
     console.print(
         f"[green]done[/]: {rec.frame_count} frames, {st['steps']} steps ({st['rejected']} rejected), "
-        f"{st['rhs_evaluations']} force evaluations{newton}, wall time {st['wall_time']:.3f} s, "
+        f"{work}, wall time {st['wall_time']:.3f} s, "
         f"energy audit drift {st['audit_drift']:.3g} J ({st['audit_relative_drift']:.2e} of the energy exchanged)"
         + (f", largest constraint drift {st['max_constraint_drift']:.2e} m" if rec.constraint_names else "")
         + (

@@ -1,8 +1,8 @@
 //! Newton's method on an incremental potential (docs/physics.md §8.4): direction from the
 //! projected Hessian, a step bounded first by the potential's domain (no inverted barrier tet,
 //! no vertex through a collider), then backtracking until Armijo's sufficient decrease holds.
-//! It stops when the largest change of a vertex falls below a tolerance in metres that the
-//! caller derives from its error tolerances.
+//! It stops when the change of an iteration, measured in the caller's per-unknown scales (from
+//! its error tolerances) by a root mean square, falls below 1 — the norm the error test uses.
 //!
 //! The factorized matrix is kept between iterations, stages and steps and reused (a chord
 //! iteration: only the gradient is evaluated) while the iteration still contracts fast; it is
@@ -55,8 +55,8 @@ pub trait IncrementalPotential {
 /// How hard Newton tries.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NewtonSettings {
-    /// The iteration stops when the largest change of a vertex is below this fraction of the
-    /// step's error tolerance (see the caller).
+    /// The iteration stops when the change of an iteration is below this fraction of the step's
+    /// error tolerance, in the error test's norm (see the caller).
     pub tolerance: f64,
     /// A stage whose Newton iteration has not converged after this many iterations fails (the
     /// step is retried smaller).
@@ -134,14 +134,15 @@ impl NewtonWorkspace {
 }
 
 /// Minimizes `potential` from `x` (overwritten by the minimizer); returns the iterations used.
-/// Converged when no vertex moves more than `step_tolerance` [m] in an iteration (with a reused
-/// matrix, the change bounds the error only once the contraction is known to be fast).
+/// Converged when an iteration's change `d` has `sqrt(mean((d_k / scale_k)²)) ≤ 1` over the
+/// unknowns, `scale` [m] in the layout of [`NewtonMatrix`] (with a reused matrix, the change
+/// bounds the error only once the contraction is known to be fast).
 pub fn minimize(
     potential: &mut impl IncrementalPotential,
     matrix: &mut NewtonMatrix,
     ws: &mut NewtonWorkspace,
     x: &mut [Vec3],
-    step_tolerance: f64,
+    scale: &[f64],
     max_iterations: u32,
     stats: &mut NewtonStats,
 ) -> Result<u32, StageFailure> {
@@ -184,12 +185,11 @@ pub fn minimize(
             continue;
         }
         ws.dx.iter_mut().for_each(|d| *d = Vec3::zeros());
-        let mut largest: f64 = 0.0;
         for (k, &i) in matrix.free_vertices.iter().enumerate() {
-            let d = Vec3::new(ws.direction[3 * k], ws.direction[3 * k + 1], ws.direction[3 * k + 2]);
-            largest = largest.max(d.amax());
-            ws.dx[i] = d;
+            ws.dx[i] = Vec3::new(ws.direction[3 * k], ws.direction[3 * k + 1], ws.direction[3 * k + 2]);
         }
+        let squares: f64 = ws.direction.iter().zip(scale).map(|(d, s)| (d / s).powi(2)).sum();
+        let largest = (squares / ws.direction.len().max(1) as f64).sqrt();
         let contraction = previous.map(|p| if p > 0.0 { largest / p } else { 0.0 });
         previous = Some(largest);
         if !fresh && contraction.is_some_and(|c| c > CHORD_MAX_CONTRACTION) {
@@ -206,10 +206,7 @@ pub fn minimize(
             (false, Some(c)) if c < 1.0 => largest * (c / (1.0 - c)).max(1.0),
             (false, _) => f64::INFINITY,
         };
-        let converged = error_bound <= step_tolerance && alpha == 1.0;
-        if std::env::var_os("GELATINA_NEWTON_DEBUG").is_some() {
-            eprintln!("it {iteration} fresh {fresh} largest {largest:.3e} c {contraction:?} tol {step_tolerance:.3e} decrease {decrease:.3e} bound {bound}");
-        }
+        let converged = error_bound <= 1.0 && alpha == 1.0;
         let skip_test = converged || decrease <= ROUNDING_RELATIVE * potential.magnitude();
         let mut accepted = false;
         for _ in 0..=MAX_HALVINGS {

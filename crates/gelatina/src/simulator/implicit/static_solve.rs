@@ -9,7 +9,8 @@ use crate::integrator::{minimize, ImplicitSettings, IncrementalPotential, Newton
 use crate::model::Model;
 use crate::Vec3;
 
-/// Newton stops when no vertex moves more than this fraction of the model's size.
+/// Newton stops when the root mean square of an iteration's change falls below this fraction
+/// of the model's size.
 pub const STATIC_TOLERANCE_RELATIVE: f64 = 1e-11;
 /// Load stepping gives up when its increment falls below this fraction of the load.
 const MIN_LOAD_INCREMENT: f64 = 1.0 / 1024.0;
@@ -62,7 +63,7 @@ pub fn solve_static(model: &Model, settings: ImplicitSettings) -> Result<StaticS
     let loads = &model.loads;
     loads.add_quadratic_drag(&x, &stage.v_start, &model.mesh.surface_faces, &mut lagged);
     stage.lagged = lagged;
-    let tolerance = STATIC_TOLERANCE_RELATIVE * extent;
+    let scale = vec![STATIC_TOLERANCE_RELATIVE * extent; matrix.dim()];
     let mut stats = NewtonStats::default();
     let (mut done, mut increment, mut load_steps) = (0.0f64, 1.0f64, 0u32);
     let mut trial = x.clone();
@@ -71,7 +72,7 @@ pub fn solve_static(model: &Model, settings: ImplicitSettings) -> Result<StaticS
         stage.statics = Some(Statics { load_scale: target, regularization });
         trial.copy_from_slice(&x);
         let mut potential = StagePotential { model, stage: &stage, ws: &mut ws };
-        match minimize(&mut potential, &mut matrix, &mut newton, &mut trial, tolerance, settings.newton.max_iterations, &mut stats) {
+        match minimize(&mut potential, &mut matrix, &mut newton, &mut trial, &scale, settings.newton.max_iterations, &mut stats) {
             Ok(_) => {
                 x.copy_from_slice(&trial);
                 done = target;

@@ -35,9 +35,10 @@ use crate::Vec3;
 
 /// TR-BDF2's γ: with it both stages have the same τ, so they share Newton's matrix scale.
 const GAMMA: f64 = 2.0 - std::f64::consts::SQRT_2;
-/// Newton stops below this many metres relative to the model's size whatever the tolerances
-/// (rounding in the positions).
-const NEWTON_ROUNDING_RELATIVE: f64 = 1e-13;
+/// Newton's scale is at least this fraction of the model's size whatever the tolerances: a
+/// change below it is rounding in the solve (tolerances set for explicit methods, atol = 1e-9
+/// m/s, would ask for less).
+const NEWTON_ROUNDING_RELATIVE: f64 = 1e-11;
 
 /// BDF2's coefficients (A, B, d) for a step `omega` times the previous one.
 fn bdf2_coefficients(omega: f64) -> (f64, f64, f64) {
@@ -76,6 +77,8 @@ pub(crate) struct ImplicitStepper {
     v_previous: Vec<Vec3>,
     /// Error estimate and its filtered form over the free unknowns.
     estimate: Vec<f64>,
+    /// Newton's scale of each free unknown [m].
+    newton_scale: Vec<f64>,
     mass_product: Vec<Vec3>,
     scratch: Vec<Vec3>,
     /// Solution at the end of the last attempted step, and its derivative (v, a, audit rates).
@@ -116,6 +119,7 @@ impl ImplicitStepper {
             x_previous: vec![Vec3::zeros(); n],
             v_previous: vec![Vec3::zeros(); n],
             estimate: vec![0.0; unknowns],
+            newton_scale: vec![0.0; unknowns],
             mass_product: vec![Vec3::zeros(); n],
             scratch: vec![Vec3::zeros(); n],
             y_new: vec![0.0; layout.dim()],
@@ -191,8 +195,18 @@ impl ImplicitStepper {
         Ok(())
     }
 
-    /// Solves the current stage from the guess in `out.x`; fills `out` (x, v, a, powers).
-    fn solve_stage(&mut self, model: &Model, step_tolerance: f64, which: Which) -> std::result::Result<(), StageFailure> {
+    /// Solves the current stage from the guess in `out.x`; fills `out` (x, v, a, powers). Newton
+    /// stops at `fraction` of the error test's tolerance for the velocities, `atol + rtol |v_i|`
+    /// for vertex i (at the stage's start), in its root-mean-square norm: a position change d is
+    /// a velocity change d/τ.
+    fn solve_stage(&mut self, model: &Model, tol: &Tolerances, which: Which) -> std::result::Result<(), StageFailure> {
+        let (fraction, tau) = (self.settings.newton.tolerance, self.stage.tau);
+        let floor = NEWTON_ROUNDING_RELATIVE * self.potential.barrier_distance / super::potential::BARRIER_DISTANCE_RELATIVE;
+        for (k, &i) in self.matrix.free_vertices.iter().enumerate() {
+            let speed = self.stage.v_start[i].norm();
+            let scale = (fraction * tau * (tol.atol + tol.rtol * speed)).max(floor);
+            self.newton_scale[3 * k..3 * k + 3].iter_mut().for_each(|s| *s = scale);
+        }
         let out = match which {
             Which::Mid => &mut self.mid,
             Which::End => &mut self.end,
@@ -206,7 +220,7 @@ impl ImplicitStepper {
         }
         let max_iterations = self.settings.newton.max_iterations;
         let iterations =
-            minimize(&mut potential, &mut self.matrix, &mut self.newton, &mut out.x, step_tolerance, max_iterations, &mut self.stats)?;
+            minimize(&mut potential, &mut self.matrix, &mut self.newton, &mut out.x, &self.newton_scale, max_iterations, &mut self.stats)?;
         self.last_iterations += iterations;
         out.powers = potential.powers(&out.x)?;
         let st = &self.stage;
@@ -260,12 +274,6 @@ impl ImplicitStepper {
         check_error: bool,
     ) -> std::result::Result<StepOutcome, StageFailure> {
         let (xn, vn, an) = (layout.x(y), layout.v(y), layout.v(f));
-        let v_scale = vn.iter().map(|v| v.amax()).fold(0.0, f64::max);
-        let floor = NEWTON_ROUNDING_RELATIVE * self.potential.barrier_distance / super::potential::BARRIER_DISTANCE_RELATIVE;
-        // A stage's velocity error is its position error over τ: Newton stops well inside the
-        // step's error tolerance for velocities.
-        let fraction = self.settings.newton.tolerance;
-        let tolerance_for = |tau: f64| (fraction * tau * (tol.atol + tol.rtol * v_scale)).max(floor);
         let mut error_norm = 0.0;
         match self.kind {
             IntegratorKind::TrBdf2 => {
@@ -274,7 +282,7 @@ impl ImplicitStepper {
                 for i in 0..xn.len() {
                     self.mid.x[i] = xn[i] + vn[i] * h1;
                 }
-                self.solve_stage(model, tolerance_for(tau), Which::Mid)?;
+                self.solve_stage(model, tol, Which::Mid)?;
                 let (a, b, d) = bdf2_coefficients((1.0 - GAMMA) / GAMMA);
                 let tau2 = d * (1.0 - GAMMA) * h;
                 let (xm, vm) = (std::mem::take(&mut self.mid.x), std::mem::take(&mut self.mid.v));
@@ -294,7 +302,7 @@ impl ImplicitStepper {
                 }
                 (self.mid.x, self.mid.v) = (xm, vm);
                 set?;
-                self.solve_stage(model, tolerance_for(tau2), Which::End)?;
+                self.solve_stage(model, tol, Which::End)?;
                 if check_error {
                     error_norm = self.error_norm(model, layout, y, f, h, tol);
                 }
@@ -312,7 +320,7 @@ impl ImplicitStepper {
                 for i in 0..xn.len() {
                     self.end.x[i] = xn[i] + vn[i] * h;
                 }
-                self.solve_stage(model, tolerance_for(tau), Which::End)?;
+                self.solve_stage(model, tol, Which::End)?;
             }
             _ => {
                 // Backward Euler (and BDF2's first step).
@@ -320,7 +328,7 @@ impl ImplicitStepper {
                 for i in 0..xn.len() {
                     self.end.x[i] = xn[i] + vn[i] * h;
                 }
-                self.solve_stage(model, tolerance_for(h), Which::End)?;
+                self.solve_stage(model, tol, Which::End)?;
             }
         }
         self.write_result(model, layout, y, f, h);
