@@ -12,6 +12,9 @@ MATERIALS = [
     gel.Material("liesenfeld-stolfi", alpha=3e4, beta=1e4),
     gel.Material("liesenfeld-stolfi", young=1e5, poisson=0.3),
     gel.Material("stable-neo-hookean", young=1e5, poisson=0.4),
+    gel.Material("neo-hookean", young=1e5, poisson=0.4),
+    gel.Material("st-venant-kirchhoff", young=1e5, poisson=0.4),
+    gel.Material("fixed-corotated", young=1e5, poisson=0.4),
 ]
 
 
@@ -85,3 +88,41 @@ def test_bad_parameters_are_named(kwargs: dict[str, float], message: str) -> Non
         gel.Material("liesenfeld-stolfi", **kwargs)  # type: ignore[arg-type]
     with pytest.raises(gel.GelatinaError, match="unknown material model 'jelly'"):
         gel.Material("jelly", young=1.0, poisson=0.3)
+
+
+@pytest.mark.parametrize("material", MATERIALS, ids=lambda m: m.model)
+@pytest.mark.parametrize(("smin", "smax"), [(0.6, 1.5), (0.05, 0.2)], ids=["moderate", "near-inverted"])
+def test_stress_derivative_is_the_stress_gradient(material: gel.Material, smin: float, smax: float) -> None:
+    """∂P/∂C against central differences of P (error O(h²) with h relative to the smallest
+    singular value, plus rounding ε|P|/h)."""
+    rng = np.random.default_rng(11)
+    C = random_deformations(rng, 20, smin, smax)
+    D = material.stress_derivative(C)
+    h = 1e-6 * smin
+    for k in range(C.shape[0]):
+        fd = np.zeros((3, 3, 3, 3))
+        for m in range(3):
+            for n in range(3):
+                cp, cm = C[k].copy(), C[k].copy()
+                cp[m, n] += h
+                cm[m, n] -= h
+                fd[:, :, m, n] = (material.stress(cp) - material.stress(cm)) / (2 * h)
+        scale = max(np.abs(D[k]).max(), 1.0)
+        assert np.abs(D[k] - fd).max() < 1e-6 * scale, material.model
+        # A Hessian: symmetric under (i, j) <-> (m, n).
+        assert np.allclose(D[k], D[k].transpose(2, 3, 0, 1), rtol=0, atol=1e-9 * scale)
+
+
+def test_handbook_check_values_and_inversion_flags() -> None:
+    """docs/physics.md §3.2: C = diag(1.1, 1, 1), E = 1 MPa, ν = 0.4."""
+    C = np.diag([1.1, 1.0, 1.0])
+    nh = gel.Material("neo-hookean", young=1e6, poisson=0.4)
+    assert nh.energy_density(C) == pytest.approx(9949.243, abs=1e-3)
+    assert nh.stress(C)[0, 0] == pytest.approx(191961.27, abs=1e-2)
+    stvk = gel.Material("st-venant-kirchhoff", young=1e6, poisson=0.4)
+    assert stvk.energy_density(C) == pytest.approx(11812.5, abs=1e-6)
+    assert stvk.stress(C)[0, 0] == pytest.approx(247500.0, abs=1e-6)
+    barrier = {"liesenfeld-stolfi", "neo-hookean"}
+    for name in gel.vocabulary.MATERIALS:
+        m = gel.Material(name, young=1e5, poisson=0.3)
+        assert m.allows_inversion == (name not in barrier), name

@@ -38,7 +38,7 @@ const GAMMA: f64 = 2.0 - std::f64::consts::SQRT_2;
 /// Newton's scale is at least this fraction of the model's size whatever the tolerances: a
 /// change below it is rounding in the solve (tolerances set for explicit methods, atol = 1e-9
 /// m/s, would ask for less).
-const NEWTON_ROUNDING_RELATIVE: f64 = 1e-11;
+const NEWTON_ROUNDING_RELATIVE: f64 = 1e-13;
 
 /// BDF2's coefficients (A, B, d) for a step `omega` times the previous one.
 fn bdf2_coefficients(omega: f64) -> (f64, f64, f64) {
