@@ -111,10 +111,16 @@ def _stack_row(repeats: int, duration: float | None = None) -> tuple[float, floa
     return wall / duration, statistics.median(shares), duration, int(stats["steps"]), int(stats["rejected"])
 
 
-def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | None = None) -> dict[str, Any]:
-    """Runs every benchmark, prints tables, and returns the figures."""
+def run_benchmarks(
+    *, quick: bool = False, repeats: int = 5, console: Console | None = None, only_implicit: bool = False
+) -> dict[str, Any]:
+    """Runs every benchmark (or only the implicit methods'), prints tables, and returns the figures."""
+    from gelatina.bench_implicit import implicit_benchmarks
+
     console = console or Console(width=150)
     repeats = 2 if quick else repeats
+    if only_implicit:
+        return {"implicit": implicit_benchmarks(quick=quick, repeats=repeats, console=console)}
     results: dict[str, Any] = {}
     stream_before = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
 
@@ -230,6 +236,7 @@ def run_benchmarks(*, quick: bool = False, repeats: int = 5, console: Console | 
         t.add_column(col, justify="right")
     t.add_row(f"{per_second:.2f}", f"{share:.0%}", str(steps), str(rejected))
     console.print(t)
+    results["implicit"] = implicit_benchmarks(quick=quick, repeats=repeats, console=console)
     (b1, b2), (a1, a2) = stream_before, stream_after
     console.print(
         f"machine baseline (triad over {STREAM_MEGABYTES} MB arrays): {b1 / 1e9:.1f} / {b2 / 1e9:.1f} GB/s "

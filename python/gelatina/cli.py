@@ -101,6 +101,7 @@ def _parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="measure performance", description="Measure performance (medians of runs).")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and no 1M-tet size (for a smoke test)")
     bench.add_argument("--repeats", type=int, default=5, help="runs per figure (median reported)")
+    bench.add_argument("--implicit", action="store_true", help="only the implicit methods' benchmarks")
     return p
 
 
@@ -309,7 +310,7 @@ def _plot(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from gelatina.bench import run_benchmarks
 
-    run_benchmarks(quick=args.quick, repeats=args.repeats)
+    run_benchmarks(quick=args.quick, repeats=args.repeats, only_implicit=args.implicit)
     return 0
 
 

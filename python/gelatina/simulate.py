@@ -250,6 +250,7 @@ def _summary(stats: dict[str, float], series: dict[str, list[Any]], *, wall: flo
             phase: float(stats[f"{phase}_seconds"]) for phase in ("assembly", "factor", "solve", "line_search")
         },
         "linear_solver": str(stats.get("linear_solver", "")),
+        "factor_nnz": int(stats.get("factor_nnz", 0)),
         "wall_time": wall,
         "frames": len(series["frames/inverted_tets"]),
         "audit_drift": float(np.max(np.abs(energy.drift))),
