@@ -116,6 +116,9 @@ fn stepping_allocates_nothing() {
     b.drag(Drag { linear: 0.5, quadratic: 1.0, medium_density: 1.2, wind: Vec3::new(1.0, 0.0, 0.0) }).unwrap();
     b.add_spring(VertexId(4), Keyframes::new(&keys, Interpolation::Smooth, "anchor").unwrap(), 10.0, 0.1).unwrap();
     b.add_impulse(&[VertexId(6)], Vec3::new(0.0, 0.01, 0.0), 0.03).unwrap();
+    b.add_distance("rod", VertexId(1), VertexId(5), 0.0).unwrap();
+    let x3 = common::small_box().vertex_x[3];
+    b.add_plane_constraint("soft slide", VertexId(3), x3 + Vec3::new(0.0, 0.0, 0.26), Vec3::x(), 1e-4).unwrap();
     b.add_plane(
         [0.0; 3],
         [0.0, 0.0, 1.0],

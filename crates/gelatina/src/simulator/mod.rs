@@ -25,7 +25,10 @@ mod report;
 mod system;
 
 use implicit::ImplicitStepper;
-pub use implicit::{StaticSolution, BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, FRICTION_SLIP_SPEED, STATIC_TOLERANCE_RELATIVE};
+pub use implicit::{
+    StaticSolution, BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, CONSTRAINT_TOLERANCE_RELATIVE, FRICTION_SLIP_SPEED,
+    STATIC_TOLERANCE_RELATIVE,
+};
 pub use report::{EnergyAudit, FrameConstraints, StepStats};
 use system::{
     place_prescribed, ElasticSystem, StateVector, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_NUMERICAL,
@@ -647,6 +650,13 @@ impl Simulator {
 pub fn solve_static(model: &Model, settings: ImplicitSettings) -> Result<StaticSolution> {
     let tol = Tolerances { fixed_step: Some(1.0), ..Default::default() };
     check_implicit_support(model, IntegratorKind::ImplicitEuler, &tol)?;
+    if !model.constraints.is_empty() {
+        return Err(GelatinaError::InvalidArgument(
+            "the static solve does not handle joints, attachments, plane, line or distance constraints yet: run a damped \
+             implicit-euler simulation to rest instead"
+                .into(),
+        ));
+    }
     implicit::solve_static(model, settings)
 }
 
@@ -661,9 +671,6 @@ fn check_implicit_support(model: &Model, kind: IntegratorKind, tol: &Tolerances)
         return Err(GelatinaError::InvalidArgument(format!(
             "integrator '{name}' takes fixed steps: give fixed_step (dt, for instance 1/fps), or use 'tr-bdf2' for steps chosen by rtol/atol"
         )));
-    }
-    if !model.constraints.is_empty() {
-        return refuse("joints, attachments, plane, line or distance constraints", "use 'rkf45' or 'dopri5' for this scene");
     }
     if !model.collision.obstacles.is_empty() {
         return refuse("obstacle meshes (only plane colliders)", "use 'rkf45' or 'dopri5' for this scene");

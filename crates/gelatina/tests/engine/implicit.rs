@@ -335,3 +335,45 @@ fn coulomb_friction_on_a_plane_stops_a_sliding_box_at_v2_over_2mug() {
     let kinetic = 0.5 * model.mass.matrix.total();
     assert!((a.contact_dissipated - kinetic).abs() < 0.05 * kinetic, "{:e} vs {kinetic:e}", a.contact_dissipated);
 }
+
+#[test]
+fn jointed_boxes_under_implicit_steps_follow_the_explicit_motion_and_hold_the_joint() {
+    // Two boxes joined at a corner, the first pinned at the far end: a double pendulum.
+    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+    let first = common::small_box();
+    let mut second = common::small_box();
+    second.translate(Vec3::new(1.0, 0.0, 0.0));
+    let corner = |m: &gelatina::TetMesh, p: Vec3| {
+        (0..m.vertex_x.len()).min_by(|&i, &j| (m.vertex_x[i] - p).norm().total_cmp(&(m.vertex_x[j] - p).norm())).unwrap()
+    };
+    let a = b.add_body("a", first.clone(), common::torus_material()).unwrap();
+    let c = b.add_body("b", second.clone(), common::torus_material()).unwrap();
+    b.pin(a, &[corner(&first, Vec3::new(-0.5, 0.25, 0.25)), corner(&first, Vec3::new(-0.5, -0.25, 0.25))]).unwrap();
+    let p = Vec3::new(0.5, 0.25, 0.25);
+    let (va, vc) = (b.global_vertex(a, corner(&first, p)).unwrap(), b.global_vertex(c, corner(&second, p)).unwrap());
+    b.add_joint("hinge", va, vc, 0.0).unwrap();
+    b.disable_collision(a, a).unwrap();
+    b.disable_collision(c, c).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    let t = 0.5;
+    let reference = positions_at(&model, IntegratorKind::Dopri5, Tolerances { rtol: 1e-10, atol: 1e-13, ..Default::default() }, t);
+    let rtol = 1e-4;
+    let mut sim =
+        Simulator::new(model.clone(), IntegratorKind::TrBdf2, Tolerances { rtol, atol: rtol * 1e-3, ..Default::default() }).unwrap();
+    let mut drift: f64 = 0.0;
+    for k in 1..=50 {
+        let tk = t * k as f64 / 50.0;
+        sim.set_stop_time(tk);
+        sim.advance_to(tk).unwrap();
+        let x = sim.frame_positions();
+        drift = drift.max((x[va.0] - x[vc.0]).norm());
+    }
+    let motion = distance(&reference, &model.mesh.vertex_rest_x);
+    let error = distance(sim.frame_positions(), &reference);
+    println!("joint drift {drift:e} m, error {error:e} over motion {motion:e}");
+    assert!(error < 10.0 * rtol * motion, "{error:e}");
+    // The stages hold the joint to CONSTRAINT_TOLERANCE_RELATIVE of the model's size; frames
+    // between them interpolate (error of order rtol, far smaller here).
+    let extent = gelatina::model::extent(&model.mesh.vertex_rest_x);
+    assert!(drift < 10.0 * gelatina::simulator::CONSTRAINT_TOLERANCE_RELATIVE * extent, "joint drift {drift:e}");
+}

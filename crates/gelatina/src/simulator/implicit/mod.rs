@@ -9,3 +9,4 @@ mod stepper;
 pub use potential::{BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, FRICTION_SLIP_SPEED};
 pub use static_solve::{solve_static, StaticSolution, STATIC_TOLERANCE_RELATIVE};
 pub(crate) use stepper::ImplicitStepper;
+pub use stepper::CONSTRAINT_TOLERANCE_RELATIVE;

@@ -12,9 +12,12 @@
 //! stage (lagged: they have no potential, and the callbacks no Jacobian); `b` the clamped log
 //! barrier on each colliding vertex's distance to each plane collider, and Coulomb friction
 //! against the planes as a dissipation potential (`τ μ λ f₀(|v_T|)`, IPC's smoothed friction with
-//! the normal force λ lagged at the stage's start). Its stationarity is
+//! the normal force λ lagged at the stage's start), and the constraints: hard ones by an
+//! augmented Lagrangian `Σ λ_r h_r + ½ ρ_r h_r²` (the stepper updates λ until h vanishes),
+//! compliant ones as their spring energy `½ h²/α`. Its stationarity is
 //! `M (x − x̂)/τ² = f(x, v(x))`. Eliminated vertices stay where the stage put them.
 
+use crate::constraint::Row;
 use crate::dynamics::Powers;
 use crate::force::{corner_blocks, viscous_derivative, ForceTet};
 use rayon::prelude::*;
@@ -33,6 +36,11 @@ pub const BARRIER_DISTANCE_RELATIVE: f64 = 1e-3;
 pub const BARRIER_STIFFNESS: f64 = 1e3;
 /// The acceleration that sets the barrier's stiffness when gravity is weaker [m/s²].
 const BARRIER_REFERENCE_ACCELERATION: f64 = 9.81;
+/// A hard constraint row's augmented-Lagrangian penalty starts at this many times its
+/// heaviest vertex's inertia term m/τ²: stiff against the motion, mild on the conditioning.
+pub const AL_PENALTY: f64 = 1e4;
+/// The penalty grows by this factor when an update shrinks a row's violation too little.
+const AL_PENALTY_GROWTH: f64 = 10.0;
 /// Below this tangential speed friction is smoothed from zero to Coulomb's μλ (IPC's ε_v): a
 /// sticking contact creeps at most this fast [m/s].
 pub const FRICTION_SLIP_SPEED: f64 = 1e-3;
@@ -164,6 +172,13 @@ pub(crate) struct PotentialWorkspace {
     magnitude: f64,
     /// Power of the friction forces at the last evaluation [W] (≤ 0).
     friction_power: f64,
+    /// The constraint rows at the last evaluation.
+    pub rows: Vec<Row>,
+    /// The augmented Lagrangian's multiplier estimate λ_r [N] and penalty ρ_r [N/m] of each row
+    /// (unused for compliant rows).
+    pub multipliers: Vec<f64>,
+    /// See `multipliers`.
+    pub penalties: Vec<f64>,
     /// Per material: K + μ [Pa], the size of the terms an energy density sums before they
     /// cancel to ψ (ψ ≈ μ|ε|² while its terms are ≈ μ|C|²): what its rounding error scales with.
     material_scale: Vec<f64>,
@@ -217,6 +232,9 @@ impl PotentialWorkspace {
             magnitude: 0.0,
             friction_power: 0.0,
             material_scale: model.elastic.materials.iter().map(|m| m.elastic.moduli().bulk + m.elastic.moduli().shear).collect(),
+            rows: vec![Row::default(); model.constraints.row_count()],
+            multipliers: vec![0.0; model.constraints.row_count()],
+            penalties: vec![0.0; model.constraints.row_count()],
         }
     }
 
@@ -236,6 +254,41 @@ impl PotentialWorkspace {
                     out.push(FrictionContact { vertex: i, normal: plane.normal, bound: mu * normal_force });
                 }
             }
+        }
+    }
+
+    /// The largest |h| of a hard constraint row at the last evaluation [m].
+    pub fn hard_violation(&self, model: &Model) -> f64 {
+        let set = &model.constraints;
+        set.hard_rows().iter().map(|&r| self.rows[r].h.abs()).fold(0.0, f64::max)
+    }
+
+    /// The augmented Lagrangian's update after a converged minimization: `λ_r += ρ_r h_r`, and
+    /// `ρ_r` ×10 where h fell by less than a quarter since the last update.
+    pub fn update_multipliers(&mut self, model: &Model, previous: &mut [f64]) {
+        for &r in model.constraints.hard_rows() {
+            let h = self.rows[r].h;
+            self.multipliers[r] += self.penalties[r] * h;
+            if h.abs() > 0.25 * previous[r] {
+                self.penalties[r] *= AL_PENALTY_GROWTH;
+            }
+            previous[r] = h.abs();
+        }
+    }
+
+    /// Penalties for a stage of time scale τ: ρ_r = `AL_PENALTY` m_r/τ², m_r the largest lumped
+    /// mass among the row's free vertices (at least the stage's previous ρ_r where it grew).
+    pub fn set_penalties(&mut self, model: &Model, tau: f64) {
+        let set = &model.constraints;
+        set.evaluate_rows(&model.mesh.vertex_rest_x, &model.mesh.vertex_rest_x, &mut self.rows);
+        for &r in set.hard_rows() {
+            let m = self.rows[r]
+                .terms()
+                .iter()
+                .filter(|(i, _)| !model.holds.vertex_eliminated[*i])
+                .map(|(i, _)| model.mass.matrix.lumped[*i])
+                .fold(0.0, f64::max);
+            self.penalties[r] = AL_PENALTY * m / (tau * tau);
         }
     }
 
@@ -425,6 +478,42 @@ impl StagePotential<'_> {
                     if k != u32::MAX {
                         let offset = m.block_offset(k, k).expect("diagonal block");
                         m.add_block(k, offset, &(plane.normal * plane.normal.transpose() * (kappa * ddb)));
+                    }
+                }
+            }
+        }
+        // Constraints: hard rows by the augmented Lagrangian, compliant ones as springs. The
+        // Hessian keeps the Gauss–Newton part (ρ or 1/α times JᵀJ): positive semi-definite.
+        let set = &model.constraints;
+        if !set.is_empty() {
+            set.evaluate_rows(x, x, &mut ws.rows);
+            for (c, w) in set.constraints.iter().zip(set.row_start.windows(2)) {
+                for r in w[0]..w[1] {
+                    let row = &ws.rows[r];
+                    let h = row.h;
+                    let (slope, curvature) = if c.compliance > 0.0 {
+                        phi += 0.5 * h * h / c.compliance;
+                        (h / c.compliance, 1.0 / c.compliance)
+                    } else {
+                        phi += ws.multipliers[r] * h + 0.5 * ws.penalties[r] * h * h;
+                        (ws.multipliers[r] + ws.penalties[r] * h, ws.penalties[r])
+                    };
+                    if gradient {
+                        for (i, coeff) in row.terms() {
+                            ws.force[*i] -= coeff * slope;
+                        }
+                    }
+                    if let Some(m) = matrix.as_deref_mut() {
+                        for (i, ci) in row.terms() {
+                            for (j, cj) in row.terms() {
+                                let (fi, fj) = (m.free_index[*i], m.free_index[*j]);
+                                if fi == u32::MAX || fj == u32::MAX {
+                                    continue;
+                                }
+                                let offset = m.block_offset(fi, fj).expect("constraints are in the pattern");
+                                m.add_block(fj, offset, &(ci * cj.transpose() * curvature));
+                            }
+                        }
                     }
                 }
             }

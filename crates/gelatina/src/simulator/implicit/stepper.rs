@@ -40,6 +40,12 @@ const GAMMA: f64 = 2.0 - std::f64::consts::SQRT_2;
 /// m/s, would ask for less).
 const NEWTON_ROUNDING_RELATIVE: f64 = 1e-13;
 
+/// The augmented Lagrangian updates its multipliers at most this many times in a stage.
+const AL_MAX_UPDATES: u32 = 30;
+/// Hard constraints hold within this fraction of the model's size at a stage's end (the
+/// explicit methods' drift is of the same order, held by Baumgarte).
+pub const CONSTRAINT_TOLERANCE_RELATIVE: f64 = 1e-9;
+
 /// BDF2's coefficients (A, B, d) for a step `omega` times the previous one.
 fn bdf2_coefficients(omega: f64) -> (f64, f64, f64) {
     let s = 1.0 + 2.0 * omega;
@@ -79,6 +85,10 @@ pub(crate) struct ImplicitStepper {
     estimate: Vec<f64>,
     /// Newton's scale of each free unknown [m].
     newton_scale: Vec<f64>,
+    /// |h| of each constraint row at the last multiplier update [m].
+    violation: Vec<f64>,
+    /// Hard constraints' tolerance [m].
+    constraint_tolerance: f64,
     mass_product: Vec<Vec3>,
     scratch: Vec<Vec3>,
     /// Solution at the end of the last attempted step, and its derivative (v, a, audit rates).
@@ -101,6 +111,13 @@ impl ImplicitStepper {
                 neighbours[a as usize].extend_from_slice(t);
             }
         }
+        // Constraints couple their vertices, within a body or across bodies.
+        for c in &model.constraints.constraints {
+            let vertices: Vec<u32> = c.kind.vertices().iter().map(|&v| v as u32).collect();
+            for &a in &vertices {
+                neighbours[a as usize].extend_from_slice(&vertices);
+            }
+        }
         let matrix = NewtonMatrix::new(&neighbours, &model.holds.vertex_eliminated, settings.linear_solver)?;
         drop(neighbours);
         let potential = PotentialWorkspace::new(model, &matrix);
@@ -120,6 +137,8 @@ impl ImplicitStepper {
             v_previous: vec![Vec3::zeros(); n],
             estimate: vec![0.0; unknowns],
             newton_scale: vec![0.0; unknowns],
+            violation: vec![0.0; model.constraints.row_count()],
+            constraint_tolerance: CONSTRAINT_TOLERANCE_RELATIVE * crate::model::extent(&model.mesh.vertex_rest_x),
             mass_product: vec![Vec3::zeros(); n],
             scratch: vec![Vec3::zeros(); n],
             y_new: vec![0.0; layout.dim()],
@@ -219,9 +238,38 @@ impl ImplicitStepper {
             model.for_each_prescribed(self.stage.t, self.stage.t_ref, |i, k| out.x[i] = k.x);
         }
         let max_iterations = self.settings.newton.max_iterations;
-        let iterations =
-            minimize(&mut potential, &mut self.matrix, &mut self.newton, &mut out.x, &self.newton_scale, max_iterations, &mut self.stats)?;
-        self.last_iterations += iterations;
+        let constrained = !model.constraints.hard_rows().is_empty();
+        if constrained {
+            potential.ws.set_penalties(model, tau);
+            self.violation.iter_mut().for_each(|v| *v = f64::INFINITY);
+        }
+        // The augmented Lagrangian's outer loop: minimize, then move the multipliers, until the
+        // hard constraints hold to their tolerance (one pass without constraints).
+        let mut outer = 0;
+        loop {
+            let iterations = minimize(
+                &mut potential,
+                &mut self.matrix,
+                &mut self.newton,
+                &mut out.x,
+                &self.newton_scale,
+                max_iterations,
+                &mut self.stats,
+            )?;
+            self.last_iterations += iterations;
+            if !constrained {
+                break;
+            }
+            potential.value(&out.x)?;
+            if potential.ws.hard_violation(model) <= self.constraint_tolerance {
+                break;
+            }
+            outer += 1;
+            if outer >= AL_MAX_UPDATES {
+                return Err(StageFailure::NotConverged { iterations: self.last_iterations });
+            }
+            potential.ws.update_multipliers(model, &mut self.violation);
+        }
         out.powers = potential.powers(&out.x)?;
         let st = &self.stage;
         let tau2 = st.tau * st.tau;
