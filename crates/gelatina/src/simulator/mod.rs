@@ -672,13 +672,13 @@ fn check_implicit_support(model: &Model, kind: IntegratorKind, tol: &Tolerances)
             "integrator '{name}' takes fixed steps: give fixed_step (dt, for instance 1/fps), or use 'tr-bdf2' for steps chosen by rtol/atol"
         )));
     }
-    if !model.collision.obstacles.is_empty() {
-        return refuse("obstacle meshes (only plane colliders)", "use 'rkf45' or 'dopri5' for this scene");
-    }
-    if !model.collision.surfaces.pairs.is_empty() {
+    // Pairs with an obstacle's (fixed) surface are the obstacle barrier's (vertex–face); pairs
+    // of bodies' surfaces wait for the barrier-contact solve.
+    let surfaces = &model.collision.surfaces;
+    if surfaces.pairs.iter().any(|&(_, t)| !surfaces.surfaces[t].fixed) {
         return refuse(
             "contact between bodies or within one (self-collision)",
-            "give the bodies collide = false or disable those pairs (planes still work), or use 'rkf45' or 'dopri5'",
+            "disable those pairs (planes and obstacles still work), or use 'rkf45' or 'dopri5'",
         );
     }
     Ok(())

@@ -377,3 +377,43 @@ fn jointed_boxes_under_implicit_steps_follow_the_explicit_motion_and_hold_the_jo
     let extent = gelatina::model::extent(&model.mesh.vertex_rest_x);
     assert!(drift < 10.0 * gelatina::simulator::CONSTRAINT_TOLERANCE_RELATIVE * extent, "joint drift {drift:e}");
 }
+
+#[test]
+fn a_box_dropped_on_an_obstacle_mesh_stays_on_its_side_and_slides_down_the_incline() {
+    // A square ramp of two triangles tilted 20° about y, as an obstacle mesh.
+    let angle: f64 = 20f64.to_radians();
+    let normal = Vec3::new(-angle.sin(), 0.0, angle.cos());
+    let along = Vec3::new(angle.cos(), 0.0, angle.sin());
+    let side = Vec3::y();
+    let corners: Vec<Vec3> = [(-3.0, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0)].iter().map(|&(u, w)| along * u + side * w).collect();
+    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+    let mut mesh = common::small_box();
+    mesh.translate(Vec3::new(0.0, 0.0, 0.5));
+    let material = gelatina::Material::from_young("neo-hookean", 1e5, 0.3, 1000.0).unwrap();
+    let body = b.add_body("box", mesh, material).unwrap();
+    b.disable_collision(body, body).unwrap();
+    let friction = ContactMaterial { static_friction: 0.1, kinetic_friction: 0.1, restitution: 0.0 };
+    b.add_obstacle(corners, vec![[0, 1, 2], [0, 2, 3]], friction).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    let dt = 1.0 / 60.0;
+    let mut sim = Simulator::new(
+        model.clone(),
+        IntegratorKind::ImplicitEuler,
+        Tolerances { fixed_step: Some(dt), rtol: 1e-4, atol: 1e-7, ..Default::default() },
+    )
+    .unwrap();
+    let mut lowest = f64::INFINITY;
+    for k in 1..=60 {
+        let t = k as f64 * dt;
+        sim.set_stop_time(t);
+        sim.advance_to(t).unwrap();
+        lowest = lowest.min(sim.frame_positions().iter().map(|p| p.dot(&normal)).fold(f64::INFINITY, f64::min));
+    }
+    let x = sim.frame_positions();
+    let centre: Vec3 = x.iter().sum::<Vec3>() / x.len() as f64;
+    println!("lowest signed distance {lowest:e} m, centre {centre:?}");
+    // Every frame here is a step's end: no vertex ever reached the ramp's plane.
+    assert!(lowest > 0.0, "a vertex {lowest:e} m behind the ramp");
+    // tan 20° = 0.36 > μ = 0.1: it slides down (−x along the ramp), not stuck where it landed.
+    assert!(centre.x < -0.1, "centre {centre:?}");
+}

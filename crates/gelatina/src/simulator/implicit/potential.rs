@@ -10,13 +10,15 @@
 //! is first-order consistent); point forces at the stage's time and springs at their anchors'
 //! positions; quadratic drag and user callbacks at the stage's start state, constant over the
 //! stage (lagged: they have no potential, and the callbacks no Jacobian); `b` the clamped log
-//! barrier on each colliding vertex's distance to each plane collider, and Coulomb friction
+//! barrier on each colliding vertex's distance to each plane collider and to the nearest face of
+//! each obstacle mesh, and Coulomb friction
 //! against the planes as a dissipation potential (`τ μ λ f₀(|v_T|)`, IPC's smoothed friction with
 //! the normal force λ lagged at the stage's start), and the constraints: hard ones by an
 //! augmented Lagrangian `Σ λ_r h_r + ½ ρ_r h_r²` (the stepper updates λ until h vanishes),
 //! compliant ones as their spring energy `½ h²/α`. Its stationarity is
 //! `M (x − x̂)/τ² = f(x, v(x))`. Eliminated vertices stay where the stage put them.
 
+use crate::collision::{ccd, point_triangle, Aabb, CcdOptions, Obstacle, PairKind};
 use crate::constraint::Row;
 use crate::dynamics::Powers;
 use crate::force::{corner_blocks, viscous_derivative, ForceTet};
@@ -44,6 +46,17 @@ const AL_PENALTY_GROWTH: f64 = 10.0;
 /// Below this tangential speed friction is smoothed from zero to Coulomb's μλ (IPC's ε_v): a
 /// sticking contact creeps at most this fast [m/s].
 pub const FRICTION_SLIP_SPEED: f64 = 1e-3;
+
+/// The distance from `p` to the nearest face of `obstacle` within `reach`, and the unit
+/// direction from that face's closest point to `p`; None beyond `reach`.
+fn obstacle_gap(obstacle: &Obstacle, p: Vec3, reach: f64) -> Option<(f64, Vec3)> {
+    let (face, _) = obstacle.nearest_face(p, reach)?;
+    let [a, b, c] = obstacle.corners(face);
+    let (d2, w) = point_triangle(p, a, b, c);
+    let closest = a * w[0] + b * w[1] + c * w[2];
+    let d = d2.sqrt();
+    Some((d, if d > 0.0 { (p - closest) / d } else { Vec3::zeros() }))
+}
 
 /// IPC's friction mollifier f₁(y) = f₀'(y): 2y/ε − y²/ε² below ε, 1 above, and f₁'(y).
 #[inline]
@@ -254,6 +267,14 @@ impl PotentialWorkspace {
                     out.push(FrictionContact { vertex: i, normal: plane.normal, bound: mu * normal_force });
                 }
             }
+            for obstacle in &model.collision.obstacles {
+                let Some((d, normal)) = obstacle_gap(obstacle, x[i], self.barrier_distance) else { continue };
+                let mu = obstacle.material.combine(model.collision.bodies[body].contact).kinetic_friction;
+                let normal_force = if d > 0.0 { -kappa * barrier(d, self.barrier_distance).1 } else { 0.0 };
+                if mu > 0.0 && normal_force > 0.0 {
+                    out.push(FrictionContact { vertex: i, normal, bound: mu * normal_force });
+                }
+            }
         }
     }
 
@@ -298,6 +319,11 @@ impl PotentialWorkspace {
         for (&(i, _), &kappa) in model.collision.vertices.iter().zip(&self.barrier_stiffness) {
             for plane in &model.collision.planes {
                 e += kappa * barrier(plane.gap(x[i]).max(f64::MIN_POSITIVE), self.barrier_distance).0;
+            }
+            for obstacle in &model.collision.obstacles {
+                if let Some((d, _)) = obstacle_gap(obstacle, x[i], self.barrier_distance) {
+                    e += kappa * barrier(d.max(f64::MIN_POSITIVE), self.barrier_distance).0;
+                }
             }
         }
         e
@@ -478,6 +504,29 @@ impl StagePotential<'_> {
                     if k != u32::MAX {
                         let offset = m.block_offset(k, k).expect("diagonal block");
                         m.add_block(k, offset, &(plane.normal * plane.normal.transpose() * (kappa * ddb)));
+                    }
+                }
+            }
+        }
+        // Barrier against the obstacles: the distance to each one's nearest face (a face, edge or
+        // corner of its mesh), its Gauss–Newton Hessian κ b'' n nᵀ (the dropped κ b' ∇²d is
+        // negative semi-definite).
+        for (&(i, _), &kappa) in model.collision.vertices.iter().zip(&ws.barrier_stiffness) {
+            for obstacle in &model.collision.obstacles {
+                let Some((d, n)) = obstacle_gap(obstacle, x[i], d_hat) else { continue };
+                if d <= 0.0 {
+                    return Err(StageFailure::Penetrated { vertex: i });
+                }
+                let (b, db, ddb) = barrier(d, d_hat);
+                phi += kappa * b;
+                if gradient {
+                    ws.force[i] -= n * (kappa * db);
+                }
+                if let Some(m) = matrix.as_deref_mut() {
+                    let k = m.free_index[i];
+                    if k != u32::MAX {
+                        let offset = m.block_offset(k, k).expect("diagonal block");
+                        m.add_block(k, offset, &(n * n.transpose() * (kappa * ddb)));
                     }
                 }
             }
@@ -819,14 +868,30 @@ impl IncrementalPotential for StagePotential<'_> {
     }
 
     fn step_bound(&mut self, x: &[Vec3], dx: &[Vec3]) -> f64 {
-        // A plane is crossed along a straight line exactly where the gap reaches zero.
+        // A plane is crossed along a straight line exactly where the gap reaches zero; an
+        // obstacle face, where continuous detection (conservative) says the vertex reaches it.
         let mut bound: f64 = 1.0;
-        for &(i, _) in &self.model.collision.vertices {
-            for plane in &self.model.collision.planes {
+        let collision = &self.model.collision;
+        for &(i, _) in &collision.vertices {
+            for plane in &collision.planes {
                 let closing = -plane.normal.dot(&dx[i]);
                 if closing > 0.0 {
                     bound = bound.min(plane.gap(x[i]) / closing);
                 }
+            }
+            if collision.obstacles.is_empty() || dx[i] == Vec3::zeros() {
+                continue;
+            }
+            let (start, end) = (x[i], x[i] + dx[i]);
+            let swept = Aabb::around(&[start, end], 0.0);
+            for obstacle in &collision.obstacles {
+                obstacle.for_each_near(&swept, |face| {
+                    let [a, b, c] = obstacle.corners(face);
+                    let hit = ccd(PairKind::VertexFace, &[start, a, b, c], &[end, a, b, c], &CcdOptions::default());
+                    if let Some(toi) = hit {
+                        bound = bound.min(toi);
+                    }
+                });
             }
         }
         bound

@@ -40,6 +40,8 @@ const GAMMA: f64 = 2.0 - std::f64::consts::SQRT_2;
 /// m/s, would ask for less).
 const NEWTON_ROUNDING_RELATIVE: f64 = 1e-13;
 
+/// A guess that would cross a collider is moved back to this fraction of the way.
+const GUESS_DOMAIN_FRACTION: f64 = 0.9;
 /// The augmented Lagrangian updates its multipliers at most this many times in a stage.
 const AL_MAX_UPDATES: u32 = 30;
 /// Hard constraints hold within this fraction of the model's size at a stage's end (the
@@ -232,7 +234,19 @@ impl ImplicitStepper {
         };
         model.for_each_prescribed(self.stage.t, self.stage.t_ref, |i, k| out.x[i] = k.x);
         let mut potential = StagePotential { model, stage: &self.stage, ws: &mut self.potential };
-        // The guess must lie in Φ's domain; the stage's start always does.
+        // The guess must lie in Φ's domain, reached from the stage's start (which always lies in
+        // it) without passing through a collider: the barrier's distance is unsigned, so a
+        // vertex that jumped through an obstacle's face would look admissible on its far side.
+        for (d, (g, s)) in self.scratch.iter_mut().zip(out.x.iter().zip(&self.stage.x_start)) {
+            *d = g - s;
+        }
+        let bound = potential.step_bound(&self.stage.x_start, &self.scratch);
+        if bound < 1.0 {
+            for (g, (s, d)) in out.x.iter_mut().zip(self.stage.x_start.iter().zip(&self.scratch)) {
+                *g = s + d * (GUESS_DOMAIN_FRACTION * bound);
+            }
+            model.for_each_prescribed(self.stage.t, self.stage.t_ref, |i, k| out.x[i] = k.x);
+        }
         if potential.value(&out.x).is_err() {
             out.x.copy_from_slice(&self.stage.x_start);
             model.for_each_prescribed(self.stage.t, self.stage.t_ref, |i, k| out.x[i] = k.x);
