@@ -21,6 +21,10 @@ BAR = {"young": 1e9, "poisson": 0.3, "density": 1000.0}
 EULER_BERNOULLI_TIP = 0.14715
 
 
+def gelatina(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "gelatina", *args], capture_output=True, text=True, timeout=600)
+
+
 def cantilever(mesh: gel.TetMesh, *, viscosity: float = 0.0) -> gel.Scene:
     scene = gel.Scene(gravity=(0.0, 0.0, -9.81))
     material = gel.Material("neo-hookean", **BAR, shear_viscosity=viscosity)
@@ -128,12 +132,7 @@ def test_what_implicit_steps_do_not_handle_yet_is_refused_with_what_to_do() -> N
 
 def test_static_from_the_command_line_is_a_one_frame_recording_the_tools_read(tmp_path: Path) -> None:
     out = tmp_path / "static.h5"
-    run = subprocess.run(
-        [sys.executable, "-m", "gelatina", "run", str(EXAMPLES / "stiff.toml"), "--static", "-o", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    run = gelatina("run", str(EXAMPLES / "stiff.toml"), "--static", "-o", str(out))
     assert run.returncode == 0, run.stderr
     assert "equilibrium" in run.stderr and "residual force" in run.stderr
     rec = gel.load(out)
@@ -144,9 +143,7 @@ def test_static_from_the_command_line_is_a_one_frame_recording_the_tools_read(tm
     # cantilever's coarse meshes are, see the refinement test).
     euler_bernoulli = 1200 * 9.81 * 0.01 / (8 * 1e9 * 0.1**4 / 12)
     assert 0.35 * euler_bernoulli < tip_deflection(rest, rec.positions[0]) < euler_bernoulli
-    info = subprocess.run(
-        [sys.executable, "-m", "gelatina", "info", str(out)], capture_output=True, text=True, timeout=600
-    )
+    info = gelatina("info", str(out))
     assert info.returncode == 0 and "static equilibrium" in info.stdout
     files = export(rec, "obj", tmp_path / "static.obj")
     assert files and files[0].exists()
@@ -154,28 +151,20 @@ def test_static_from_the_command_line_is_a_one_frame_recording_the_tools_read(tm
 
 def test_implicit_run_from_the_command_line_reports_newton(tmp_path: Path) -> None:
     out = tmp_path / "be.h5"
-    run = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "gelatina",
-            "run",
-            str(EXAMPLES / "stiff.toml"),
-            "--integrator",
-            "implicit-euler",
-            "--dt",
-            str(1 / 120),
-            "--duration",
-            "0.25",
-            "--rtol",
-            "1e-3",
-            "-o",
-            str(out),
-            "--quiet",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
+    run = gelatina(
+        "run",
+        str(EXAMPLES / "stiff.toml"),
+        "--integrator",
+        "implicit-euler",
+        "--dt",
+        str(1 / 120),
+        "--duration",
+        "0.25",
+        "--rtol",
+        "1e-3",
+        "-o",
+        str(out),
+        "--quiet",
     )
     assert run.returncode == 0, run.stderr
     assert "Newton iterations" in run.stderr and "numerical damping took" in run.stderr

@@ -119,24 +119,6 @@ mod tests {
     #[test]
     fn small_strain_limit() {
         let m = model();
-        let (k, mu) = (8.0 * m.alpha, 6.0 * m.beta);
-        let mut r = rng(3);
-        for _ in 0..20 {
-            let mut e = random_deformation(&mut r, 0.5, 1.5);
-            e = (e + e.transpose()) * 0.5e-5;
-            let tr = e.trace();
-            let dev = e - Mat3::identity() * (tr / 3.0);
-            let linear = 0.5 * k * tr * tr + mu * dev.norm_squared();
-            let psi = m.energy_density(&(Mat3::identity() + e));
-            // The next term is cubic in the strain: relative error O(|ε|).
-            assert!((psi - linear).abs() <= 1e-4 * linear, "{psi} vs {linear}");
-        }
-    }
-
-    #[test]
-    fn barrier_grows_without_bound() {
-        let m = model();
-        let flat = Mat3::from_diagonal(&crate::Vec3::new(1.0, 1.0, 1e-4));
-        assert!(m.energy_density(&flat) > 1e7 * m.alpha);
+        check_rest_and_small_strain(&m, (8.0 * m.alpha, 6.0 * m.beta), 3);
     }
 }

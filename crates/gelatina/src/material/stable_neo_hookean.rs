@@ -118,16 +118,6 @@ mod tests {
     #[test]
     fn small_strain_limit() {
         let m = model();
-        let k = m.lambda + 2.0 * m.mu / 3.0;
-        let mut r = rng(13);
-        for _ in 0..20 {
-            let mut e = random_deformation(&mut r, 0.5, 1.5);
-            e = (e + e.transpose()) * 0.5e-5;
-            let tr = e.trace();
-            let dev = e - Mat3::identity() * (tr / 3.0);
-            let linear = 0.5 * k * tr * tr + m.mu * dev.norm_squared();
-            let psi = m.energy_density(&(Mat3::identity() + e));
-            assert!((psi - linear).abs() <= 1e-4 * linear, "{psi} vs {linear}");
-        }
+        check_rest_and_small_strain(&m, (m.lambda + 2.0 * m.mu / 3.0, m.mu), 13);
     }
 }

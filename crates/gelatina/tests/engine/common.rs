@@ -26,3 +26,26 @@ pub fn hanging_torus(material: Material) -> Arc<Model> {
     b.disable_collision(body, body).unwrap();
     Arc::new(b.finalize().unwrap())
 }
+
+/// The small box of 0.5 m cells under gravity, pinned at vertices 0 and 3 (a wobbling
+/// cantilever), without self-collision.
+pub fn wobbling_box() -> Arc<Model> {
+    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+    let body = b.add_body("box", small_box(), torus_material()).unwrap();
+    b.pin(body, &[0, 3]).unwrap();
+    b.disable_collision(body, body).unwrap();
+    Arc::new(b.finalize().unwrap())
+}
+
+/// Positions at time `t` of a run of `model` with `kind` and `tol` (the frame at exactly t).
+pub fn positions_at(model: &Arc<Model>, kind: gelatina::IntegratorKind, tol: gelatina::Tolerances, t: f64) -> Vec<gelatina::Vec3> {
+    let mut sim = gelatina::Simulator::new(model.clone(), kind, tol).unwrap();
+    sim.set_stop_time(t);
+    sim.advance_to(t).unwrap_or_else(|e| panic!("{kind:?} {tol:?}: {e}"));
+    sim.frame_positions().to_vec()
+}
+
+/// The Euclidean distance between two position arrays [m].
+pub fn distance(a: &[gelatina::Vec3], b: &[gelatina::Vec3]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| (p - q).norm_squared()).sum::<f64>().sqrt()
+}

@@ -8,25 +8,7 @@ use std::sync::Arc;
 use gelatina::collision::ContactMaterial;
 use gelatina::{IntegratorKind, ModelBuilder, Simulator, Tolerances, Vec3};
 
-fn wobbling_box() -> Arc<gelatina::Model> {
-    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
-    let body = b.add_body("box", common::small_box(), common::torus_material()).unwrap();
-    b.pin(body, &[0, 3]).unwrap();
-    // Contact between bodies is the barrier-contact solve's; these tests are about the methods.
-    b.disable_collision(body, body).unwrap();
-    Arc::new(b.finalize().unwrap())
-}
-
-fn positions_at(model: &Arc<gelatina::Model>, kind: IntegratorKind, tol: Tolerances, t: f64) -> Vec<Vec3> {
-    let mut sim = Simulator::new(model.clone(), kind, tol).unwrap();
-    sim.set_stop_time(t);
-    sim.advance_to(t).unwrap_or_else(|e| panic!("{kind:?} {tol:?}: {e}"));
-    sim.frame_positions().to_vec()
-}
-
-fn distance(a: &[Vec3], b: &[Vec3]) -> f64 {
-    a.iter().zip(b).map(|(p, q)| (p - q).norm_squared()).sum::<f64>().sqrt()
-}
+use common::{distance, positions_at, wobbling_box};
 
 #[test]
 fn fixed_step_error_falls_at_the_method_order() {

@@ -330,6 +330,24 @@ impl PotentialWorkspace {
     }
 }
 
+/// Newton's pattern for `model`: the vertices each vertex is coupled to, by a tet or by a
+/// constraint (within a body or across bodies).
+pub(crate) fn coupled_vertices(model: &Model) -> Vec<Vec<u32>> {
+    let mut neighbours = vec![Vec::new(); model.vertex_count()];
+    for t in &model.mesh.tet_vertices {
+        for &a in t {
+            neighbours[a as usize].extend_from_slice(t);
+        }
+    }
+    for c in &model.constraints.constraints {
+        let vertices: Vec<u32> = c.kind.vertices().iter().map(|&v| v as u32).collect();
+        for &a in &vertices {
+            neighbours[a as usize].extend_from_slice(&vertices);
+        }
+    }
+    neighbours
+}
+
 /// One stage's potential over a model.
 pub(crate) struct StagePotential<'a> {
     pub model: &'a Model,
@@ -606,6 +624,15 @@ impl StagePotential<'_> {
         Ok((phi, rayleigh_viscous, rayleigh_drag))
     }
 
+    /// ∇Φ = M(x − x̂)/τ² − f over the free vertices (Newton's layout), from the last evaluation.
+    fn gather_gradient(&self, free_vertices: &[usize], gradient: &mut [f64]) {
+        let tau2 = self.stage.tau * self.stage.tau;
+        for (k, &i) in free_vertices.iter().enumerate() {
+            let g = self.ws.inertia[i] / tau2 - self.ws.force[i];
+            gradient[3 * k..3 * k + 3].copy_from_slice(g.as_slice());
+        }
+    }
+
     /// The powers at a converged state `x` (for the audit): viscous dissipation 2R, the drag's
     /// and the other loads' power, and the prescribed motion's, from the reactions
     /// `R_p = (M(x − x̂))_p/τ² − f_p` at eliminated vertices. Leaves the forces in `ws.force`.
@@ -845,21 +872,13 @@ impl IncrementalPotential for StagePotential<'_> {
 
     fn gradient_hessian(&mut self, x: &[Vec3], gradient: &mut [f64], matrix: &mut NewtonMatrix) -> Result<f64, StageFailure> {
         let (phi, _, _) = self.evaluate(x, Want::Gradient, Some(matrix))?;
-        let tau2 = self.stage.tau * self.stage.tau;
-        for (k, &i) in matrix.free_vertices.iter().enumerate() {
-            let g = self.ws.inertia[i] / tau2 - self.ws.force[i];
-            gradient[3 * k..3 * k + 3].copy_from_slice(g.as_slice());
-        }
+        self.gather_gradient(&matrix.free_vertices, gradient);
         Ok(phi)
     }
 
     fn gradient(&mut self, x: &[Vec3], gradient: &mut [f64], matrix: &NewtonMatrix) -> Result<f64, StageFailure> {
         let (phi, _, _) = self.evaluate(x, Want::Gradient, None)?;
-        let tau2 = self.stage.tau * self.stage.tau;
-        for (k, &i) in matrix.free_vertices.iter().enumerate() {
-            let g = self.ws.inertia[i] / tau2 - self.ws.force[i];
-            gradient[3 * k..3 * k + 3].copy_from_slice(g.as_slice());
-        }
+        self.gather_gradient(&matrix.free_vertices, gradient);
         Ok(phi)
     }
 

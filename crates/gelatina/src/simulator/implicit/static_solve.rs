@@ -3,7 +3,7 @@
 //! no inertia. When Newton fails under the full load, the load is applied in steps: from the
 //! last equilibrium found, a fraction more, halved on failure and doubled on success.
 
-use super::potential::{PotentialWorkspace, Stage, StagePotential, Statics};
+use super::potential::{coupled_vertices, PotentialWorkspace, Stage, StagePotential, Statics};
 use crate::error::{GelatinaError, Result};
 use crate::integrator::{minimize, ImplicitSettings, IncrementalPotential, NewtonMatrix, NewtonStats, NewtonWorkspace, StageFailure};
 use crate::model::Model;
@@ -41,13 +41,7 @@ pub struct StaticSolution {
 pub fn solve_static(model: &Model, settings: ImplicitSettings) -> Result<StaticSolution> {
     settings.newton.validate()?;
     let n = model.vertex_count();
-    let mut neighbours = vec![Vec::new(); n];
-    for t in &model.mesh.tet_vertices {
-        for &a in t {
-            neighbours[a as usize].extend_from_slice(t);
-        }
-    }
-    let mut matrix = NewtonMatrix::new(&neighbours, &model.holds.vertex_eliminated, settings.linear_solver)?;
+    let mut matrix = NewtonMatrix::new(&coupled_vertices(model), &model.holds.vertex_eliminated, settings.linear_solver)?;
     let mut ws = PotentialWorkspace::new(model, &matrix);
     let mut newton = NewtonWorkspace::new(n, matrix.dim());
     let extent = crate::model::extent(&model.mesh.vertex_rest_x);

@@ -18,7 +18,7 @@
 //! their paths with `x̂_p = x_p − τ² a_p`, so the inertia term couples them to the free ones
 //! exactly as the explicit elimination does.
 
-use super::potential::{PotentialWorkspace, Stage, StagePotential};
+use super::potential::{coupled_vertices, PotentialWorkspace, Stage, StagePotential};
 use crate::dynamics::Powers;
 use crate::error::Result;
 use crate::force::elastic_energy;
@@ -107,21 +107,7 @@ impl ImplicitStepper {
     pub fn new(model: &Model, kind: IntegratorKind, settings: ImplicitSettings, layout: StateVector) -> Result<ImplicitStepper> {
         settings.newton.validate()?;
         let n = model.vertex_count();
-        let mut neighbours = vec![Vec::new(); n];
-        for t in &model.mesh.tet_vertices {
-            for &a in t {
-                neighbours[a as usize].extend_from_slice(t);
-            }
-        }
-        // Constraints couple their vertices, within a body or across bodies.
-        for c in &model.constraints.constraints {
-            let vertices: Vec<u32> = c.kind.vertices().iter().map(|&v| v as u32).collect();
-            for &a in &vertices {
-                neighbours[a as usize].extend_from_slice(&vertices);
-            }
-        }
-        let matrix = NewtonMatrix::new(&neighbours, &model.holds.vertex_eliminated, settings.linear_solver)?;
-        drop(neighbours);
+        let matrix = NewtonMatrix::new(&coupled_vertices(model), &model.holds.vertex_eliminated, settings.linear_solver)?;
         let potential = PotentialWorkspace::new(model, &matrix);
         let unknowns = matrix.dim();
         let mut stage = Stage::new(n);
