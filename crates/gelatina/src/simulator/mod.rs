@@ -650,13 +650,7 @@ impl Simulator {
 pub fn solve_static(model: &Model, settings: ImplicitSettings) -> Result<StaticSolution> {
     let tol = Tolerances { fixed_step: Some(1.0), ..Default::default() };
     check_implicit_support(model, IntegratorKind::ImplicitEuler, &tol)?;
-    if !model.constraints.is_empty() {
-        return Err(GelatinaError::InvalidArgument(
-            "the static solve does not handle joints, attachments, plane, line or distance constraints yet: run a damped \
-             implicit-euler simulation to rest instead"
-                .into(),
-        ));
-    }
+
     implicit::solve_static(model, settings)
 }
 

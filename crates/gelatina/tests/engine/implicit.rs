@@ -399,3 +399,46 @@ fn a_box_dropped_on_an_obstacle_mesh_stays_on_its_side_and_slides_down_the_incli
     // tan 20° = 0.36 > μ = 0.1: it slides down (−x along the ramp), not stuck where it landed.
     assert!(centre.x < -0.1, "centre {centre:?}");
 }
+
+#[test]
+fn static_solve_holds_joints_and_matches_the_damped_dynamic_limit() {
+    // Two soft boxes joined face to face at the four corners of the face they share, the first
+    // clamped at its far face: a cantilever in two pieces.
+    let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+    let first = common::small_box();
+    let mut second = common::small_box();
+    second.translate(Vec3::new(1.0, 0.0, 0.0));
+    let material = gelatina::Material::from_young("neo-hookean", 1e6, 0.3, 1000.0).unwrap().with_viscosity(1e4, 0.0).unwrap();
+    let a = b.add_body("a", first.clone(), material).unwrap();
+    let c = b.add_body("b", second.clone(), material).unwrap();
+    let clamped: Vec<usize> = (0..first.vertex_x.len()).filter(|&i| first.vertex_x[i].x < -0.499).collect();
+    b.pin(a, &clamped).unwrap();
+    let mut joints = Vec::new();
+    for i in (0..first.vertex_x.len()).filter(|&i| first.vertex_x[i].x > 0.499) {
+        let j = (0..second.vertex_x.len()).find(|&j| (second.vertex_x[j] - first.vertex_x[i]).norm() < 1e-9).unwrap();
+        let (va, vc) = (b.global_vertex(a, i).unwrap(), b.global_vertex(c, j).unwrap());
+        b.add_joint(&format!("j{i}"), va, vc, 0.0).unwrap();
+        joints.push((va.0, vc.0));
+    }
+    b.disable_collision(a, a).unwrap();
+    b.disable_collision(c, c).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    let statics = gelatina::solve_static(&model, Default::default()).unwrap();
+    let extent = gelatina::model::extent(&model.mesh.vertex_rest_x);
+    for &(p, q) in &joints {
+        assert!((statics.x[p] - statics.x[q]).norm() <= gelatina::simulator::CONSTRAINT_TOLERANCE_RELATIVE * extent);
+    }
+    let mut sim = Simulator::new(
+        model.clone(),
+        IntegratorKind::ImplicitEuler,
+        Tolerances { fixed_step: Some(0.05), rtol: 1e-9, atol: 1e-12, ..Default::default() },
+    )
+    .unwrap();
+    sim.set_stop_time(30.0);
+    sim.advance_to(30.0).unwrap();
+    let tip = |x: &[Vec3]| x.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    let rest = tip(&model.mesh.vertex_rest_x);
+    let (s, d) = (rest - tip(&statics.x), rest - tip(sim.frame_positions()));
+    println!("static sag {s:e} m, dynamic {d:e} m, {} load steps", statics.load_steps);
+    assert!(s > 1e-3 && (s - d).abs() < 1e-6 * s, "static {s:e} vs dynamic {d:e}");
+}

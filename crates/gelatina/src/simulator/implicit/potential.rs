@@ -24,7 +24,7 @@ use crate::dynamics::Powers;
 use crate::force::{corner_blocks, viscous_derivative, ForceTet};
 use rayon::prelude::*;
 
-use crate::integrator::{Blocks, IncrementalPotential, NewtonMatrix, SharedBlocks, StageFailure};
+use crate::integrator::{minimize, Blocks, IncrementalPotential, NewtonMatrix, NewtonStats, NewtonWorkspace, SharedBlocks, StageFailure};
 use crate::material::{cofactor, Hyperelastic, Mat9, Material};
 use crate::model::Model;
 use crate::{Mat3, Vec3};
@@ -297,9 +297,10 @@ impl PotentialWorkspace {
         }
     }
 
-    /// Penalties for a stage of time scale τ: ρ_r = `AL_PENALTY` m_r/τ², m_r the largest lumped
-    /// mass among the row's free vertices (at least the stage's previous ρ_r where it grew).
-    pub fn set_penalties(&mut self, model: &Model, tau: f64) {
+    /// Penalties ρ_r = `AL_PENALTY` m_r s, m_r the largest lumped mass among the row's free
+    /// vertices and `per_mass` s [1/s²] the stage's inertia per unit mass (1/τ²; for a static
+    /// solve, the fastest wave's (c/L)²).
+    pub fn set_penalties(&mut self, model: &Model, per_mass: f64) {
         let set = &model.constraints;
         set.evaluate_rows(&model.mesh.vertex_rest_x, &model.mesh.vertex_rest_x, &mut self.rows);
         for &r in set.hard_rows() {
@@ -309,7 +310,7 @@ impl PotentialWorkspace {
                 .filter(|(i, _)| !model.holds.vertex_eliminated[*i])
                 .map(|(i, _)| model.mass.matrix.lumped[*i])
                 .fold(0.0, f64::max);
-            self.penalties[r] = AL_PENALTY * m / (tau * tau);
+            self.penalties[r] = AL_PENALTY * m * per_mass;
         }
     }
 
@@ -346,6 +347,53 @@ pub(crate) fn coupled_vertices(model: &Model) -> Vec<Vec<u32>> {
         }
     }
     neighbours
+}
+
+/// The augmented Lagrangian updates its multipliers at most this many times in a stage.
+const AL_MAX_UPDATES: u32 = 30;
+
+/// How a minimization holds the hard constraints: their tolerance [m], the penalties' scale
+/// (see [`PotentialWorkspace::set_penalties`]) and |h| at the last update, per row.
+pub(crate) struct Held<'a> {
+    pub tolerance: f64,
+    pub penalty_per_mass: f64,
+    pub violation: &'a mut [f64],
+}
+
+/// [`minimize`] with the hard constraints held by the augmented Lagrangian's outer loop:
+/// minimize, then move the multipliers, until every |h| is within the tolerance (one pass when
+/// there are none). Returns Newton's iterations.
+#[allow(clippy::too_many_arguments)] // minimize's inputs and the constraints' hold
+pub(crate) fn minimize_held(
+    potential: &mut StagePotential<'_>,
+    matrix: &mut NewtonMatrix,
+    newton: &mut NewtonWorkspace,
+    x: &mut [Vec3],
+    scale: &[f64],
+    max_iterations: u32,
+    stats: &mut NewtonStats,
+    held: Held<'_>,
+) -> Result<u32, StageFailure> {
+    let model = potential.model;
+    let constrained = !model.constraints.hard_rows().is_empty();
+    if constrained {
+        // The multipliers carry over from the last stage (a warm start); the penalties restart.
+        potential.ws.set_penalties(model, held.penalty_per_mass);
+        held.violation.iter_mut().for_each(|v| *v = f64::INFINITY);
+    }
+    let mut iterations = 0;
+    for _ in 0..=AL_MAX_UPDATES {
+        iterations += minimize(potential, matrix, newton, x, scale, max_iterations, stats)?;
+        if !constrained {
+            return Ok(iterations);
+        }
+        potential.value(x)?;
+        if potential.ws.hard_violation(model) <= held.tolerance {
+            return Ok(iterations);
+        }
+        potential.ws.update_multipliers(model, held.violation);
+    }
+    Err(StageFailure::NotConverged { iterations })
 }
 
 /// One stage's potential over a model.

@@ -3,9 +3,9 @@
 //! no inertia. When Newton fails under the full load, the load is applied in steps: from the
 //! last equilibrium found, a fraction more, halved on failure and doubled on success.
 
-use super::potential::{coupled_vertices, PotentialWorkspace, Stage, StagePotential, Statics};
+use super::potential::{coupled_vertices, minimize_held, Held, PotentialWorkspace, Stage, StagePotential, Statics};
 use crate::error::{GelatinaError, Result};
-use crate::integrator::{minimize, ImplicitSettings, IncrementalPotential, NewtonMatrix, NewtonStats, NewtonWorkspace, StageFailure};
+use crate::integrator::{ImplicitSettings, IncrementalPotential, NewtonMatrix, NewtonStats, NewtonWorkspace, StageFailure};
 use crate::model::Model;
 use crate::Vec3;
 
@@ -61,12 +61,16 @@ pub fn solve_static(model: &Model, settings: ImplicitSettings) -> Result<StaticS
     let mut stats = NewtonStats::default();
     let (mut done, mut increment, mut load_steps) = (0.0f64, 1.0f64, 0u32);
     let mut trial = x.clone();
+    let constraint_tolerance = super::stepper::CONSTRAINT_TOLERANCE_RELATIVE * extent;
+    let mut violation = vec![0.0; model.constraints.row_count()];
     while done < 1.0 {
         let target = (done + increment).min(1.0);
         stage.statics = Some(Statics { load_scale: target, regularization });
         trial.copy_from_slice(&x);
         let mut potential = StagePotential { model, stage: &stage, ws: &mut ws };
-        match minimize(&mut potential, &mut matrix, &mut newton, &mut trial, &scale, settings.newton.max_iterations, &mut stats) {
+        let held = Held { tolerance: constraint_tolerance, penalty_per_mass: (wave / extent).powi(2), violation: &mut violation };
+        match minimize_held(&mut potential, &mut matrix, &mut newton, &mut trial, &scale, settings.newton.max_iterations, &mut stats, held)
+        {
             Ok(_) => {
                 x.copy_from_slice(&trial);
                 done = target;

@@ -18,13 +18,13 @@
 //! their paths with `x̂_p = x_p − τ² a_p`, so the inertia term couples them to the free ones
 //! exactly as the explicit elimination does.
 
-use super::potential::{coupled_vertices, PotentialWorkspace, Stage, StagePotential};
+use super::potential::{coupled_vertices, minimize_held, Held, PotentialWorkspace, Stage, StagePotential};
 use crate::dynamics::Powers;
 use crate::error::Result;
 use crate::force::elastic_energy;
 use crate::integrator::{
-    minimize, ImplicitSettings, IncrementalPotential, IntegratorKind, NewtonMatrix, NewtonStats, NewtonWorkspace, StageFailure,
-    StepOutcome, Tolerances,
+    ImplicitSettings, IncrementalPotential, IntegratorKind, NewtonMatrix, NewtonStats, NewtonWorkspace, StageFailure, StepOutcome,
+    Tolerances,
 };
 use crate::model::Model;
 use crate::simulator::system::{
@@ -42,8 +42,6 @@ const NEWTON_ROUNDING_RELATIVE: f64 = 1e-13;
 
 /// A guess that would cross a collider is moved back to this fraction of the way.
 const GUESS_DOMAIN_FRACTION: f64 = 0.9;
-/// The augmented Lagrangian updates its multipliers at most this many times in a stage.
-const AL_MAX_UPDATES: u32 = 30;
 /// Hard constraints hold within this fraction of the model's size at a stage's end (the
 /// explicit methods' drift is of the same order, held by Baumgarte).
 pub const CONSTRAINT_TOLERANCE_RELATIVE: f64 = 1e-9;
@@ -238,38 +236,17 @@ impl ImplicitStepper {
             model.for_each_prescribed(self.stage.t, self.stage.t_ref, |i, k| out.x[i] = k.x);
         }
         let max_iterations = self.settings.newton.max_iterations;
-        let constrained = !model.constraints.hard_rows().is_empty();
-        if constrained {
-            potential.ws.set_penalties(model, tau);
-            self.violation.iter_mut().for_each(|v| *v = f64::INFINITY);
-        }
-        // The augmented Lagrangian's outer loop: minimize, then move the multipliers, until the
-        // hard constraints hold to their tolerance (one pass without constraints).
-        let mut outer = 0;
-        loop {
-            let iterations = minimize(
-                &mut potential,
-                &mut self.matrix,
-                &mut self.newton,
-                &mut out.x,
-                &self.newton_scale,
-                max_iterations,
-                &mut self.stats,
-            )?;
-            self.last_iterations += iterations;
-            if !constrained {
-                break;
-            }
-            potential.value(&out.x)?;
-            if potential.ws.hard_violation(model) <= self.constraint_tolerance {
-                break;
-            }
-            outer += 1;
-            if outer >= AL_MAX_UPDATES {
-                return Err(StageFailure::NotConverged { iterations: self.last_iterations });
-            }
-            potential.ws.update_multipliers(model, &mut self.violation);
-        }
+        let held = Held { tolerance: self.constraint_tolerance, penalty_per_mass: 1.0 / (tau * tau), violation: &mut self.violation };
+        self.last_iterations += minimize_held(
+            &mut potential,
+            &mut self.matrix,
+            &mut self.newton,
+            &mut out.x,
+            &self.newton_scale,
+            max_iterations,
+            &mut self.stats,
+            held,
+        )?;
         out.powers = potential.powers(&out.x)?;
         let st = &self.stage;
         let tau2 = st.tau * st.tau;
