@@ -47,6 +47,10 @@ use crate::model::Model;
 use crate::state::State;
 use crate::Vec3;
 
+/// An implicit method keeps its step unless the controller would grow it by at least this
+/// factor (measured on the benchmark torus: at rtol 3e-2, 34 factorizations instead of 59 and
+/// 17 % less time, docs/benchmarks.md).
+const IMPLICIT_STEP_HOLD: f64 = 1.5;
 /// A step within this fraction of the remaining time to the stop time is stretched to reach it.
 const STOP_SNAP_RELATIVE: f64 = 1e-9;
 
@@ -351,7 +355,11 @@ impl Simulator {
                     self.stats.min_step = self.stats.min_step.min(h);
                     self.stats.max_step = self.stats.max_step.max(h);
                     if !fixed {
-                        self.h = self.controller.after_accept(h, error_norm, after_rejection);
+                        let proposed = self.controller.after_accept(h, error_norm, after_rejection);
+                        // An implicit step of the same size keeps Newton's matrix valid (M/τ²
+                        // unchanged): a small growth is not worth a new factorization.
+                        let hold = self.kind.is_implicit() && proposed > h && proposed < IMPLICIT_STEP_HOLD * h;
+                        self.h = if hold { h } else { proposed };
                     }
                     return Ok(());
                 }
