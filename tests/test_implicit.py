@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -170,3 +171,20 @@ def test_implicit_run_from_the_command_line_reports_newton(tmp_path: Path) -> No
     assert "Newton iterations" in run.stderr and "numerical damping took" in run.stderr
     rec = gel.load(out)
     assert rec.stats["steps"] == 30 and rec.energy.numerical_dissipated[-1] > 0
+
+
+def test_the_viewer_serves_a_static_recording(tmp_path: Path) -> None:
+    from conftest import free_port
+    from gelatina.viewer.server import serve
+
+    scene = gel.Scene.from_toml(EXAMPLES / "stiff.toml")
+    scene.solve_static(output=tmp_path / "static.h5")
+    server, player, stop = serve(gel.load(tmp_path / "static.h5"), port=free_port())
+    try:
+        player.playing = True
+        time.sleep(0.3)
+        assert player.frame_count == 1 and player.frame == 0
+    finally:
+        stop.set()
+        time.sleep(0.1)
+        server.stop()
