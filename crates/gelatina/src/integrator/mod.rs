@@ -14,9 +14,7 @@ mod tableau;
 pub use dense_output::{hermite_cubic, hermite_quintic};
 pub use embedded_rk::{initial_step, initial_step_of_order, EmbeddedRk, OdeSystem, StepOutcome};
 pub use newton::{minimize, IncrementalPotential, NewtonSettings, NewtonStats, NewtonWorkspace, NEWTON_MAX_ITERATIONS, NEWTON_TOLERANCE};
-pub use newton_matrix::{
-    Blocks, LinearSolverKind, NewtonMatrix, SharedBlocks, CHOLESKY_MAX_FREE_VERTICES as NEWTON_CHOLESKY_MAX_FREE_VERTICES,
-};
+pub use newton_matrix::{Blocks, LinearSolverKind, NewtonMatrix, SharedBlocks};
 pub use stage_failure::StageFailure;
 pub use step_controller::{StepControl, StepController};
 pub use tableau::{ButcherTableau, DOPRI5, RKF45};

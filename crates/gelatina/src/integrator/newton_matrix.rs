@@ -103,8 +103,6 @@ struct Cholesky {
     factor_stack: MemBuffer,
     solve_stack: MemBuffer,
     factorized: bool,
-    /// Parallelism of the numeric factorization.
-    par: Par,
 }
 
 /// The scratch of the PCG path.
@@ -195,8 +193,7 @@ impl NewtonMatrix {
             .map_err(|e| GelatinaError::Factorization(format!("Newton's matrix: {e:?}")))?;
         // Sequential: on the reference machine's two threads faer's parallel factorization of the
         // bunny's matrix (14k unknowns) ran slower than one thread (docs/benchmarks.md).
-        let par = Par::Seq;
-        let factor_stack = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()));
+        let factor_stack = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
         let solve_stack = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
         Ok(Cholesky {
             l_values: vec![0.0; symbolic.len_val()],
@@ -208,7 +205,6 @@ impl NewtonMatrix {
             factor_stack,
             solve_stack,
             factorized: false,
-            par,
         })
     }
 
@@ -288,7 +284,7 @@ impl NewtonMatrix {
                         SparseColMatRef::new(pattern, &c.lower_values),
                         Side::Lower,
                         LltRegularization::default(),
-                        c.par,
+                        Par::Seq,
                         MemStack::new(&mut c.factor_stack),
                         Default::default(),
                     )

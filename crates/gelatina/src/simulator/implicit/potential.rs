@@ -179,8 +179,6 @@ pub(crate) struct PotentialWorkspace {
     pub barrier_distance: f64,
     /// Barrier stiffness κ of each colliding vertex (the collision model's order) [J/m²].
     barrier_stiffness: Vec<f64>,
-    /// Whether any tet's material has a volume barrier.
-    has_barrier_materials: bool,
     /// Σ |terms| of Φ at the last evaluation [J].
     magnitude: f64,
     /// Power of the friction forces at the last evaluation [W] (≤ 0).
@@ -241,7 +239,6 @@ impl PotentialWorkspace {
             inertia: vec![Vec3::zeros(); n],
             barrier_distance,
             barrier_stiffness,
-            has_barrier_materials: model.elastic.materials.iter().any(|m| !m.elastic.allows_inversion()),
             magnitude: 0.0,
             friction_power: 0.0,
             material_scale: model.elastic.materials.iter().map(|m| m.elastic.moduli().bulk + m.elastic.moduli().shear).collect(),
@@ -802,7 +799,7 @@ fn tet_terms(
     let c = edges(x, t) * rest.inverse_edges;
     let cof = cofactor(&c);
     let det = c.column(0).dot(&cof.column(0));
-    if ws.has_barrier_materials && !material.elastic.allows_inversion() && (det.is_nan() || det <= 0.0) {
+    if !material.elastic.allows_inversion() && (det.is_nan() || det <= 0.0) {
         return Err(StageFailure::Inverted { tet: t.tet as usize });
     }
     let mut sums = TetSums {

@@ -89,6 +89,8 @@ pub(crate) struct ImplicitStepper {
     violation: Vec<f64>,
     /// Hard constraints' tolerance [m].
     constraint_tolerance: f64,
+    /// The model's size [m] (the rest bounding box's diagonal).
+    extent: f64,
     mass_product: Vec<Vec3>,
     scratch: Vec<Vec3>,
     /// Solution at the end of the last attempted step, and its derivative (v, a, audit rates).
@@ -108,6 +110,7 @@ impl ImplicitStepper {
         let matrix = NewtonMatrix::new(&coupled_vertices(model), &model.holds.vertex_eliminated, settings.linear_solver)?;
         let potential = PotentialWorkspace::new(model, &matrix);
         let unknowns = matrix.dim();
+        let extent = crate::model::extent(&model.mesh.vertex_rest_x);
         let mut stage = Stage::new(n);
         stage.friction.reserve(model.collision.vertices.len() * model.collision.planes.len());
         Ok(ImplicitStepper {
@@ -124,7 +127,8 @@ impl ImplicitStepper {
             estimate: vec![0.0; unknowns],
             newton_scale: vec![0.0; unknowns],
             violation: vec![0.0; model.constraints.row_count()],
-            constraint_tolerance: CONSTRAINT_TOLERANCE_RELATIVE * crate::model::extent(&model.mesh.vertex_rest_x),
+            constraint_tolerance: CONSTRAINT_TOLERANCE_RELATIVE * extent,
+            extent,
             mass_product: vec![Vec3::zeros(); n],
             scratch: vec![Vec3::zeros(); n],
             y_new: vec![0.0; layout.dim()],
@@ -206,7 +210,7 @@ impl ImplicitStepper {
     /// a velocity change d/τ.
     fn solve_stage(&mut self, model: &Model, tol: &Tolerances, which: Which) -> std::result::Result<(), StageFailure> {
         let (fraction, tau) = (self.settings.newton.tolerance, self.stage.tau);
-        let floor = NEWTON_ROUNDING_RELATIVE * self.potential.barrier_distance / super::potential::BARRIER_DISTANCE_RELATIVE;
+        let floor = NEWTON_ROUNDING_RELATIVE * self.extent;
         for (k, &i) in self.matrix.free_vertices.iter().enumerate() {
             let speed = self.stage.v_start[i].norm();
             let scale = (fraction * tau * (tol.atol + tol.rtol * speed)).max(floor);
