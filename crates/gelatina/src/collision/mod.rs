@@ -32,5 +32,6 @@ pub use geometry::ccd::{ccd, ccd_counted, CcdOptions, PairKind, MAX_ITERATIONS, 
 pub use geometry::distance::{point_segment_sq, point_triangle, point_triangle_sq, segment_segment, segment_segment_sq};
 pub use geometry::intersection::{intersecting_triangles, triangles_intersect};
 pub use geometry::obstacle::Obstacle;
+pub use geometry::pair_distance::{distance_type, edge_mollifier, project_psd12, DistanceType, Mat12, PairBarrier, Vec12, EDGE_PARALLEL};
 pub use geometry::plane::PlaneCollider;
 pub use geometry::surfaces::{Candidate, CollisionSurface, CollisionSurfaces, SurfaceWorkspace};

@@ -131,6 +131,15 @@ pub struct NewtonMatrix {
     solver: Solver,
     /// Iterations of the last PCG solve (0 on the Cholesky path).
     pub last_iterations: usize,
+    /// The free vertices coupled to each free vertex (sorted, itself included): the pattern.
+    rows: Vec<Vec<u32>>,
+    /// Counts the pattern's changes ([`NewtonMatrix::extend`]): offsets found by
+    /// [`NewtonMatrix::block_offset`] hold while it stays the same.
+    pub generation: u64,
+    /// Times the pattern grew, and the seconds its re-analysis took.
+    pub extensions: u64,
+    /// See `extensions`.
+    pub extension_seconds: f64,
 }
 
 impl NewtonMatrix {
@@ -144,21 +153,17 @@ impl NewtonMatrix {
             free_index[i] = k as u32;
         }
         let nf = free_vertices.len();
-        let mut col_ptr = Vec::with_capacity(3 * nf + 1);
-        let mut row_idx = Vec::new();
-        col_ptr.push(0);
-        for &i in &free_vertices {
-            let mut rows: Vec<u32> = neighbours[i].iter().map(|&j| free_index[j as usize]).filter(|&k| k != u32::MAX).collect();
-            rows.push(free_index[i]);
-            rows.sort_unstable();
-            rows.dedup();
-            for _ in 0..3 {
-                for &r in &rows {
-                    row_idx.extend((0..3).map(|d| 3 * r as usize + d));
-                }
-                col_ptr.push(row_idx.len());
-            }
-        }
+        let rows: Vec<Vec<u32>> = free_vertices
+            .iter()
+            .map(|&i| {
+                let mut rows: Vec<u32> = neighbours[i].iter().map(|&j| free_index[j as usize]).filter(|&k| k != u32::MAX).collect();
+                rows.push(free_index[i]);
+                rows.sort_unstable();
+                rows.dedup();
+                rows
+            })
+            .collect();
+        let (col_ptr, row_idx) = Self::compress(&rows);
         let values = vec![0.0; row_idx.len()];
         let use_cholesky = match kind {
             LinearSolverKind::Cholesky => true,
@@ -166,7 +171,70 @@ impl NewtonMatrix {
             LinearSolverKind::Auto => nf <= CHOLESKY_MAX_FREE_VERTICES,
         };
         let solver = if use_cholesky { Solver::Cholesky(Box::new(Self::analyse(&col_ptr, &row_idx)?)) } else { Self::pcg(nf) };
-        Ok(NewtonMatrix { free_index, free_vertices, col_ptr, row_idx, values, solver, last_iterations: 0 })
+        Ok(NewtonMatrix {
+            free_index,
+            free_vertices,
+            col_ptr,
+            row_idx,
+            values,
+            solver,
+            last_iterations: 0,
+            rows,
+            generation: 0,
+            extensions: 0,
+            extension_seconds: 0.0,
+        })
+    }
+
+    /// The compressed columns of the block pattern `rows` (three columns per vertex).
+    fn compress(rows: &[Vec<u32>]) -> (Vec<usize>, Vec<usize>) {
+        let mut col_ptr = Vec::with_capacity(3 * rows.len() + 1);
+        let mut row_idx = Vec::with_capacity(9 * rows.iter().map(Vec::len).sum::<usize>());
+        col_ptr.push(0);
+        for r in rows {
+            for _ in 0..3 {
+                for &k in r {
+                    row_idx.extend((0..3).map(|d| 3 * k as usize + d));
+                }
+                col_ptr.push(row_idx.len());
+            }
+        }
+        (col_ptr, row_idx)
+    }
+
+    /// Grows the pattern to hold the blocks coupling each pair of model vertices in
+    /// `couplings` (eliminated ones ignored), keeping every block it had; returns whether it
+    /// changed. A change clears the entries, re-analyses the Cholesky factor's structure and
+    /// moves `generation` on (earlier offsets are void). Contacts between surfaces call this
+    /// with the vertices they couple: the pattern grows with the contacts a run meets.
+    pub fn extend(&mut self, couplings: impl Iterator<Item = (usize, usize)>) -> Result<bool> {
+        let mut grew = false;
+        for (a, b) in couplings {
+            let (fa, fb) = (self.free_index[a], self.free_index[b]);
+            if fa == u32::MAX || fb == u32::MAX || fa == fb {
+                continue;
+            }
+            for (r, c) in [(fa, fb), (fb, fa)] {
+                let row = &mut self.rows[c as usize];
+                if let Err(at) = row.binary_search(&r) {
+                    row.insert(at, r);
+                    grew = true;
+                }
+            }
+        }
+        if !grew {
+            return Ok(false);
+        }
+        let start = std::time::Instant::now();
+        (self.col_ptr, self.row_idx) = Self::compress(&self.rows);
+        self.values = vec![0.0; self.row_idx.len()];
+        if let Solver::Cholesky(_) = self.solver {
+            self.solver = Solver::Cholesky(Box::new(Self::analyse(&self.col_ptr, &self.row_idx)?));
+        }
+        self.generation += 1;
+        self.extensions += 1;
+        self.extension_seconds += start.elapsed().as_secs_f64();
+        Ok(true)
     }
 
     fn pcg(nf: usize) -> Solver {

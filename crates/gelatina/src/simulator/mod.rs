@@ -662,26 +662,13 @@ pub fn solve_static(model: &Model, settings: ImplicitSettings) -> Result<StaticS
     implicit::solve_static(model, settings)
 }
 
-/// Implicit steps handle everything but what needs the barrier-contact solve still to come:
-/// refuse the rest with what to do instead.
-fn check_implicit_support(model: &Model, kind: IntegratorKind, tol: &Tolerances) -> Result<()> {
+/// Implicit steps handle every feature; fixed-step methods need their step.
+fn check_implicit_support(_model: &Model, kind: IntegratorKind, tol: &Tolerances) -> Result<()> {
     let name = kind.name();
-    let refuse = |what: &str, instead: &str| {
-        Err(GelatinaError::InvalidArgument(format!("integrator '{name}' does not handle {what} yet: {instead}")))
-    };
     if !kind.is_adaptive() && tol.fixed_step.is_none() {
         return Err(GelatinaError::InvalidArgument(format!(
             "integrator '{name}' takes fixed steps: give fixed_step (dt, for instance 1/fps), or use 'tr-bdf2' for steps chosen by rtol/atol"
         )));
-    }
-    // Pairs with an obstacle's (fixed) surface are the obstacle barrier's (vertex–face); pairs
-    // of bodies' surfaces wait for the barrier-contact solve.
-    let surfaces = &model.collision.surfaces;
-    if surfaces.pairs.iter().any(|&(_, t)| !surfaces.surfaces[t].fixed) {
-        return refuse(
-            "contact between bodies or within one (self-collision)",
-            "disable those pairs (planes and obstacles still work), or use 'rkf45' or 'dopri5'",
-        );
     }
     Ok(())
 }

@@ -13,18 +13,18 @@ use gelatina::{IntegratorKind, Material, Model, ModelBuilder, Simulator, Toleran
 
 const G: f64 = 9.81;
 
-fn block(size: [f64; 3], cells: [usize; 3], centre: Vec3) -> gelatina::TetMesh {
+pub fn block(size: [f64; 3], cells: [usize; 3], centre: Vec3) -> gelatina::TetMesh {
     let mut m = box_grid(&BoxParams { size, cells, tets_per_cube: TetsPerCube::Five }).unwrap();
     m.vertex_x.iter_mut().for_each(|p| *p += centre);
     m
 }
 
-fn material(viscosity: f64) -> Material {
+pub fn material(viscosity: f64) -> Material {
     Material::liesenfeld_stolfi_from_young(1e6, 0.3, 1000.0).unwrap().with_viscosity(viscosity, 0.0).unwrap()
 }
 
 /// Intersecting surface triangle pairs between or within the model's colliding surfaces.
-fn intersections(model: &Model, x: &[Vec3]) -> usize {
+pub fn intersections(model: &Model, x: &[Vec3]) -> usize {
     let surfaces = &model.collision.surfaces;
     let (mut faces, mut group) = (Vec::new(), Vec::new());
     for (s, surface) in surfaces.surfaces.iter().enumerate() {
@@ -34,7 +34,7 @@ fn intersections(model: &Model, x: &[Vec3]) -> usize {
     intersecting_triangles(x, &faces, &group, |_, _| true).len()
 }
 
-fn momentum(model: &Model, v: &[Vec3]) -> Vec3 {
+pub fn momentum(model: &Model, v: &[Vec3]) -> Vec3 {
     // P = Σ_ij M_ij v_j (the rows of the consistent mass sum to the lumped masses).
     let m = &model.mass.matrix;
     (0..v.len()).map(|i| (m.row_start[i]..m.row_start[i + 1]).map(|e| v[m.col[e]] * m.val[e]).sum::<Vec3>()).sum()

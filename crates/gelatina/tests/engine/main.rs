@@ -3,6 +3,7 @@
 
 mod common;
 
+mod barrier_contact;
 mod body_contact;
 mod builder_validation;
 

@@ -7,5 +7,6 @@ pub mod ccd;
 pub mod distance;
 pub mod intersection;
 pub mod obstacle;
+pub mod pair_distance;
 pub mod plane;
 pub mod surfaces;

@@ -18,6 +18,7 @@
 //! compliant ones as their spring energy `½ h²/α`. Its stationarity is
 //! `M (x − x̂)/τ² = f(x, v(x))`. Eliminated vertices stay where the stage put them.
 
+use super::surface_contact::{add_pair_blocks, PairFriction, SurfaceContact};
 use crate::collision::{ccd, point_triangle, Aabb, CcdOptions, Obstacle, PairKind};
 use crate::constraint::Row;
 use crate::dynamics::Powers;
@@ -122,6 +123,8 @@ pub(crate) struct Stage {
     pub lagged_power: (f64, f64),
     /// Contacts with friction, from the stage's start (capacity for every vertex and plane).
     pub friction: Vec<FrictionContact>,
+    /// Pairs of surfaces touching at the stage's start, with friction.
+    pub pair_friction: Vec<PairFriction>,
     /// A static solve: no inertia and no rates (viscosity, drag, dampers), loads scaled by
     /// `load_scale`, and `regularization · M` [1/s²] added to Newton's matrix only (it keeps
     /// the matrix definite along free rigid motions; the minimizer is Φ's).
@@ -152,6 +155,7 @@ impl Stage {
             lagged: z(),
             lagged_power: (0.0, 0.0),
             friction: Vec::new(),
+            pair_friction: Vec::new(),
             statics: None,
         }
     }
@@ -179,6 +183,11 @@ pub(crate) struct PotentialWorkspace {
     pub barrier_distance: f64,
     /// Barrier stiffness κ of each colliding vertex (the collision model's order) [J/m²].
     barrier_stiffness: Vec<f64>,
+    /// The surfaces' barrier (between bodies, within one, against obstacles' features); None
+    /// when no surfaces collide.
+    pub surface: Option<SurfaceContact>,
+    /// The matrix pattern's generation the offsets were found for.
+    generation: u64,
     /// Σ |terms| of Φ at the last evaluation [J].
     magnitude: f64,
     /// Power of the friction forces at the last evaluation [W] (≤ 0).
@@ -196,7 +205,8 @@ pub(crate) struct PotentialWorkspace {
 }
 
 impl PotentialWorkspace {
-    pub fn new(model: &Model, matrix: &NewtonMatrix) -> PotentialWorkspace {
+    /// Where each tet's and each mass entry's blocks lie in `matrix`'s pattern.
+    fn offsets(model: &Model, matrix: &NewtonMatrix) -> (Vec<[u32; 16]>, Vec<u32>) {
         let free = |i: u32| matrix.free_index[i as usize];
         let tet_offsets = model
             .elastic
@@ -227,12 +237,29 @@ impl PotentialWorkspace {
                 }
             }
         }
+        (tet_offsets, mass_offsets)
+    }
+
+    /// Finds the offsets again after `matrix`'s pattern grew.
+    pub fn follow(&mut self, model: &Model, matrix: &NewtonMatrix) {
+        if matrix.generation != self.generation {
+            (self.tet_offsets, self.mass_offsets) = Self::offsets(model, matrix);
+            self.generation = matrix.generation;
+        }
+    }
+
+    pub fn new(model: &Model, matrix: &NewtonMatrix) -> PotentialWorkspace {
+        let (tet_offsets, mass_offsets) = Self::offsets(model, matrix);
         let n = model.vertex_count();
         let barrier_distance = BARRIER_DISTANCE_RELATIVE * crate::model::extent(&model.mesh.vertex_rest_x);
         let g = model.gravity.acceleration.norm().max(BARRIER_REFERENCE_ACCELERATION);
-        let barrier_stiffness =
-            model.collision.vertices.iter().map(|&(i, _)| BARRIER_STIFFNESS * m.lumped[i] * g / barrier_distance).collect();
+        let m = &model.mass.matrix;
+        let stiffness = |i: usize| BARRIER_STIFFNESS * m.lumped[i] * g / barrier_distance;
+        let barrier_stiffness = model.collision.vertices.iter().map(|&(i, _)| stiffness(i)).collect();
+        let surface = SurfaceContact::new(&model.collision, &model.mesh.vertex_rest_x, barrier_distance, (0..n).map(stiffness).collect());
         PotentialWorkspace {
+            surface,
+            generation: matrix.generation,
             tet_offsets,
             mass_offsets,
             force: vec![Vec3::zeros(); n],
@@ -249,8 +276,19 @@ impl PotentialWorkspace {
     }
 
     /// The friction contacts of a stage starting at positions `x`: vertices within the barrier's
-    /// band of a plane with friction, μ from the plane's and the body's coefficients.
-    pub fn friction_contacts(&self, model: &Model, x: &[Vec3], out: &mut Vec<FrictionContact>) {
+    /// band of a plane or obstacle with friction, μ from the collider's and the body's
+    /// coefficients; and pairs of surfaces within it (`pairs`).
+    pub fn friction_contacts(
+        &mut self,
+        model: &Model,
+        x: &[Vec3],
+        out: &mut Vec<FrictionContact>,
+        pairs: &mut Vec<PairFriction>,
+    ) -> Result<(), StageFailure> {
+        match self.surface.as_mut() {
+            Some(surface) => surface.friction(&model.collision, x, pairs)?,
+            None => pairs.clear(),
+        }
         out.clear();
         for (&(i, body), &kappa) in model.collision.vertices.iter().zip(&self.barrier_stiffness) {
             for plane in &model.collision.planes {
@@ -273,6 +311,7 @@ impl PotentialWorkspace {
                 }
             }
         }
+        Ok(())
     }
 
     /// The largest |h| of a hard constraint row at the last evaluation [m].
@@ -312,8 +351,12 @@ impl PotentialWorkspace {
     }
 
     /// The barrier's energy κ Σ b(d) at `x` [J] (the audit counts it as the contacts').
-    pub fn barrier_energy(&self, model: &Model, x: &[Vec3]) -> f64 {
-        let mut e = 0.0;
+    pub fn barrier_energy(&mut self, model: &Model, x: &[Vec3]) -> f64 {
+        let mut e = match self.surface.as_mut() {
+            // A state the stage accepted lies in the barrier's domain.
+            Some(surface) => surface.energy(&model.collision, x).unwrap_or(f64::INFINITY),
+            None => 0.0,
+        };
         for (&(i, _), &kappa) in model.collision.vertices.iter().zip(&self.barrier_stiffness) {
             for plane in &model.collision.planes {
                 e += kappa * barrier(plane.gap(x[i]).max(f64::MIN_POSITIVE), self.barrier_distance).0;
@@ -594,6 +637,14 @@ impl StagePotential<'_> {
                 }
             }
         }
+        // Barrier between surfaces (bodies, self, obstacles' features).
+        if let Some(surface) = ws.surface.as_mut() {
+            phi += if gradient {
+                surface.evaluate(&model.collision, x, &mut ws.force, matrix.as_deref_mut())?
+            } else {
+                surface.energy(&model.collision, x)?
+            };
+        }
         // Constraints: hard rows by the augmented Lagrangian, compliant ones as springs. The
         // Hessian keeps the Gauss–Newton part (ρ or 1/α times JᵀJ): positive semi-definite.
         let set = &model.constraints;
@@ -660,6 +711,39 @@ impl StagePotential<'_> {
                 }
             }
         }
+        // Friction between surfaces: the same potential on the closest points' relative
+        // tangential velocity u = Tᵀ Σ w_k v_k.
+        if dynamic {
+            let n = x.len();
+            for pf in &stage.pair_friction {
+                let v_of = |i: usize| if i < n { stage.velocity(i, x[i]) } else { Vec3::zeros() };
+                let rel: Vec3 = (0..4).map(|k| v_of(pf.vertices[k]) * pf.weights[k]).sum();
+                let [t0, t1] = pf.tangent;
+                let u = nalgebra::Vector2::new(t0.dot(&rel), t1.dot(&rel));
+                let y = u.norm();
+                let (f1, df1) = friction_mollifier(y, FRICTION_SLIP_SPEED);
+                phi += tau * pf.bound * friction_potential(y, FRICTION_SLIP_SPEED);
+                let ratio = if y > 0.0 { f1 / y } else { 2.0 / FRICTION_SLIP_SPEED };
+                // The force on the relative motion, in 3-D: −μλ f₁(y)/y T u.
+                let along = t0 * u.x + t1 * u.y;
+                let force = -along * (pf.bound * ratio);
+                friction_power += force.dot(&rel);
+                if gradient {
+                    for k in 0..4 {
+                        if pf.vertices[k] < n {
+                            ws.force[pf.vertices[k]] += force * pf.weights[k];
+                        }
+                    }
+                }
+                if let Some(m) = matrix.as_deref_mut() {
+                    let tangent = t0 * t0.transpose() + t1 * t1.transpose();
+                    let unit = if y > 0.0 { along / y } else { Vec3::zeros() };
+                    let slip = unit * unit.transpose();
+                    let block = (slip * df1 + (tangent - slip) * ratio) * (pf.bound / tau);
+                    add_pair_blocks(m, &pf.vertices, n, |a, b| block * (pf.weights[a] * pf.weights[b]));
+                }
+            }
+        }
         ws.friction_power = friction_power;
         if !phi.is_finite() {
             return Err(StageFailure::NonFinite);
@@ -667,6 +751,21 @@ impl StagePotential<'_> {
         // The other terms (inertia, elastic, dissipation, barrier) are non-negative.
         ws.magnitude = magnitude + (phi + linear).abs();
         Ok((phi, rayleigh_viscous, rayleigh_drag))
+    }
+
+    /// Grows Newton's pattern for the surface pairs (and the stage's friction pairs) at `x`,
+    /// and the workspace's offsets with it.
+    fn extend_pattern(&mut self, x: &[Vec3], matrix: &mut NewtonMatrix) -> Result<(), StageFailure> {
+        let Some(surface) = self.ws.surface.as_mut() else { return Ok(()) };
+        surface.extend_pattern(&self.model.collision, x, matrix)?;
+        let n = x.len();
+        let friction = self.stage.pair_friction.iter().flat_map(|pf| {
+            let v = pf.vertices;
+            (0..4).flat_map(move |a| (0..4).map(move |b| (v[a], v[b]))).filter(move |&(a, b)| a < n && b < n)
+        });
+        matrix.extend(friction).map_err(|_| StageFailure::LinearSolve)?;
+        self.ws.follow(self.model, matrix);
+        Ok(())
     }
 
     /// ∇Φ = M(x − x̂)/τ² − f over the free vertices (Newton's layout), from the last evaluation.
@@ -916,6 +1015,7 @@ impl IncrementalPotential for StagePotential<'_> {
     }
 
     fn gradient_hessian(&mut self, x: &[Vec3], gradient: &mut [f64], matrix: &mut NewtonMatrix) -> Result<f64, StageFailure> {
+        self.extend_pattern(x, matrix)?;
         let (phi, _, _) = self.evaluate(x, Want::Gradient, Some(matrix))?;
         self.gather_gradient(&matrix.free_vertices, gradient);
         Ok(phi)
@@ -957,6 +1057,9 @@ impl IncrementalPotential for StagePotential<'_> {
                     }
                 });
             }
+        }
+        if let Some(surface) = self.ws.surface.as_mut() {
+            bound = bound.min(surface.step_bound(collision, x, dx));
         }
         bound
     }

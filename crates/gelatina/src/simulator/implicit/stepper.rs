@@ -190,7 +190,7 @@ impl ImplicitStepper {
         });
         st.x_start.copy_from_slice(start.0);
         st.v_start.copy_from_slice(start.1);
-        self.potential.friction_contacts(model, start.0, &mut st.friction);
+        self.potential.friction_contacts(model, start.0, &mut st.friction, &mut st.pair_friction)?;
         // Lagged forces: quadratic drag and callbacks at the stage's start.
         st.lagged.iter_mut().for_each(|f| *f = Vec3::zeros());
         let loads = &model.loads;

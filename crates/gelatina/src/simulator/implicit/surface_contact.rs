@@ -1,0 +1,364 @@
+//! Barrier contact between surfaces in implicit stages (docs/physics.md §9.4; Li et al. 2020,
+//! "Incremental Potential Contact"): between bodies, within one (self-contact) and against
+//! obstacles' sharp features (their vertices against body faces, their convex edges against body
+//! edges — body vertices against obstacle faces are the obstacle barrier's, in `potential.rs`).
+//!
+//! Every vertex–face and edge–edge pair closer than d̂ adds `κ_k e_k(x) b(d_k(x))` to the stage's
+//! potential (`pair_distance.rs`: the distance's type, its derivatives by dual numbers, the
+//! mollifier of nearly parallel edges), its Hessian projected to be positive semi-definite per
+//! pair. Which pairs those are comes from the surfaces' hierarchies (`SurfaceWorkspace`) with a
+//! margin of d̂, searched over a region of positions and kept while the iterate stays in it:
+//!
+//! - each Newton step's line search first searches the boxes swept by the step and clamps the
+//!   step to the conservative time of impact of every pair found (the project's CCD, keeping at
+//!   least a tenth of each pair's current distance), so no accepted state intersects;
+//! - the pairs found then serve every evaluation on that segment; an evaluation elsewhere (the
+//!   stage's first) searches around its own positions.
+//!
+//! A pair couples four vertices, perhaps of two bodies: Newton's pattern grows to hold them.
+//! Friction between surfaces is IPC's lagged smooth Coulomb friction: at a stage's start each
+//! touching pair's normal force, closest points and tangent plane are frozen, and the stage's
+//! potential gets `τ μ λ f₀(|Tᵀ Σ w_k v_k|)`.
+
+use crate::collision::{
+    ccd, distance_type, edge_mollifier, point_triangle, project_psd12, segment_segment, BodyContact, Candidate, CcdOptions, CollisionModel,
+    Mat12, PairBarrier, PairKind, SurfaceWorkspace, Vec12, EDGE_PARALLEL,
+};
+use crate::integrator::{NewtonMatrix, StageFailure};
+use crate::{Mat3, Vec3};
+
+/// A Newton step may close a pair's gap to this fraction of its distance at the step's start
+/// (IPC's conservative-advancement scaling): far from contact the barrier stops the rest.
+const CCD_KEEP_FRACTION: f64 = 0.1;
+
+/// Counters of the surface-contact work, over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SurfaceContactStats {
+    /// Searches of the hierarchies (static and swept).
+    pub searches: u64,
+    /// Candidate pairs those searches returned, summed.
+    pub candidates: u64,
+    /// CCD queries of the line searches.
+    pub ccd_queries: u64,
+    /// Pair Hessians assembled into Newton's matrix.
+    pub hessians: u64,
+    /// Seconds in the searches and CCD.
+    pub search_seconds: f64,
+    /// Seconds in the pairs' energy, gradients and Hessians.
+    pub pair_seconds: f64,
+}
+
+/// A pair touching at a stage's start, with its lagged friction.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PairFriction {
+    /// Its four vertices (global: past the model's vertices, an obstacle's fixed points).
+    pub vertices: [usize; 4],
+    /// The closest points' relative motion is `Σ w_k x_k` (side one minus side two).
+    pub weights: [f64; 4],
+    /// An orthonormal basis of the tangent plane, as columns.
+    pub tangent: [Vec3; 2],
+    /// μ λ [N].
+    pub bound: f64,
+}
+
+/// The surfaces' barrier: hierarchies, the pairs near the current iterate, scratch.
+pub(crate) struct SurfaceContact {
+    /// Positions of every surface vertex (the model's, then the obstacles' fixed points) at the
+    /// search's start, and at its end (a swept search).
+    start: Vec<Vec3>,
+    end: Vec<Vec3>,
+    hierarchies: SurfaceWorkspace,
+    /// Each candidate, with its barrier stiffness κ_k [J/m²] and (edge–edge) mollifier ε_x [m⁴].
+    pairs: Vec<(Candidate, f64, Option<f64>)>,
+    /// The region where `pairs` holds every pair closer than d̂: per model vertex, a box.
+    cover: Vec<(Vec3, Vec3)>,
+    /// Whether `pairs` and `cover` belong together (false before the first search).
+    covered: bool,
+    /// d̂ [m].
+    pub d_hat: f64,
+    /// Barrier stiffness of each model vertex [J/m²] (a pair takes its vertices' largest).
+    vertex_stiffness: Vec<f64>,
+    /// Rest positions of every surface vertex (for the mollifier's ε_x).
+    rest: Vec<Vec3>,
+    /// Friction coefficient between each pair of owners (bodies, then obstacles), row-major.
+    friction: Vec<f64>,
+    owners: usize,
+    /// Scratch: the vertex pairs the active pairs couple.
+    couplings: Vec<(usize, usize)>,
+    /// Work counters.
+    pub stats: SurfaceContactStats,
+}
+
+impl SurfaceContact {
+    /// The barrier of `collision`'s surface pairs, None when it has none. `rest` are the model's
+    /// rest positions, `vertex_stiffness` each model vertex's κ.
+    pub fn new(collision: &CollisionModel, rest: &[Vec3], d_hat: f64, vertex_stiffness: Vec<f64>) -> Option<SurfaceContact> {
+        let surfaces = &collision.surfaces;
+        if surfaces.pairs.is_empty() {
+            return None;
+        }
+        let mut all: Vec<Vec3> = rest.to_vec();
+        all.extend_from_slice(&surfaces.fixed_points);
+        let hierarchies = SurfaceWorkspace::new(surfaces, &all);
+        let (bodies, obstacles) = (collision.bodies.len(), collision.obstacles.len());
+        let owners = bodies + obstacles;
+        let mut friction = vec![0.0; owners * owners];
+        for a in 0..owners {
+            for b in 0..owners {
+                friction[a * owners + b] = match (a < bodies, b < bodies) {
+                    (true, true) => BodyContact::between(collision.bodies[a].contact, collision.bodies[b].contact).kinetic_friction,
+                    (true, false) => collision.obstacles[b - bodies].material.combine(collision.bodies[a].contact).kinetic_friction,
+                    (false, true) => collision.obstacles[a - bodies].material.combine(collision.bodies[b].contact).kinetic_friction,
+                    (false, false) => 0.0,
+                };
+            }
+        }
+        Some(SurfaceContact {
+            end: all.clone(),
+            start: all.clone(),
+            rest: all,
+            hierarchies,
+            pairs: Vec::new(),
+            cover: vec![(Vec3::zeros(), Vec3::zeros()); rest.len()],
+            covered: false,
+            d_hat,
+            vertex_stiffness,
+            friction,
+            owners,
+            couplings: Vec::new(),
+            stats: SurfaceContactStats::default(),
+        })
+    }
+
+    /// The owner (body, or obstacle after the bodies) of global vertex `i`.
+    fn owner(collision: &CollisionModel, i: usize) -> usize {
+        let n = collision.vertex_count();
+        if i < n {
+            collision.body_of_vertex(i)
+        } else {
+            collision.bodies.len() + collision.surfaces.fixed_owner[i - n]
+        }
+    }
+
+    /// Searches the pairs closer than d̂ anywhere on the segments from `start` to `end` (the
+    /// fixed points stay), and makes that region the cover.
+    fn search(&mut self, collision: &CollisionModel) {
+        let started = std::time::Instant::now();
+        let n = self.cover.len();
+        let surfaces = &collision.surfaces;
+        self.hierarchies.find_candidates(surfaces, &self.start, &self.end, self.d_hat);
+        self.pairs.clear();
+        for c in &self.hierarchies.candidates {
+            let kappa = c.vertices.iter().filter(|&&i| i < n).map(|&i| self.vertex_stiffness[i]).fold(0.0, f64::max);
+            let mollifier = (c.kind == PairKind::EdgeEdge).then(|| {
+                let [a0, a1, b0, b1] = c.vertices.map(|i| self.rest[i]);
+                EDGE_PARALLEL * (a1 - a0).norm_squared() * (b1 - b0).norm_squared()
+            });
+            self.pairs.push((*c, kappa, mollifier));
+        }
+        // Two primitives within d̂ have boxes within d̂: each box grown by d̂ still overlaps the
+        // other's while every vertex stays within d̂/2 of its swept box.
+        let slack = Vec3::repeat(0.5 * self.d_hat);
+        for (c, (a, b)) in self.cover.iter_mut().zip(self.start.iter().zip(&self.end)) {
+            *c = (a.inf(b) - slack, a.sup(b) + slack);
+        }
+        self.covered = true;
+        self.stats.searches += 1;
+        self.stats.candidates += self.pairs.len() as u64;
+        self.stats.search_seconds += started.elapsed().as_secs_f64();
+    }
+
+    /// Makes sure the pairs hold every pair closer than d̂ at `x`, and puts `x` in `start`.
+    fn cover(&mut self, collision: &CollisionModel, x: &[Vec3]) {
+        let inside = self.covered && x.iter().zip(&self.cover).all(|(p, (lo, hi))| (0..3).all(|k| lo[k] <= p[k] && p[k] <= hi[k]));
+        self.start[..x.len()].copy_from_slice(x);
+        if !inside {
+            self.end[..x.len()].copy_from_slice(x);
+            self.search(collision);
+        }
+    }
+
+    /// The four points of a candidate in `start`.
+    fn points(&self, c: &Candidate) -> [Vec3; 4] {
+        c.vertices.map(|i| self.start[i])
+    }
+
+    /// The barrier of a pair at `p` if closer than d̂; a failure if its primitives touch.
+    fn active(&self, c: &Candidate, mollifier: Option<f64>, p: &[Vec3; 4]) -> Result<Option<PairBarrier>, StageFailure> {
+        let (d2, distance) = distance_type(c.kind, p);
+        if d2 >= self.d_hat * self.d_hat {
+            return Ok(None);
+        }
+        if d2.is_nan() || d2 <= 0.0 {
+            return Err(StageFailure::Penetrated { vertex: c.vertices[0] });
+        }
+        Ok(Some(PairBarrier { distance, mollifier, d_hat: self.d_hat }))
+    }
+
+    /// Σ κ_k e_k b(d_k) at `x` [J].
+    pub fn energy(&mut self, collision: &CollisionModel, x: &[Vec3]) -> Result<f64, StageFailure> {
+        self.cover(collision, x);
+        let started = std::time::Instant::now();
+        let mut e = 0.0;
+        for (c, kappa, mollifier) in &self.pairs {
+            let p = self.points(c);
+            if let Some(pair) = self.active(c, *mollifier, &p)? {
+                e += kappa * pair.value(&p);
+            }
+        }
+        self.stats.pair_seconds += started.elapsed().as_secs_f64();
+        Ok(e)
+    }
+
+    /// Grows `matrix`'s pattern to hold the couplings of the pairs closer than d̂ at `x`;
+    /// returns whether it changed.
+    pub fn extend_pattern(&mut self, collision: &CollisionModel, x: &[Vec3], matrix: &mut NewtonMatrix) -> Result<bool, StageFailure> {
+        self.cover(collision, x);
+        let n = x.len();
+        let mut couplings = std::mem::take(&mut self.couplings);
+        couplings.clear();
+        for (c, _, mollifier) in &self.pairs {
+            let p = self.points(c);
+            if self.active(c, *mollifier, &p)?.is_some() {
+                for &a in &c.vertices {
+                    for &b in &c.vertices {
+                        if a < n && b < n && a < b {
+                            couplings.push((a, b));
+                        }
+                    }
+                }
+            }
+        }
+        let grew = matrix.extend(couplings.iter().copied()).map_err(|_| StageFailure::LinearSolve);
+        self.couplings = couplings;
+        grew
+    }
+
+    /// Σ κ_k e_k b(d_k) at `x` [J], its forces added to `force` (model vertices) and its
+    /// projected Hessian to `matrix` (whose pattern [`SurfaceContact::extend_pattern`] grew).
+    pub fn evaluate(
+        &mut self,
+        collision: &CollisionModel,
+        x: &[Vec3],
+        force: &mut [Vec3],
+        mut matrix: Option<&mut NewtonMatrix>,
+    ) -> Result<f64, StageFailure> {
+        self.cover(collision, x);
+        let started = std::time::Instant::now();
+        let n = x.len();
+        let mut e = 0.0;
+        for (c, kappa, mollifier) in &self.pairs {
+            let p = self.points(c);
+            let Some(pair) = self.active(c, *mollifier, &p)? else { continue };
+            let (value, gradient, hessian): (f64, Vec12, Option<Mat12>) = match matrix {
+                Some(_) => {
+                    let (v, g, h) = pair.hessian(&p);
+                    (v, g, Some(project_psd12(&h)))
+                }
+                None => {
+                    let (v, g) = pair.gradient(&p);
+                    (v, g, None)
+                }
+            };
+            e += kappa * value;
+            for (k, &i) in c.vertices.iter().enumerate() {
+                if i < n {
+                    force[i] -= Vec3::new(gradient[3 * k], gradient[3 * k + 1], gradient[3 * k + 2]) * *kappa;
+                }
+            }
+            if let (Some(m), Some(h)) = (matrix.as_deref_mut(), hessian) {
+                self.stats.hessians += 1;
+                add_pair_blocks(m, &c.vertices, n, |a, b| h.fixed_view::<3, 3>(3 * a, 3 * b).into_owned() * *kappa);
+            }
+        }
+        self.stats.pair_seconds += started.elapsed().as_secs_f64();
+        Ok(e)
+    }
+
+    /// The largest α ≤ 1 such that moving from `x` by `α dx` closes no pair's gap below
+    /// `CCD_KEEP_FRACTION` of its distance; the pairs found serve the evaluations on the way.
+    pub fn step_bound(&mut self, collision: &CollisionModel, x: &[Vec3], dx: &[Vec3]) -> f64 {
+        self.start[..x.len()].copy_from_slice(x);
+        for ((e, a), d) in self.end.iter_mut().zip(x).zip(dx) {
+            *e = a + d;
+        }
+        self.search(collision);
+        let started = std::time::Instant::now();
+        let mut bound: f64 = 1.0;
+        for (c, _, _) in &self.pairs {
+            let (p0, p1) = (c.vertices.map(|i| self.start[i]), c.vertices.map(|i| self.end[i]));
+            let (d2, _) = distance_type(c.kind, &p0);
+            let options = CcdOptions { min_distance: CCD_KEEP_FRACTION * d2.sqrt().min(self.d_hat) };
+            self.stats.ccd_queries += 1;
+            if let Some(toi) = ccd(c.kind, &p0, &p1, &options) {
+                bound = bound.min(toi);
+            }
+        }
+        self.stats.search_seconds += started.elapsed().as_secs_f64();
+        bound
+    }
+
+    /// The pairs touching at `x` with friction, into `out`: their closest points, tangent
+    /// planes and Coulomb bounds μ κ |∂(e b)/∂d| at `x`.
+    pub fn friction(&mut self, collision: &CollisionModel, x: &[Vec3], out: &mut Vec<PairFriction>) -> Result<(), StageFailure> {
+        out.clear();
+        self.cover(collision, x);
+        for (c, kappa, mollifier) in &self.pairs {
+            let mu = self.friction[Self::owner(collision, c.vertices[0]) * self.owners + Self::owner(collision, c.vertices[3])];
+            if mu <= 0.0 {
+                continue;
+            }
+            let p = self.points(c);
+            let Some(_) = self.active(c, *mollifier, &p)? else { continue };
+            let (weights, d) = closest_weights(c.kind, &p);
+            let gap: Vec3 = (0..4).map(|k| p[k] * weights[k]).sum();
+            let distance = gap.norm();
+            if distance <= 0.0 {
+                continue;
+            }
+            let (_, slope, _) = super::potential::barrier(distance, self.d_hat);
+            let fade = mollifier.map_or(1.0, |eps| edge_mollifier(&p, eps));
+            let normal_force = -kappa * slope * fade;
+            if normal_force <= 0.0 || d <= 0.0 {
+                continue;
+            }
+            let n = gap / distance;
+            let t0 = n.cross(&if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() }).normalize();
+            let t1 = n.cross(&t0);
+            out.push(PairFriction { vertices: c.vertices, weights, tangent: [t0, t1], bound: mu * normal_force });
+        }
+        Ok(())
+    }
+}
+
+/// Adds `block(a, b)` (3×3, for the pair's points a, b) at the free model vertices' blocks.
+pub(crate) fn add_pair_blocks(m: &mut NewtonMatrix, vertices: &[usize; 4], n: usize, block: impl Fn(usize, usize) -> Mat3) {
+    for (a, &va) in vertices.iter().enumerate() {
+        for (b, &vb) in vertices.iter().enumerate() {
+            if va >= n || vb >= n {
+                continue;
+            }
+            let (fa, fb) = (m.free_index[va], m.free_index[vb]);
+            if fa == u32::MAX || fb == u32::MAX {
+                continue;
+            }
+            let offset = m.block_offset(fa, fb).expect("the pattern was extended for the pair");
+            m.add_block(fb, offset, &block(a, b));
+        }
+    }
+}
+
+/// The weights of a pair's closest points (`Σ w_k p_k` = point on the first primitive minus
+/// point on the second) and their distance.
+fn closest_weights(kind: PairKind, p: &[Vec3; 4]) -> ([f64; 4], f64) {
+    match kind {
+        PairKind::VertexFace => {
+            let (d2, w) = point_triangle(p[0], p[1], p[2], p[3]);
+            ([1.0, -w[0], -w[1], -w[2]], d2.sqrt())
+        }
+        PairKind::EdgeEdge => {
+            let (d2, s, t) = segment_segment(p[0], p[1], p[2], p[3]);
+            ([1.0 - s, s, t - 1.0, -t], d2.sqrt())
+        }
+    }
+}
