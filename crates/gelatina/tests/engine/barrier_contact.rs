@@ -60,7 +60,8 @@ fn a_head_on_collision_keeps_momentum_under_implicit_steps() {
     b.set_initial_motion(left, [2.0, 0.0, 0.0], [0.0; 3]).unwrap();
     b.set_initial_motion(right, [-1.0, 0.0, 0.0], [0.0; 3]).unwrap();
     let model = Arc::new(b.finalize().unwrap());
-    let mut sim = Simulator::new(model.clone(), IntegratorKind::TrBdf2, Tolerances { rtol: 1e-4, atol: 1e-7, ..Default::default() }).unwrap();
+    let mut sim =
+        Simulator::new(model.clone(), IntegratorKind::TrBdf2, Tolerances { rtol: 1e-4, atol: 1e-7, ..Default::default() }).unwrap();
     let p0 = momentum(&model, sim.frame_velocities());
     for k in 1..=60 {
         sim.advance_to(k as f64 / 200.0).unwrap();

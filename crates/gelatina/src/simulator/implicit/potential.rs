@@ -59,13 +59,32 @@ fn obstacle_gap(obstacle: &Obstacle, p: Vec3, reach: f64) -> Option<(f64, Vec3)>
     Some((d, if d > 0.0 { (p - closest) / d } else { Vec3::zeros() }))
 }
 
-/// IPC's friction mollifier f₁(y) = f₀'(y): 2y/ε − y²/ε² below ε, 1 above, and f₁'(y).
+/// IPC's friction mollifier f₁(y) = f₀'(y): 2y/ε − y²/ε² below ε, 1 above.
 #[inline]
-fn friction_mollifier(y: f64, eps: f64) -> (f64, f64) {
+fn friction_mollifier(y: f64, eps: f64) -> f64 {
     if y >= eps {
-        (1.0, 0.0)
+        1.0
     } else {
-        (2.0 * y / eps - y * y / (eps * eps), 2.0 / eps - 2.0 * y / (eps * eps))
+        2.0 * y / eps - y * y / (eps * eps)
+    }
+}
+
+/// The curvature Newton's matrix gives friction along the slip, over μλ/τ (IPC's smoothed
+/// friction in the slip speed y, with `ratio` = f₁(y)/y). The exact one, f₁'(y), is zero once
+/// sliding (y ≥ ε_v): right for a contact that slides on, and Newton converges quadratically;
+/// but a contact that must stop within the stage is then predicted to slide on by about
+/// μλτ²/m, far past the sticking band ε_v τ, and Newton zigzags across the stop. A contact
+/// whose slip reversed between two of Newton's iterations (`stopping`) gets f₁(y)/y instead
+/// (≥ f₁'(y), f₁ being concave): the model then lies above the potential and steps land on
+/// the stop instead of crossing it.
+#[inline]
+fn slip_curvature(y: f64, ratio: f64, stopping: bool) -> f64 {
+    if y < FRICTION_SLIP_SPEED {
+        2.0 / FRICTION_SLIP_SPEED - 2.0 * y / (FRICTION_SLIP_SPEED * FRICTION_SLIP_SPEED)
+    } else if stopping {
+        ratio
+    } else {
+        0.0
     }
 }
 
@@ -86,6 +105,32 @@ pub(crate) struct FrictionContact {
     pub normal: Vec3,
     /// μ λ [N]: kinetic friction coefficient times the barrier's normal force at the start.
     pub bound: f64,
+}
+
+/// Each friction contact's slip at the last assembly of Newton's matrix, and whether it has
+/// reversed since the stage began (see `slip_curvature`).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct SlipHistory {
+    slip: Vec<(Vec3, bool)>,
+}
+
+impl SlipHistory {
+    /// Forgets every contact; the stage has `count`.
+    fn reset(&mut self, count: usize) {
+        self.slip.clear();
+        self.slip.resize(count, (Vec3::zeros(), false));
+    }
+
+    /// Records contact k's slip `u` (3-D) at an assembly; whether it is stopping.
+    fn stopping(&mut self, k: usize, u: Vec3) -> bool {
+        let (previous, stopping) = &mut self.slip[k];
+        let sliding = |w: &Vec3| w.norm() >= FRICTION_SLIP_SPEED;
+        if sliding(previous) && sliding(&u) && previous.dot(&u) < 0.0 {
+            *stopping = true;
+        }
+        *previous = u;
+        *stopping
+    }
 }
 
 /// The clamped log barrier `b(d) = −(d − d̂)² ln(d/d̂)` for 0 < d < d̂ (zero beyond), with its
@@ -188,6 +233,10 @@ pub(crate) struct PotentialWorkspace {
     pub surface: Option<SurfaceContact>,
     /// The matrix pattern's generation the offsets were found for.
     generation: u64,
+    /// The friction contacts' slips (planes and obstacles; pairs of surfaces).
+    plane_slip: SlipHistory,
+    /// See `plane_slip`.
+    pair_slip: SlipHistory,
     /// Σ |terms| of Φ at the last evaluation [J].
     magnitude: f64,
     /// Power of the friction forces at the last evaluation [W] (≤ 0).
@@ -260,6 +309,8 @@ impl PotentialWorkspace {
         PotentialWorkspace {
             surface,
             generation: matrix.generation,
+            plane_slip: SlipHistory::default(),
+            pair_slip: SlipHistory::default(),
             tet_offsets,
             mass_offsets,
             force: vec![Vec3::zeros(); n],
@@ -311,6 +362,8 @@ impl PotentialWorkspace {
                 }
             }
         }
+        self.plane_slip.reset(out.len());
+        self.pair_slip.reset(pairs.len());
         Ok(())
     }
 
@@ -681,15 +734,16 @@ impl StagePotential<'_> {
                 }
             }
         }
-        // Friction against the planes: D = τ μλ f₀(|v_T|), force −μλ f₁(|v_T|) v̂_T.
+        // Friction against the planes: D = τ μλ f₀(|v_T|), force −μλ f₁(|v_T|) v̂_T. Newton's
+        // matrix: see `slip_curvature`.
         let mut friction_power = 0.0;
         if dynamic {
-            for fc in &stage.friction {
+            for (index, fc) in stage.friction.iter().enumerate() {
                 let i = fc.vertex;
                 let v = stage.velocity(i, x[i]);
                 let v_t = v - fc.normal * fc.normal.dot(&v);
                 let y = v_t.norm();
-                let (f1, df1) = friction_mollifier(y, FRICTION_SLIP_SPEED);
+                let f1 = friction_mollifier(y, FRICTION_SLIP_SPEED);
                 phi += tau * fc.bound * friction_potential(y, FRICTION_SLIP_SPEED);
                 // f₁(y)/y, with its limit 2/ε at y = 0.
                 let ratio = if y > 0.0 { f1 / y } else { 2.0 / FRICTION_SLIP_SPEED };
@@ -704,7 +758,8 @@ impl StagePotential<'_> {
                         let tangent = Mat3::identity() - fc.normal * fc.normal.transpose();
                         let along = if y > 0.0 { v_t / y } else { Vec3::zeros() };
                         let slip = along * along.transpose();
-                        let block = (slip * df1 + (tangent - slip) * ratio) * (fc.bound / tau);
+                        let c = slip_curvature(y, ratio, ws.plane_slip.stopping(index, v_t));
+                        let block = (slip * c + (tangent - slip) * ratio) * (fc.bound / tau);
                         let offset = m.block_offset(k, k).expect("diagonal block");
                         m.add_block(k, offset, &block);
                     }
@@ -715,13 +770,13 @@ impl StagePotential<'_> {
         // tangential velocity u = Tᵀ Σ w_k v_k.
         if dynamic {
             let n = x.len();
-            for pf in &stage.pair_friction {
+            for (index, pf) in stage.pair_friction.iter().enumerate() {
                 let v_of = |i: usize| if i < n { stage.velocity(i, x[i]) } else { Vec3::zeros() };
                 let rel: Vec3 = (0..4).map(|k| v_of(pf.vertices[k]) * pf.weights[k]).sum();
                 let [t0, t1] = pf.tangent;
                 let u = nalgebra::Vector2::new(t0.dot(&rel), t1.dot(&rel));
                 let y = u.norm();
-                let (f1, df1) = friction_mollifier(y, FRICTION_SLIP_SPEED);
+                let f1 = friction_mollifier(y, FRICTION_SLIP_SPEED);
                 phi += tau * pf.bound * friction_potential(y, FRICTION_SLIP_SPEED);
                 let ratio = if y > 0.0 { f1 / y } else { 2.0 / FRICTION_SLIP_SPEED };
                 // The force on the relative motion, in 3-D: −μλ f₁(y)/y T u.
@@ -739,7 +794,8 @@ impl StagePotential<'_> {
                     let tangent = t0 * t0.transpose() + t1 * t1.transpose();
                     let unit = if y > 0.0 { along / y } else { Vec3::zeros() };
                     let slip = unit * unit.transpose();
-                    let block = (slip * df1 + (tangent - slip) * ratio) * (pf.bound / tau);
+                    let c = slip_curvature(y, ratio, ws.pair_slip.stopping(index, along));
+                    let block = (slip * c + (tangent - slip) * ratio) * (pf.bound / tau);
                     add_pair_blocks(m, &pf.vertices, n, |a, b| block * (pf.weights[a] * pf.weights[b]));
                 }
             }
