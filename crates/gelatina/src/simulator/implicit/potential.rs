@@ -74,17 +74,17 @@ fn friction_mollifier(y: f64, eps: f64) -> f64 {
 /// sliding (y ≥ ε_v): right for a contact that slides on, and Newton converges quadratically;
 /// but a contact that must stop within the stage is then predicted to slide on by about
 /// μλτ²/m, far past the sticking band ε_v τ, and Newton zigzags across the stop. A contact
-/// whose slip reversed between two of Newton's iterations (`stopping`) gets f₁(y)/y instead
-/// (≥ f₁'(y), f₁ being concave): the model then lies above the potential and steps land on
-/// the stop instead of crossing it.
+/// whose slip reversed between two of Newton's iterations gets `weight` 1 on f₁(y)/y
+/// (≥ f₁'(y), f₁ being concave: the model then lies above the potential and a step lands on
+/// the stop instead of crossing it), relaxing to the exact curvature while it no longer
+/// reverses (the majorizer alone converges only linearly, slowly for a contact that barely
+/// slides).
 #[inline]
-fn slip_curvature(y: f64, ratio: f64, stopping: bool) -> f64 {
+fn slip_curvature(y: f64, ratio: f64, weight: f64) -> f64 {
     if y < FRICTION_SLIP_SPEED {
         2.0 / FRICTION_SLIP_SPEED - 2.0 * y / (FRICTION_SLIP_SPEED * FRICTION_SLIP_SPEED)
-    } else if stopping {
-        ratio
     } else {
-        0.0
+        weight * ratio
     }
 }
 
@@ -107,29 +107,33 @@ pub(crate) struct FrictionContact {
     pub bound: f64,
 }
 
-/// Each friction contact's slip at the last assembly of Newton's matrix, and whether it has
-/// reversed since the stage began (see `slip_curvature`).
+/// Each friction contact's slip at the last assembly of Newton's matrix, and the weight its
+/// slip curvature gives the majorizing curvature (see `slip_curvature`).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct SlipHistory {
-    slip: Vec<(Vec3, bool)>,
+    slip: Vec<(Vec3, f64)>,
 }
+
+/// A contact whose slip kept its direction since the last assembly keeps this fraction of its
+/// weight on the majorizing curvature: it relaxes towards the exact one (quadratic convergence
+/// for a contact that slides on) unless it reverses again.
+const SLIP_WEIGHT_DECAY: f64 = 0.25;
 
 impl SlipHistory {
     /// Forgets every contact; the stage has `count`.
     fn reset(&mut self, count: usize) {
         self.slip.clear();
-        self.slip.resize(count, (Vec3::zeros(), false));
+        self.slip.resize(count, (Vec3::zeros(), 0.0));
     }
 
-    /// Records contact k's slip `u` (3-D) at an assembly; whether it is stopping.
-    fn stopping(&mut self, k: usize, u: Vec3) -> bool {
-        let (previous, stopping) = &mut self.slip[k];
+    /// Records contact k's slip `u` (3-D) at an assembly; the weight in [0, 1] of the
+    /// majorizing curvature: 1 when the slip just reversed, decaying while it does not.
+    fn weight(&mut self, k: usize, u: Vec3) -> f64 {
+        let (previous, weight) = &mut self.slip[k];
         let sliding = |w: &Vec3| w.norm() >= FRICTION_SLIP_SPEED;
-        if sliding(previous) && sliding(&u) && previous.dot(&u) < 0.0 {
-            *stopping = true;
-        }
+        *weight = if sliding(previous) && sliding(&u) && previous.dot(&u) < 0.0 { 1.0 } else { *weight * SLIP_WEIGHT_DECAY };
         *previous = u;
-        *stopping
+        *weight
     }
 }
 
@@ -758,7 +762,7 @@ impl StagePotential<'_> {
                         let tangent = Mat3::identity() - fc.normal * fc.normal.transpose();
                         let along = if y > 0.0 { v_t / y } else { Vec3::zeros() };
                         let slip = along * along.transpose();
-                        let c = slip_curvature(y, ratio, ws.plane_slip.stopping(index, v_t));
+                        let c = slip_curvature(y, ratio, ws.plane_slip.weight(index, v_t));
                         let block = (slip * c + (tangent - slip) * ratio) * (fc.bound / tau);
                         let offset = m.block_offset(k, k).expect("diagonal block");
                         m.add_block(k, offset, &block);
@@ -794,7 +798,7 @@ impl StagePotential<'_> {
                     let tangent = t0 * t0.transpose() + t1 * t1.transpose();
                     let unit = if y > 0.0 { along / y } else { Vec3::zeros() };
                     let slip = unit * unit.transpose();
-                    let c = slip_curvature(y, ratio, ws.pair_slip.stopping(index, along));
+                    let c = slip_curvature(y, ratio, ws.pair_slip.weight(index, along));
                     let block = (slip * c + (tangent - slip) * ratio) * (pf.bound / tau);
                     add_pair_blocks(m, &pf.vertices, n, |a, b| block * (pf.weights[a] * pf.weights[b]));
                 }
