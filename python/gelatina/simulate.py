@@ -249,6 +249,19 @@ def _summary(stats: dict[str, float], series: dict[str, list[Any]], *, wall: flo
         "newton_seconds": {
             phase: float(stats[f"{phase}_seconds"]) for phase in ("assembly", "factor", "solve", "line_search")
         },
+        "barrier_contact": {
+            key: stats[key]
+            for key in (
+                "contact_searches",
+                "contact_candidates",
+                "ccd_queries",
+                "pair_hessians",
+                "contact_search_seconds",
+                "contact_pair_seconds",
+                "friction_passes",
+                "friction_residual",
+            )
+        },
         "linear_solver": str(stats.get("linear_solver", "")),
         "factor_nnz": int(stats.get("factor_nnz", 0)),
         "wall_time": wall,

@@ -205,6 +205,15 @@ impl Simulator {
         d.set_item("factor_seconds", n.factor_seconds)?;
         d.set_item("solve_seconds", n.solve_seconds)?;
         d.set_item("line_search_seconds", n.line_search_seconds)?;
+        let c = s.contact;
+        d.set_item("contact_searches", c.searches)?;
+        d.set_item("contact_candidates", c.candidates)?;
+        d.set_item("ccd_queries", c.ccd_queries)?;
+        d.set_item("pair_hessians", c.hessians)?;
+        d.set_item("contact_search_seconds", c.search_seconds)?;
+        d.set_item("contact_pair_seconds", c.pair_seconds)?;
+        d.set_item("friction_passes", c.friction_passes)?;
+        d.set_item("friction_residual", c.friction_residual)?;
         if let Some((solver, nnz)) = self.inner.newton_solver() {
             d.set_item("linear_solver", solver)?;
             d.set_item("factor_nnz", nnz)?;

@@ -107,9 +107,6 @@ impl Simulator {
     /// A simulator starting from `state` (positions and velocities of every vertex).
     pub fn with_state(model: Arc<Model>, kind: IntegratorKind, tol: Tolerances, state: &State) -> Result<Self> {
         tol.validate()?;
-        if kind.is_implicit() {
-            check_implicit_support(&model, kind, &tol)?;
-        }
         let n = model.vertex_count();
         if state.x.len() != n || state.v.len() != n {
             return Err(GelatinaError::InvalidArgument(format!(
@@ -117,6 +114,9 @@ impl Simulator {
                 state.x.len(),
                 state.v.len()
             )));
+        }
+        if kind.is_implicit() {
+            check_implicit_support(&model, kind, &tol, &state.x)?;
         }
         let layout = StateVector { n };
         let mut system = ElasticSystem { ws: DynamicsWorkspace::new(&model), model: model.clone(), layout, t_ref: state.t };
@@ -241,11 +241,13 @@ impl Simulator {
 
     /// Counters so far.
     pub fn stats(&self) -> StepStats {
-        let newton = match &self.stepper {
-            Stepper::Implicit(s) => s.stats,
+        let (newton, contact) = match &self.stepper {
+            Stepper::Implicit(s) => (s.stats, s.contact_stats()),
             Stepper::Explicit(_) => Default::default(),
         };
-        StepStats { collision_seconds: self.stats.collision_seconds + self.system.ws.contact_seconds, newton, ..self.stats }
+        let collision_seconds =
+            self.stats.collision_seconds + self.system.ws.contact_seconds + contact.search_seconds + contact.pair_seconds;
+        StepStats { collision_seconds, newton, contact, ..self.stats }
     }
 
     /// Time reached by the integrator [s] (at or past the last frame).
@@ -657,17 +659,29 @@ impl Simulator {
 /// steps do not handle yet.
 pub fn solve_static(model: &Model, settings: ImplicitSettings) -> Result<StaticSolution> {
     let tol = Tolerances { fixed_step: Some(1.0), ..Default::default() };
-    check_implicit_support(model, IntegratorKind::ImplicitEuler, &tol)?;
+    check_implicit_support(model, IntegratorKind::ImplicitEuler, &tol, &model.mesh.vertex_rest_x)?;
 
     implicit::solve_static(model, settings)
 }
 
-/// Implicit steps handle every feature; fixed-step methods need their step.
-fn check_implicit_support(_model: &Model, kind: IntegratorKind, tol: &Tolerances) -> Result<()> {
+/// Implicit steps handle every feature; fixed-step methods need their step, and the barrier
+/// contact a start with every surface at least [`implicit::START_GAP_FRACTION`] d̂ from
+/// every other (positions `x`).
+fn check_implicit_support(model: &Model, kind: IntegratorKind, tol: &Tolerances, x: &[Vec3]) -> Result<()> {
     let name = kind.name();
     if !kind.is_adaptive() && tol.fixed_step.is_none() {
         return Err(GelatinaError::InvalidArgument(format!(
             "integrator '{name}' takes fixed steps: give fixed_step (dt, for instance 1/fps), or use 'tr-bdf2' for steps chosen by rtol/atol"
+        )));
+    }
+    let d_hat = implicit::barrier_distance(model);
+    let names: Vec<String> = model.bodies.iter().map(|b| b.name.clone()).collect();
+    if let Some(what) = implicit::start_too_close(&model.collision, &names, x, d_hat) {
+        return Err(GelatinaError::InvalidArgument(format!(
+            "integrator '{name}' keeps surfaces apart with a barrier that acts within d̂ = {d_hat:.3e} m (1e-3 of the scene's size), \
+             and the start is closer than {:.3e} m: {what}; place the bodies at least d̂ from each other and from the colliders \
+             (lift a body resting on the floor by d̂), or use an explicit integrator ('rkf45', 'dopri5')",
+            implicit::START_GAP_FRACTION * d_hat
         )));
     }
     Ok(())

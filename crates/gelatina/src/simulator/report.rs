@@ -24,6 +24,9 @@ pub struct StepStats {
     pub collision_seconds: f64,
     /// Implicit methods: Newton's iterations, line-search halvings and where their time went.
     pub newton: crate::integrator::NewtonStats,
+    /// Implicit methods: the barrier contact's searches, CCD queries, pair Hessians and
+    /// friction passes.
+    pub contact: super::implicit::ContactStats,
 }
 
 impl StepStats {

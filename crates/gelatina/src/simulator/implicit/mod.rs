@@ -7,8 +7,10 @@ mod static_solve;
 mod stepper;
 mod surface_contact;
 
+pub(crate) use potential::barrier_distance;
 pub use potential::{BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, FRICTION_SLIP_SPEED};
 pub use static_solve::{solve_static, StaticSolution, STATIC_TOLERANCE_RELATIVE};
 pub(crate) use stepper::ImplicitStepper;
 pub use stepper::CONSTRAINT_TOLERANCE_RELATIVE;
-pub use surface_contact::SurfaceContactStats;
+pub(crate) use surface_contact::start_too_close;
+pub use surface_contact::{ContactStats, START_GAP_FRACTION};

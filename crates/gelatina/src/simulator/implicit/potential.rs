@@ -19,7 +19,7 @@
 //! `M (x − x̂)/τ² = f(x, v(x))`. Eliminated vertices stay where the stage put them.
 
 use super::surface_contact::{add_pair_blocks, PairFriction, SurfaceContact};
-use crate::collision::{ccd, point_triangle, Aabb, CcdOptions, Obstacle, PairKind};
+use crate::collision::{ccd, point_triangle, Aabb, CcdOptions, ContactMaterial, Obstacle, PairKind};
 use crate::constraint::Row;
 use crate::dynamics::Powers;
 use crate::force::{corner_blocks, viscous_derivative, ForceTet};
@@ -47,6 +47,17 @@ const AL_PENALTY_GROWTH: f64 = 10.0;
 /// Below this tangential speed friction is smoothed from zero to Coulomb's μλ (IPC's ε_v): a
 /// sticking contact creeps at most this fast [m/s].
 pub const FRICTION_SLIP_SPEED: f64 = 1e-3;
+
+/// The most vertex–collider contacts `model` can have at once: every colliding vertex with
+/// every plane and obstacle.
+pub(crate) fn vertex_colliders(model: &Model) -> usize {
+    model.collision.vertices.len() * (model.collision.planes.len() + model.collision.obstacles.len())
+}
+
+/// The barrier's reach d̂ for `model` [m]: [`BARRIER_DISTANCE_RELATIVE`] of its size.
+pub(crate) fn barrier_distance(model: &Model) -> f64 {
+    BARRIER_DISTANCE_RELATIVE * crate::model::extent(&model.mesh.vertex_rest_x)
+}
 
 /// The distance from `p` to the nearest face of `obstacle` within `reach`, and the unit
 /// direction from that face's closest point to `p`; None beyond `reach`.
@@ -105,6 +116,27 @@ pub(crate) struct FrictionContact {
     pub normal: Vec3,
     /// μ λ [N]: kinetic friction coefficient times the barrier's normal force at the start.
     pub bound: f64,
+    /// η [N·s/m]: the contact's damping of its normal velocity (see [`contact_damping`]).
+    pub damping: f64,
+}
+
+/// The damping ratio ζ of a contact whose restitution is e: a damped spring's rebound
+/// `e = exp(−ζπ/√(1 − ζ²))` solved for ζ (e = 0: critical, 1; e = 1: none).
+pub(crate) fn damping_ratio(restitution: f64) -> f64 {
+    if restitution <= 0.0 {
+        return 1.0;
+    }
+    let l = restitution.min(1.0).ln();
+    -l / (std::f64::consts::PI * std::f64::consts::PI + l * l).sqrt()
+}
+
+/// A barrier contact's damping η = 2ζ√(k m) [N·s/m]: the barrier is a spring of stiffness
+/// k = κ b''(d) on a mass m, undamped by itself — a body landing on it would bounce on the band
+/// for ever (backward Euler's numerical damping hides that; an error-controlled method
+/// resolves every rebound). Damped at the ratio its restitution e asks for, it comes to rest as
+/// the impulse response does. Lagged like friction: η and the normal from the stage's start.
+pub(crate) fn contact_damping(restitution: f64, stiffness: f64, mass: f64) -> f64 {
+    2.0 * damping_ratio(restitution) * (stiffness.max(0.0) * mass).sqrt()
 }
 
 /// Each friction contact's slip at the last assembly of Newton's matrix, and the weight its
@@ -120,6 +152,11 @@ pub(crate) struct SlipHistory {
 const SLIP_WEIGHT_DECAY: f64 = 0.25;
 
 impl SlipHistory {
+    /// Room for `count` contacts before any allocation.
+    fn with_capacity(count: usize) -> SlipHistory {
+        SlipHistory { slip: Vec::with_capacity(count) }
+    }
+
     /// Forgets every contact; the stage has `count`.
     fn reset(&mut self, count: usize) {
         self.slip.clear();
@@ -304,7 +341,7 @@ impl PotentialWorkspace {
     pub fn new(model: &Model, matrix: &NewtonMatrix) -> PotentialWorkspace {
         let (tet_offsets, mass_offsets) = Self::offsets(model, matrix);
         let n = model.vertex_count();
-        let barrier_distance = BARRIER_DISTANCE_RELATIVE * crate::model::extent(&model.mesh.vertex_rest_x);
+        let barrier_distance = barrier_distance(model);
         let g = model.gravity.acceleration.norm().max(BARRIER_REFERENCE_ACCELERATION);
         let m = &model.mass.matrix;
         let stiffness = |i: usize| BARRIER_STIFFNESS * m.lumped[i] * g / barrier_distance;
@@ -313,7 +350,7 @@ impl PotentialWorkspace {
         PotentialWorkspace {
             surface,
             generation: matrix.generation,
-            plane_slip: SlipHistory::default(),
+            plane_slip: SlipHistory::with_capacity(vertex_colliders(model)),
             pair_slip: SlipHistory::default(),
             tet_offsets,
             mass_offsets,
@@ -341,28 +378,31 @@ impl PotentialWorkspace {
         pairs: &mut Vec<PairFriction>,
     ) -> Result<(), StageFailure> {
         match self.surface.as_mut() {
-            Some(surface) => surface.friction(&model.collision, x, pairs)?,
+            Some(surface) => surface.friction(&model.collision, x, &model.mass.matrix.lumped, &model.holds.vertex_eliminated, pairs)?,
             None => pairs.clear(),
         }
         out.clear();
+        let d_hat = self.barrier_distance;
+        let mass = &model.mass.matrix.lumped;
         for (&(i, body), &kappa) in model.collision.vertices.iter().zip(&self.barrier_stiffness) {
+            let own = model.collision.bodies[body].contact;
+            let mut push = |d: f64, normal: Vec3, material: ContactMaterial| {
+                if d <= 0.0 || d >= d_hat {
+                    return;
+                }
+                let (_, slope, curvature) = barrier(d, d_hat);
+                let bound = material.kinetic_friction * (-kappa * slope).max(0.0);
+                let damping = contact_damping(material.restitution, kappa * curvature, mass[i]);
+                if bound > 0.0 || damping > 0.0 {
+                    out.push(FrictionContact { vertex: i, normal, bound, damping });
+                }
+            };
             for plane in &model.collision.planes {
-                let d = plane.gap(x[i]);
-                if d <= 0.0 || d >= self.barrier_distance {
-                    continue;
-                }
-                let mu = plane.material.combine(model.collision.bodies[body].contact).kinetic_friction;
-                let normal_force = -kappa * barrier(d, self.barrier_distance).1;
-                if mu > 0.0 && normal_force > 0.0 {
-                    out.push(FrictionContact { vertex: i, normal: plane.normal, bound: mu * normal_force });
-                }
+                push(plane.gap(x[i]), plane.normal, plane.material.combine(own));
             }
             for obstacle in &model.collision.obstacles {
-                let Some((d, normal)) = obstacle_gap(obstacle, x[i], self.barrier_distance) else { continue };
-                let mu = obstacle.material.combine(model.collision.bodies[body].contact).kinetic_friction;
-                let normal_force = if d > 0.0 { -kappa * barrier(d, self.barrier_distance).1 } else { 0.0 };
-                if mu > 0.0 && normal_force > 0.0 {
-                    out.push(FrictionContact { vertex: i, normal, bound: mu * normal_force });
+                if let Some((d, normal)) = obstacle_gap(obstacle, x[i], d_hat) {
+                    push(d, normal, obstacle.material.combine(own));
                 }
             }
         }
@@ -748,10 +788,11 @@ impl StagePotential<'_> {
                 let v_t = v - fc.normal * fc.normal.dot(&v);
                 let y = v_t.norm();
                 let f1 = friction_mollifier(y, FRICTION_SLIP_SPEED);
-                phi += tau * fc.bound * friction_potential(y, FRICTION_SLIP_SPEED);
+                let v_n = fc.normal.dot(&v);
+                phi += tau * (fc.bound * friction_potential(y, FRICTION_SLIP_SPEED) + 0.5 * fc.damping * v_n * v_n);
                 // f₁(y)/y, with its limit 2/ε at y = 0.
                 let ratio = if y > 0.0 { f1 / y } else { 2.0 / FRICTION_SLIP_SPEED };
-                let force = -v_t * (fc.bound * ratio);
+                let force = -v_t * (fc.bound * ratio) - fc.normal * (fc.damping * v_n);
                 friction_power += force.dot(&v);
                 if gradient {
                     ws.force[i] += force;
@@ -763,7 +804,8 @@ impl StagePotential<'_> {
                         let along = if y > 0.0 { v_t / y } else { Vec3::zeros() };
                         let slip = along * along.transpose();
                         let c = slip_curvature(y, ratio, ws.plane_slip.weight(index, v_t));
-                        let block = (slip * c + (tangent - slip) * ratio) * (fc.bound / tau);
+                        let block = (slip * c + (tangent - slip) * ratio) * (fc.bound / tau)
+                            + fc.normal * fc.normal.transpose() * (fc.damping / tau);
                         let offset = m.block_offset(k, k).expect("diagonal block");
                         m.add_block(k, offset, &block);
                     }
@@ -781,11 +823,12 @@ impl StagePotential<'_> {
                 let u = nalgebra::Vector2::new(t0.dot(&rel), t1.dot(&rel));
                 let y = u.norm();
                 let f1 = friction_mollifier(y, FRICTION_SLIP_SPEED);
-                phi += tau * pf.bound * friction_potential(y, FRICTION_SLIP_SPEED);
+                let rel_n = pf.normal.dot(&rel);
+                phi += tau * (pf.bound * friction_potential(y, FRICTION_SLIP_SPEED) + 0.5 * pf.damping * rel_n * rel_n);
                 let ratio = if y > 0.0 { f1 / y } else { 2.0 / FRICTION_SLIP_SPEED };
-                // The force on the relative motion, in 3-D: −μλ f₁(y)/y T u.
+                // The force on the relative motion, in 3-D: −μλ f₁(y)/y T u, and the damping's.
                 let along = t0 * u.x + t1 * u.y;
-                let force = -along * (pf.bound * ratio);
+                let force = -along * (pf.bound * ratio) - pf.normal * (pf.damping * rel_n);
                 friction_power += force.dot(&rel);
                 if gradient {
                     for k in 0..4 {
@@ -799,7 +842,8 @@ impl StagePotential<'_> {
                     let unit = if y > 0.0 { along / y } else { Vec3::zeros() };
                     let slip = unit * unit.transpose();
                     let c = slip_curvature(y, ratio, ws.pair_slip.weight(index, along));
-                    let block = (slip * c + (tangent - slip) * ratio) * (pf.bound / tau);
+                    let block =
+                        (slip * c + (tangent - slip) * ratio) * (pf.bound / tau) + pf.normal * pf.normal.transpose() * (pf.damping / tau);
                     add_pair_blocks(m, &pf.vertices, n, |a, b| block * (pf.weights[a] * pf.weights[b]));
                 }
             }

@@ -40,6 +40,13 @@ const GAMMA: f64 = 2.0 - std::f64::consts::SQRT_2;
 /// m/s, would ask for less).
 const NEWTON_ROUNDING_RELATIVE: f64 = 1e-13;
 
+/// A stage with friction is solved at most this many times, the friction re-lagged at each
+/// solution (IPC's lagged iterations): the normal forces and tangents of the stage's start,
+/// then of its solution.
+const FRICTION_PASSES: u32 = 3;
+/// The passes stop when Σ μλ changes by less than this fraction.
+const FRICTION_LAG_TOLERANCE: f64 = 1e-2;
+
 /// A guess that would cross a collider is moved back to this fraction of the way.
 const GUESS_DOMAIN_FRACTION: f64 = 0.9;
 /// Hard constraints hold within this fraction of the model's size at a stage's end (the
@@ -101,6 +108,8 @@ pub(crate) struct ImplicitStepper {
     pub stats: NewtonStats,
     /// Newton iterations of the last attempted step.
     pub last_iterations: u32,
+    /// Friction passes and residual (the rest of the contact counters are the potential's).
+    friction: (u64, f64),
 }
 
 impl ImplicitStepper {
@@ -112,7 +121,7 @@ impl ImplicitStepper {
         let unknowns = matrix.dim();
         let extent = crate::model::extent(&model.mesh.vertex_rest_x);
         let mut stage = Stage::new(n);
-        stage.friction.reserve(model.collision.vertices.len() * model.collision.planes.len());
+        stage.friction.reserve(super::potential::vertex_colliders(model));
         Ok(ImplicitStepper {
             kind,
             settings,
@@ -135,8 +144,16 @@ impl ImplicitStepper {
             f_new: vec![0.0; layout.dim()],
             stats: NewtonStats::default(),
             last_iterations: 0,
+            friction: (0, 0.0),
             matrix,
         })
+    }
+
+    /// The barrier contact's counters over the run.
+    pub fn contact_stats(&self) -> super::ContactStats {
+        let mut c = self.potential.surface.as_ref().map(|s| s.stats).unwrap_or_default();
+        (c.friction_passes, c.friction_residual) = self.friction;
+        c
     }
 
     /// "cholesky" or "pcg".
@@ -240,17 +257,43 @@ impl ImplicitStepper {
             model.for_each_prescribed(self.stage.t, self.stage.t_ref, |i, k| out.x[i] = k.x);
         }
         let max_iterations = self.settings.newton.max_iterations;
-        let held = Held { tolerance: self.constraint_tolerance, penalty_per_mass: 1.0 / (tau * tau), violation: &mut self.violation };
-        self.last_iterations += minimize_held(
-            &mut potential,
-            &mut self.matrix,
-            &mut self.newton,
-            &mut out.x,
-            &self.newton_scale,
-            max_iterations,
-            &mut self.stats,
-            held,
-        )?;
+        let mut pass = 1;
+        loop {
+            let held = Held { tolerance: self.constraint_tolerance, penalty_per_mass: 1.0 / (tau * tau), violation: &mut self.violation };
+            let mut potential = StagePotential { model, stage: &self.stage, ws: &mut self.potential };
+            self.last_iterations += minimize_held(
+                &mut potential,
+                &mut self.matrix,
+                &mut self.newton,
+                &mut out.x,
+                &self.newton_scale,
+                max_iterations,
+                &mut self.stats,
+                held,
+            )?;
+            let has_friction = !(self.stage.friction.is_empty() && self.stage.pair_friction.is_empty());
+            if !has_friction && pass > 1 || pass == FRICTION_PASSES || model.collision.vertices.is_empty() {
+                break;
+            }
+            // Lag the friction at the solution instead; solve again if it moved.
+            let bounds =
+                |st: &Stage| st.friction.iter().map(|f| f.bound).sum::<f64>() + st.pair_friction.iter().map(|f| f.bound).sum::<f64>();
+            let before = bounds(&self.stage);
+            let st = &mut self.stage;
+            self.potential.friction_contacts(model, &out.x, &mut st.friction, &mut st.pair_friction)?;
+            let after = bounds(&self.stage);
+            let residual = if before.max(after) > 0.0 { (after - before).abs() / before.max(after) } else { 0.0 };
+            if residual <= FRICTION_LAG_TOLERANCE {
+                self.friction.1 = self.friction.1.max(residual);
+                break;
+            }
+            pass += 1;
+            self.friction.0 += 1;
+            if pass == FRICTION_PASSES {
+                self.friction.1 = self.friction.1.max(residual);
+            }
+        }
+        let mut potential = StagePotential { model, stage: &self.stage, ws: &mut self.potential };
         out.powers = potential.powers(&out.x)?;
         let st = &self.stage;
         let tau2 = st.tau * st.tau;

@@ -22,7 +22,7 @@
 
 use crate::collision::{
     ccd, distance_type, edge_mollifier, point_triangle, project_psd12, segment_segment, BodyContact, Candidate, CcdOptions, CollisionModel,
-    Mat12, PairBarrier, PairKind, SurfaceWorkspace, Vec12, EDGE_PARALLEL,
+    ContactMaterial, Mat12, PairBarrier, PairKind, SurfaceWorkspace, Vec12, EDGE_PARALLEL,
 };
 use crate::integrator::{NewtonMatrix, StageFailure};
 use crate::{Mat3, Vec3};
@@ -31,9 +31,14 @@ use crate::{Mat3, Vec3};
 /// (IPC's conservative-advancement scaling): far from contact the barrier stops the rest.
 const CCD_KEEP_FRACTION: f64 = 0.1;
 
-/// Counters of the surface-contact work, over a run.
+/// The hierarchies are searched with boxes grown by this many d̂: the pairs found then hold
+/// every pair closer than d̂ while each vertex stays within (this − ½) d̂ of where the search
+/// saw it, so the small steps of Newton's last iterations need no search of their own.
+const SEARCH_MARGIN: f64 = 2.0;
+
+/// Counters of the barrier contact's work, over a run.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct SurfaceContactStats {
+pub struct ContactStats {
     /// Searches of the hierarchies (static and swept).
     pub searches: u64,
     /// Candidate pairs those searches returned, summed.
@@ -46,6 +51,10 @@ pub struct SurfaceContactStats {
     pub search_seconds: f64,
     /// Seconds in the pairs' energy, gradients and Hessians.
     pub pair_seconds: f64,
+    /// Stages solved again with the friction re-lagged at their solution.
+    pub friction_passes: u64,
+    /// The largest relative change of the friction bounds Σ μλ left by a stage's last pass.
+    pub friction_residual: f64,
 }
 
 /// A pair touching at a stage's start, with its lagged friction.
@@ -57,8 +66,12 @@ pub(crate) struct PairFriction {
     pub weights: [f64; 4],
     /// An orthonormal basis of the tangent plane, as columns.
     pub tangent: [Vec3; 2],
+    /// The unit normal, from the second primitive's closest point to the first's.
+    pub normal: Vec3,
     /// μ λ [N].
     pub bound: f64,
+    /// η [N·s/m]: the damping of the closest points' normal relative velocity.
+    pub damping: f64,
 }
 
 /// The surfaces' barrier: hierarchies, the pairs near the current iterate, scratch.
@@ -80,13 +93,13 @@ pub(crate) struct SurfaceContact {
     vertex_stiffness: Vec<f64>,
     /// Rest positions of every surface vertex (for the mollifier's ε_x).
     rest: Vec<Vec3>,
-    /// Friction coefficient between each pair of owners (bodies, then obstacles), row-major.
-    friction: Vec<f64>,
+    /// Contact material between each pair of owners (bodies, then obstacles), row-major.
+    materials: Vec<ContactMaterial>,
     owners: usize,
     /// Scratch: the vertex pairs the active pairs couple.
     couplings: Vec<(usize, usize)>,
     /// Work counters.
-    pub stats: SurfaceContactStats,
+    pub stats: ContactStats,
 }
 
 impl SurfaceContact {
@@ -102,14 +115,15 @@ impl SurfaceContact {
         let hierarchies = SurfaceWorkspace::new(surfaces, &all);
         let (bodies, obstacles) = (collision.bodies.len(), collision.obstacles.len());
         let owners = bodies + obstacles;
-        let mut friction = vec![0.0; owners * owners];
+        let none = ContactMaterial { static_friction: 0.0, kinetic_friction: 0.0, restitution: 0.0 };
+        let mut materials = vec![none; owners * owners];
         for a in 0..owners {
             for b in 0..owners {
-                friction[a * owners + b] = match (a < bodies, b < bodies) {
-                    (true, true) => BodyContact::between(collision.bodies[a].contact, collision.bodies[b].contact).kinetic_friction,
-                    (true, false) => collision.obstacles[b - bodies].material.combine(collision.bodies[a].contact).kinetic_friction,
-                    (false, true) => collision.obstacles[a - bodies].material.combine(collision.bodies[b].contact).kinetic_friction,
-                    (false, false) => 0.0,
+                materials[a * owners + b] = match (a < bodies, b < bodies) {
+                    (true, true) => BodyContact::between(collision.bodies[a].contact, collision.bodies[b].contact),
+                    (true, false) => collision.obstacles[b - bodies].material.combine(collision.bodies[a].contact),
+                    (false, true) => collision.obstacles[a - bodies].material.combine(collision.bodies[b].contact),
+                    (false, false) => none,
                 };
             }
         }
@@ -123,10 +137,10 @@ impl SurfaceContact {
             covered: false,
             d_hat,
             vertex_stiffness,
-            friction,
+            materials,
             owners,
             couplings: Vec::new(),
-            stats: SurfaceContactStats::default(),
+            stats: ContactStats::default(),
         })
     }
 
@@ -146,9 +160,18 @@ impl SurfaceContact {
         let started = std::time::Instant::now();
         let n = self.cover.len();
         let surfaces = &collision.surfaces;
-        self.hierarchies.find_candidates(surfaces, &self.start, &self.end, self.d_hat);
+        self.hierarchies.find_candidates(surfaces, &self.start, &self.end, SEARCH_MARGIN * self.d_hat);
         self.pairs.clear();
+        // A pair of boxes that overlap may still be far apart (neighbours on one surface): keep
+        // only those that can come within d̂ anywhere in the cover, where each vertex moves at
+        // most its displacement plus √3 · slack from its start.
+        let slack = (SEARCH_MARGIN - 0.5) * self.d_hat;
         for c in &self.hierarchies.candidates {
+            let (p0, p1) = (c.vertices.map(|i| self.start[i]), c.vertices.map(|i| self.end[i]));
+            let travel = (0..4).map(|k| (p1[k] - p0[k]).norm()).fold(0.0, f64::max) + 3f64.sqrt() * slack;
+            if box_gap(c.kind, &p0) - 2.0 * travel >= self.d_hat || distance_type(c.kind, &p0).0.sqrt() - 2.0 * travel >= self.d_hat {
+                continue;
+            }
             let kappa = c.vertices.iter().filter(|&&i| i < n).map(|&i| self.vertex_stiffness[i]).fold(0.0, f64::max);
             let mollifier = (c.kind == PairKind::EdgeEdge).then(|| {
                 let [a0, a1, b0, b1] = c.vertices.map(|i| self.rest[i]);
@@ -156,9 +179,9 @@ impl SurfaceContact {
             });
             self.pairs.push((*c, kappa, mollifier));
         }
-        // Two primitives within d̂ have boxes within d̂: each box grown by d̂ still overlaps the
-        // other's while every vertex stays within d̂/2 of its swept box.
-        let slack = Vec3::repeat(0.5 * self.d_hat);
+        // Two primitives within d̂ have boxes within d̂: each box grown by m = SEARCH_MARGIN d̂
+        // still overlaps the other's while every vertex stays within m − d̂/2 of its swept box.
+        let slack = Vec3::repeat(slack);
         for (c, (a, b)) in self.cover.iter_mut().zip(self.start.iter().zip(&self.end)) {
             *c = (a.inf(b) - slack, a.sup(b) + slack);
         }
@@ -185,6 +208,9 @@ impl SurfaceContact {
 
     /// The barrier of a pair at `p` if closer than d̂; a failure if its primitives touch.
     fn active(&self, c: &Candidate, mollifier: Option<f64>, p: &[Vec3; 4]) -> Result<Option<PairBarrier>, StageFailure> {
+        if box_gap(c.kind, p) >= self.d_hat {
+            return Ok(None);
+        }
         let (d2, distance) = distance_type(c.kind, p);
         if d2 >= self.d_hat * self.d_hat {
             return Ok(None);
@@ -278,17 +304,35 @@ impl SurfaceContact {
     /// The largest α ≤ 1 such that moving from `x` by `α dx` closes no pair's gap below
     /// `CCD_KEEP_FRACTION` of its distance; the pairs found serve the evaluations on the way.
     pub fn step_bound(&mut self, collision: &CollisionModel, x: &[Vec3], dx: &[Vec3]) -> f64 {
+        // A step within the cover needs no search: the pairs already hold every one that comes
+        // within d̂ along it.
+        let covered = self.covered
+            && x.iter().zip(dx).zip(&self.cover).all(|((p, d), (lo, hi))| {
+                let q = p + d;
+                (0..3).all(|k| lo[k] <= p[k].min(q[k]) && p[k].max(q[k]) <= hi[k])
+            });
         self.start[..x.len()].copy_from_slice(x);
         for ((e, a), d) in self.end.iter_mut().zip(x).zip(dx) {
             *e = a + d;
         }
-        self.search(collision);
+        if !covered {
+            self.search(collision);
+        }
         let started = std::time::Instant::now();
         let mut bound: f64 = 1.0;
         for (c, _, _) in &self.pairs {
             let (p0, p1) = (c.vertices.map(|i| self.start[i]), c.vertices.map(|i| self.end[i]));
+            let travel = (0..4).map(|k| (p1[k] - p0[k]).norm()).fold(0.0, f64::max);
+            // The gap closes by at most twice the largest displacement: pairs it cannot close
+            // to a tenth of d̂ need no query.
+            if box_gap(c.kind, &p0) - 2.0 * travel > CCD_KEEP_FRACTION * self.d_hat {
+                continue;
+            }
             let (d2, _) = distance_type(c.kind, &p0);
             let options = CcdOptions { min_distance: CCD_KEEP_FRACTION * d2.sqrt().min(self.d_hat) };
+            if d2.sqrt() - 2.0 * travel > options.min_distance {
+                continue;
+            }
             self.stats.ccd_queries += 1;
             if let Some(toi) = ccd(c.kind, &p0, &p1, &options) {
                 bound = bound.min(toi);
@@ -298,37 +342,103 @@ impl SurfaceContact {
         bound
     }
 
-    /// The pairs touching at `x` with friction, into `out`: their closest points, tangent
-    /// planes and Coulomb bounds μ κ |∂(e b)/∂d| at `x`.
-    pub fn friction(&mut self, collision: &CollisionModel, x: &[Vec3], out: &mut Vec<PairFriction>) -> Result<(), StageFailure> {
+    /// The pairs touching at `x`, into `out`: their closest points, normal and tangent plane,
+    /// Coulomb bound μ κ |∂(e b)/∂d| and damping (`mass`: the model vertices' lumped masses
+    /// [kg]; `eliminated`: those moved by no contact).
+    pub fn friction(
+        &mut self,
+        collision: &CollisionModel,
+        x: &[Vec3],
+        mass: &[f64],
+        eliminated: &[bool],
+        out: &mut Vec<PairFriction>,
+    ) -> Result<(), StageFailure> {
         out.clear();
         self.cover(collision, x);
+        let n = x.len();
         for (c, kappa, mollifier) in &self.pairs {
-            let mu = self.friction[Self::owner(collision, c.vertices[0]) * self.owners + Self::owner(collision, c.vertices[3])];
-            if mu <= 0.0 {
+            let material = self.materials[Self::owner(collision, c.vertices[0]) * self.owners + Self::owner(collision, c.vertices[3])];
+            let p = self.points(c);
+            if self.active(c, *mollifier, &p)?.is_none() {
                 continue;
             }
-            let p = self.points(c);
-            let Some(_) = self.active(c, *mollifier, &p)? else { continue };
-            let (weights, d) = closest_weights(c.kind, &p);
+            let (weights, _) = closest_weights(c.kind, &p);
             let gap: Vec3 = (0..4).map(|k| p[k] * weights[k]).sum();
             let distance = gap.norm();
             if distance <= 0.0 {
                 continue;
             }
-            let (_, slope, _) = super::potential::barrier(distance, self.d_hat);
+            let (_, slope, curvature) = super::potential::barrier(distance, self.d_hat);
             let fade = mollifier.map_or(1.0, |eps| edge_mollifier(&p, eps));
-            let normal_force = -kappa * slope * fade;
-            if normal_force <= 0.0 || d <= 0.0 {
+            let bound = material.kinetic_friction * (-kappa * slope * fade).max(0.0);
+            // The closest points' relative motion's inertia: 1/m = Σ w_k²/m_k over the vertices
+            // contacts move.
+            let inverse_mass: f64 =
+                (0..4).filter(|&k| c.vertices[k] < n && !eliminated[c.vertices[k]]).map(|k| weights[k].powi(2) / mass[c.vertices[k]]).sum();
+            let damping = if inverse_mass > 0.0 {
+                super::potential::contact_damping(material.restitution, kappa * curvature * fade, 1.0 / inverse_mass)
+            } else {
+                0.0
+            };
+            if bound <= 0.0 && damping <= 0.0 {
                 continue;
             }
-            let n = gap / distance;
-            let t0 = n.cross(&if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() }).normalize();
-            let t1 = n.cross(&t0);
-            out.push(PairFriction { vertices: c.vertices, weights, tangent: [t0, t1], bound: mu * normal_force });
+            let normal = gap / distance;
+            let t0 = normal.cross(&if normal.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() }).normalize();
+            let t1 = normal.cross(&t0);
+            out.push(PairFriction { vertices: c.vertices, weights, tangent: [t0, t1], normal, bound, damping });
         }
         Ok(())
     }
+}
+
+/// The barrier keeps every pair above this fraction of d̂ at the start of a run: a pair
+/// starting deeper in the band would release the barrier's energy there as a kick (at 0.9 d̂
+/// about m g d̂ per vertex, nothing; at 0.5 d̂ as much as a fall of 170 d̂), while a contact
+/// at rest sits at about 0.98 d̂, so a state an implicit run ended in starts another.
+pub const START_GAP_FRACTION: f64 = 0.9;
+
+/// Why `x` cannot start an implicit run: a colliding vertex within `START_GAP_FRACTION` d̂ of
+/// a plane or obstacle, or a pair of surface primitives as close; None when none is.
+pub(crate) fn start_too_close(collision: &CollisionModel, names: &[String], x: &[Vec3], d_hat: f64) -> Option<String> {
+    let reach = START_GAP_FRACTION * d_hat;
+    let body = |i: usize| &names[collision.body_of_vertex(i)];
+    for &(i, _) in &collision.vertices {
+        for (k, plane) in collision.planes.iter().enumerate() {
+            let gap = plane.gap(x[i]);
+            if gap < reach {
+                return Some(format!("body '{}' vertex {i} is {gap:.3e} m from plane {k}", body(i)));
+            }
+        }
+        for (k, obstacle) in collision.obstacles.iter().enumerate() {
+            if let Some((face, d2)) = obstacle.nearest_face(x[i], reach) {
+                return Some(format!("body '{}' vertex {i} is {:.3e} m from face {face} of obstacle {k}", body(i), d2.sqrt()));
+            }
+        }
+    }
+    let surfaces = &collision.surfaces;
+    if surfaces.pairs.is_empty() {
+        return None;
+    }
+    let mut all = x.to_vec();
+    all.extend_from_slice(&surfaces.fixed_points);
+    let mut hierarchies = SurfaceWorkspace::new(surfaces, &all);
+    hierarchies.find_candidates(surfaces, &all, &all, reach);
+    let n = x.len();
+    let owner = |i: usize| if i < n { format!("body '{}'", body(i)) } else { format!("obstacle {}", surfaces.fixed_owner[i - n]) };
+    for c in &hierarchies.candidates {
+        let p = c.vertices.map(|i| all[i]);
+        let (d2, _) = distance_type(c.kind, &p);
+        if d2 < reach * reach {
+            let [a, b, _, d] = c.vertices;
+            let what = match c.kind {
+                PairKind::VertexFace => format!("vertex {a} of {} is {:.3e} m from a face of {}", owner(a), d2.sqrt(), owner(d)),
+                PairKind::EdgeEdge => format!("edge {a}–{b} of {} is {:.3e} m from an edge of {}", owner(a), d2.sqrt(), owner(d)),
+            };
+            return Some(what);
+        }
+    }
+    None
 }
 
 /// Adds `block(a, b)` (3×3, for the pair's points a, b) at the free model vertices' blocks.
@@ -346,6 +456,20 @@ pub(crate) fn add_pair_blocks(m: &mut NewtonMatrix, vertices: &[usize; 4], n: us
             m.add_block(fb, offset, &block(a, b));
         }
     }
+}
+
+/// A lower bound of a pair's distance: the gap between its two primitives' boxes [m].
+#[inline]
+fn box_gap(kind: PairKind, p: &[Vec3; 4]) -> f64 {
+    let split = match kind {
+        PairKind::VertexFace => 1,
+        PairKind::EdgeEdge => 2,
+    };
+    let (a, b) = p.split_at(split);
+    let bound = |q: &[Vec3]| q.iter().skip(1).fold((q[0], q[0]), |(lo, hi), v| (lo.inf(v), hi.sup(v)));
+    let ((alo, ahi), (blo, bhi)) = (bound(a), bound(b));
+    let gap = (blo - ahi).sup(&(alo - bhi)).sup(&Vec3::zeros());
+    gap.norm()
 }
 
 /// The weights of a pair's closest points (`Σ w_k p_k` = point on the first primitive minus
