@@ -89,19 +89,32 @@ def test_a_body_that_does_not_collide_falls_through() -> None:
     assert rec.positions[-1, :, 2].max() < 0
 
 
-def test_incline_example_sticks_below_tan_theta_and_slides_with_the_analytic_acceleration_above() -> None:
+@pytest.mark.parametrize("integrator", ["rkf45", "implicit-euler", "tr-bdf2"])
+def test_incline_example_sticks_below_tan_theta_and_slides_with_the_analytic_acceleration_above(
+    integrator: str,
+) -> None:
+    # The blocks start 0.5 mm above the incline and land within 10 ms; from 0.1 s on, the sticky
+    # one holds and the slippery one slides with a = g (sin θ − μ cos θ), fitted over 0.2–1 s.
     scene = gel.Scene.from_toml(EXAMPLES / "incline.toml")
-    rec = scene.simulate(1.0, 30, settings=scene.settings.in_memory())
+    rtol = {"tr-bdf2": 1e-4}.get(integrator)
+    rec = scene.simulate(1.0, 30, integrator=integrator, rtol=rtol, settings=scene.settings.in_memory())
     theta = np.arctan(0.6)
     down = np.array([np.cos(theta), 0.0, -np.sin(theta)])
-    slid = {
-        n: float((rec.body_positions(n).mean(axis=1)[-1] - rec.body_positions(n).mean(axis=1)[0]) @ down)
-        for n in ("sticky", "slippery")
-    }
-    expected = 0.5 * G * (np.sin(theta) - 0.4 * np.cos(theta)) * 1.0**2
-    # Sticking: only the block's elastic sag, about ρ g L² / E = 1e-4 m.
-    assert abs(slid["sticky"]) < 5e-4
-    assert abs(slid["slippery"] - expected) < 0.02 * expected
+    along = {n: rec.body_positions(n).mean(axis=1) @ down for n in ("sticky", "slippery")}
+    late = rec.times >= 0.2
+    acceleration = 2 * np.polyfit(rec.times[late], along["slippery"][late], 2)[0]
+    expected = G * (np.sin(theta) - 0.4 * np.cos(theta))
+    assert abs(acceleration - expected) < 0.02 * expected, f"{acceleration} vs {expected}"
+    held = along["sticky"][-1] - along["sticky"][3]
+    if integrator == "rkf45":
+        # Sticking: only the block's elastic sag, about ρ g L² / E = 1e-4 m.
+        assert abs(held) < 5e-4
+    else:
+        # IPC's smoothed friction lets a held contact creep at the slip speed where f₁(y) = tan θ / μ:
+        # y = ε_v (1 − √(1 − 0.75)) = ε_v / 2, 0.45 mm over 0.9 s (ε_v = 1 mm/s); the slippery
+        # block slid 0.8 m meanwhile.
+        creep = 0.5 * gel._core.BARRIER_DEFAULTS["friction_slip_speed"] * 0.9
+        assert abs(held - creep) < 0.2 * creep, f"the sticky block moved {held} m"
 
 
 def test_the_paper_torus_lands_on_the_floor_bounces_and_settles(tmp_path: Path) -> None:

@@ -119,16 +119,21 @@ def test_integrators_and_newton_settings_from_a_scene_file(tmp_path: Path) -> No
         gel.Scene.from_toml(path)
 
 
-def test_what_implicit_steps_do_not_handle_yet_is_refused_with_what_to_do() -> None:
-    scene = gel.Scene()
-    body = scene.add_body(
-        gel.mesh.box(cells=(2, 1, 1)), gel.Material("neo-hookean", young=1e5, poisson=0.3), name="box"
-    )
-    scene.pin(body, [0])
-    with pytest.raises(gel.GelatinaError, match="self-collision"):
+def test_an_implicit_start_inside_the_barrier_reach_is_refused_with_what_to_do() -> None:
+    # A box resting exactly on the floor: the explicit impulses take it, the barrier (which
+    # keeps surfaces d̂ = 1e-3 of the scene's size apart) would start compressed.
+    scene = gel.Scene(gravity=(0.0, 0.0, -9.81))
+    scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2)), gel.Material("neo-hookean", young=1e5, poisson=0.3), name="box")
+    scene.add_plane(point=(0.0, 0.0, -0.1))
+    with pytest.raises(gel.GelatinaError, match=r"d̂ = 3\.464e-4 m.*body 'box' vertex \d+ is 0\.000e0 m from plane 0.*lift"):
         scene.simulate(0.1, 10, integrator="tr-bdf2")
-    scene.disable_collision(body)
-    assert scene.simulate(0.1, 10, integrator="tr-bdf2", rtol=1e-3, atol=1e-6).complete
+    assert scene.simulate(0.1, 10, settings=scene.settings.in_memory()).complete
+    # Lifted by d̂ it starts, lands and rests on the band.
+    lifted = gel.Scene(gravity=(0.0, 0.0, -9.81))
+    lifted.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2)), gel.Material("neo-hookean", young=1e5, poisson=0.3), name="box")
+    lifted.add_plane(point=(0.0, 0.0, -0.1 - 3.5e-4))
+    rec = lifted.simulate(0.2, 20, integrator="implicit-euler", settings=lifted.settings.in_memory())
+    assert rec.complete and rec.positions[:, :, 2].min() > -0.1 - 3.5e-4
 
 
 def test_static_from_the_command_line_is_a_one_frame_recording_the_tools_read(tmp_path: Path) -> None:

@@ -22,6 +22,9 @@ STEP_CONTROL_DEFAULTS: tuple[float, float, float, float]
 #: (thickness_relative, contact_gap_relative, capture_depth_relative)
 COLLISION_DEFAULTS: tuple[float, float, float]
 CONTACT_RESPONSE_DEFAULTS: dict[str, Any]
+#: distance_relative (d̂ over the scene's size), stiffness, friction_slip_speed (ε_v [m/s]),
+#: start_gap_fraction (of d̂)
+BARRIER_DEFAULTS: dict[str, float]
 
 def check_contact_response(spec: Any) -> None: ...
 def check_collision_parameters(

@@ -98,5 +98,12 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         contact.set_item(name, value)?;
     }
     m.add("CONTACT_RESPONSE_DEFAULTS", contact)?;
+    // The implicit integrators' barrier contact (docs/physics.md §9.4).
+    let barrier = PyDict::new(py);
+    barrier.set_item("distance_relative", gelatina::simulator::BARRIER_DISTANCE_RELATIVE)?;
+    barrier.set_item("stiffness", gelatina::simulator::BARRIER_STIFFNESS)?;
+    barrier.set_item("friction_slip_speed", gelatina::simulator::FRICTION_SLIP_SPEED)?;
+    barrier.set_item("start_gap_fraction", gelatina::simulator::START_GAP_FRACTION)?;
+    m.add("BARRIER_DEFAULTS", barrier)?;
     Ok(())
 }
