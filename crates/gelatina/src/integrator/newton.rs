@@ -66,7 +66,7 @@ pub struct NewtonSettings {
 /// Default [`NewtonSettings::tolerance`].
 pub const NEWTON_TOLERANCE: f64 = 0.01;
 /// Default [`NewtonSettings::max_iterations`].
-pub const NEWTON_MAX_ITERATIONS: u32 = 50;
+pub const NEWTON_MAX_ITERATIONS: u32 = 100;
 
 impl Default for NewtonSettings {
     fn default() -> Self {

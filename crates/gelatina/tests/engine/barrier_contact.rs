@@ -4,8 +4,9 @@
 
 use std::sync::Arc;
 
-use gelatina::collision::ContactMaterial;
-use gelatina::{IntegratorKind, ModelBuilder, Simulator, Tolerances, Vec3};
+use gelatina::collision::{intersecting_triangles, point_triangle_sq, ContactMaterial};
+use gelatina::constraint::{Interpolation, Keyframes, Motion};
+use gelatina::{IntegratorKind, Material, Model, ModelBuilder, Simulator, Tolerances, Vec3, VertexId};
 
 use super::body_contact::{block, intersections, material, momentum};
 
@@ -73,4 +74,215 @@ fn a_head_on_collision_keeps_momentum_under_implicit_steps() {
     let left_vx = v[..model.bodies[1].vertex_start].iter().map(|v| v.x).sum::<f64>() / model.bodies[1].vertex_start as f64;
     println!("{:?}", sim.stats());
     assert!(left_vx < 2.0 - 0.5, "the left body still moves at {left_vx} m/s");
+}
+
+/// Intersecting triangle pairs at `x` among every pair of surfaces that collide (bodies' and
+/// obstacles', the obstacles' vertices numbered after the model's).
+fn colliding_intersections(model: &Model, x: &[Vec3]) -> usize {
+    let surfaces = &model.collision.surfaces;
+    let mut all = x.to_vec();
+    all.extend_from_slice(&surfaces.fixed_points);
+    let (mut faces, mut group) = (Vec::new(), Vec::new());
+    for (s, surface) in surfaces.surfaces.iter().enumerate() {
+        faces.extend_from_slice(&surface.faces);
+        group.extend(std::iter::repeat_n(s, surface.faces.len()));
+    }
+    intersecting_triangles(&all, &faces, &group, |g, h| surfaces.pairs.contains(&(g.min(h), g.max(h)))).len()
+}
+
+/// The smallest gap of a colliding vertex to any plane over `x` [m].
+fn plane_gap(model: &Model, x: &[Vec3]) -> f64 {
+    let c = &model.collision;
+    c.vertices.iter().flat_map(|&(i, _)| c.planes.iter().map(move |p| p.gap(x[i]))).fold(f64::INFINITY, f64::min)
+}
+
+/// Runs `model` to `duration` under `kind`, checking at every frame (`fps`) that no colliding
+/// triangles intersect, no tet inverts and no vertex is behind a plane; returns the simulator.
+fn run_clean(model: &Arc<Model>, kind: IntegratorKind, tol: Tolerances, duration: f64, fps: f64) -> Simulator {
+    run_clean_with(model, kind, tol, duration, fps, |_, _| ())
+}
+
+/// [`run_clean`], calling `each(t, x)` at every frame.
+fn run_clean_with(
+    model: &Arc<Model>,
+    kind: IntegratorKind,
+    tol: Tolerances,
+    duration: f64,
+    fps: f64,
+    mut each: impl FnMut(f64, &[Vec3]),
+) -> Simulator {
+    let mut sim = Simulator::new(model.clone(), kind, tol).unwrap();
+    let started = std::time::Instant::now();
+    for k in 1..=(duration * fps).round() as usize {
+        let t = k as f64 / fps;
+        sim.advance_to(t).unwrap();
+        let x = sim.frame_positions();
+        assert_eq!(colliding_intersections(model, x), 0, "{kind:?}: surfaces intersect at t = {t} s");
+        assert_eq!(gelatina::force::inverted_tet_count(&model.elastic, x), 0, "{kind:?}: a tet inverted at t = {t} s");
+        let gap = plane_gap(model, x);
+        assert!(gap > 0.0, "{kind:?}: a vertex {gap:e} m behind a plane at t = {t} s");
+        each(t, x);
+    }
+    println!("{kind:?}: {:?} wall, {} steps, {} Newton iterations", started.elapsed(), sim.stats().steps, sim.stats().newton.iterations);
+    sim
+}
+
+fn soft(young: f64, density: f64) -> Material {
+    Material::liesenfeld_stolfi_from_young(young, 0.3, density).unwrap().with_viscosity(20.0, 0.0).unwrap()
+}
+
+fn friction(mu: f64) -> ContactMaterial {
+    ContactMaterial { static_friction: mu, kinetic_friction: mu, restitution: 0.0 }
+}
+
+/// The implicit family's two kinds: backward Euler at fixed steps, TR-BDF2 by its tolerances
+/// (loose: every impact is resolved in time, and these scenes have many).
+fn implicit_kinds(dt: f64) -> [(IntegratorKind, Tolerances); 2] {
+    [
+        (IntegratorKind::ImplicitEuler, Tolerances { fixed_step: Some(dt), ..Default::default() }),
+        (IntegratorKind::TrBdf2, Tolerances { rtol: 1e-2, atol: 1e-5, ..Default::default() }),
+    ]
+}
+
+#[test]
+fn a_soft_cube_dropped_on_a_sharp_obstacle_feature_is_not_impaled() {
+    // A four-sided spike, its apex under a face of the cube (not under a vertex or edge): only
+    // the obstacle's vertex and edges against the cube's faces and edges can hold it.
+    let spike = vec![
+        Vec3::new(-0.1, -0.1, 0.0),
+        Vec3::new(0.1, -0.1, 0.0),
+        Vec3::new(0.1, 0.1, 0.0),
+        Vec3::new(-0.1, 0.1, 0.0),
+        Vec3::new(0.0, 0.0, 0.15),
+    ];
+    let mut b = ModelBuilder::new([0.0, 0.0, -G]);
+    b.add_body("cube", block([0.1; 3], [2, 2, 2], Vec3::new(0.021, 0.013, 0.25)), soft(1e5, 1000.0)).unwrap();
+    b.add_obstacle(spike, vec![[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]], friction(0.5)).unwrap();
+    b.add_plane([0.0, 0.0, -0.01], [0.0, 0.0, 1.0], friction(0.5)).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    let apex = Vec3::new(0.0, 0.0, 0.15);
+    let faces = model.collision.surfaces.surfaces[0].faces.clone();
+    let d_hat = gelatina::simulator::BARRIER_DISTANCE_RELATIVE * gelatina::model::extent(&model.mesh.vertex_rest_x);
+    for (kind, tol) in implicit_kinds(1.0 / 100.0) {
+        // It landed on the apex (came within the barrier's reach of it), not beside it.
+        let mut closest = f64::INFINITY;
+        run_clean_with(&model, kind, tol, 0.6, 50.0, |_, x| {
+            for f in &faces {
+                closest = closest.min(point_triangle_sq(apex, x[f[0]], x[f[1]], x[f[2]]).sqrt());
+            }
+        });
+        assert!(closest < d_hat, "{kind:?}: the apex never came closer than {closest:e} m (d̂ = {d_hat:e} m)");
+    }
+}
+
+#[test]
+fn bars_crossed_edge_over_edge_rest_on_each_other_without_crossing() {
+    // Two rubber bars (E = 10 MPa: stiff enough not to droop to the floor), the upper turned 90°
+    // and dropped 2 cm onto the lower, which rests on the floor: their contact is edge on edge,
+    // where vertex–face tests alone let edges pass.
+    let mut b = ModelBuilder::new([0.0, 0.0, -G]);
+    b.add_body("lower", block([0.6, 0.05, 0.05], [12, 1, 1], Vec3::new(0.0, 0.0, 0.0265)), soft(1e7, 1000.0)).unwrap();
+    let mut upper = block([0.6, 0.05, 0.05], [12, 1, 1], Vec3::zeros());
+    let turn = nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), std::f64::consts::FRAC_PI_2);
+    upper.vertex_x.iter_mut().for_each(|p| *p = turn * *p + Vec3::new(0.0, 0.0, 0.095));
+    b.add_body("upper", upper, soft(1e7, 1000.0)).unwrap();
+    b.add_plane([0.0; 3], [0.0, 0.0, 1.0], friction(0.5)).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    for (kind, tol) in implicit_kinds(1.0 / 100.0) {
+        // After its 2 cm fall (64 ms) its middle lies across the lower bar's top (z = 0.053,
+        // less the dent), not through it; later it may tip off to the floor.
+        let mut resting = f64::NAN;
+        run_clean_with(&model, kind, tol, 0.6, 50.0, |t, x| {
+            if (t - 0.12).abs() < 1e-9 {
+                let over = x[model.bodies[1].vertices()].iter().filter(|p| p.y.abs() < 0.03);
+                resting = over.map(|p| p.z).fold(f64::INFINITY, f64::min);
+            }
+        });
+        assert!(resting > 0.048, "{kind:?}: the upper bar's bottom at z = {resting} at 0.12 s");
+    }
+}
+
+#[test]
+fn a_soft_cube_squeezed_by_a_descending_prescribed_plate_stays_between_floor_and_plate() {
+    let mut b = ModelBuilder::new([0.0, 0.0, -G]);
+    b.add_body("cube", block([0.1; 3], [3, 3, 3], Vec3::new(0.0, 0.0, 0.0506)), soft(1e5, 1000.0)).unwrap();
+    let plate = b.add_body("plate", block([0.3, 0.3, 0.02], [3, 3, 1], Vec3::new(0.0, 0.0, 0.115)), soft(1e6, 1000.0)).unwrap();
+    let all: Vec<VertexId> = (0..32).map(|i| b.global_vertex(plate, i).unwrap()).collect();
+    // Down 4.5 cm over 1 s: the cube ends squeezed to 55 % of its height.
+    let down = Keyframes::new(&[(0.0, Vec3::zeros()), (1.0, Vec3::new(0.0, 0.0, -0.045))], Interpolation::Smooth, "press").unwrap();
+    b.prescribe(&all, Motion::Displacement(down)).unwrap();
+    b.add_plane([0.0; 3], [0.0, 0.0, 1.0], friction(0.5)).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    for (kind, tol) in implicit_kinds(1.0 / 100.0) {
+        let sim = run_clean(&model, kind, tol, 1.2, 50.0);
+        let x = sim.frame_positions();
+        let top = x[model.bodies[0].vertices()].iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
+        let plate_bottom = x[model.bodies[1].vertices()].iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        assert!(top < plate_bottom && plate_bottom < 0.0601, "{kind:?}: cube top {top}, plate bottom {plate_bottom}");
+    }
+}
+
+#[test]
+fn a_heavy_block_on_a_soft_cube_presses_it_without_sinking_in() {
+    let mut b = ModelBuilder::new([0.0, 0.0, -G]);
+    b.add_body("soft", block([0.1; 3], [3, 3, 3], Vec3::new(0.0, 0.0, 0.0506)), soft(1e5, 1000.0)).unwrap();
+    // Twenty times the soft cube's weight, dropped from 1 cm.
+    b.add_body("heavy", block([0.08, 0.08, 0.04], [2, 2, 1], Vec3::new(0.01, 0.0, 0.131)), soft(1e7, 50_000.0)).unwrap();
+    b.add_plane([0.0; 3], [0.0, 0.0, 1.0], friction(0.5)).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    for (kind, tol) in implicit_kinds(1.0 / 100.0) {
+        run_clean(&model, kind, tol, 1.0, 50.0);
+    }
+}
+
+#[test]
+fn a_small_stiff_body_at_30_m_s_does_not_tunnel_through_a_thin_plate() {
+    let mut b = ModelBuilder::new([0.0; 3]);
+    let plate = b.add_body("plate", block([0.4, 0.4, 0.005], [4, 4, 1], Vec3::zeros()), soft(1e6, 1000.0)).unwrap();
+    let rim: Vec<usize> = (0..50)
+        .filter(|&i| {
+            let p = block([0.4, 0.4, 0.005], [4, 4, 1], Vec3::zeros()).vertex_x[i];
+            p.x.abs() > 0.199 || p.y.abs() > 0.199
+        })
+        .collect();
+    b.pin(plate, &rim).unwrap();
+    let bullet = b.add_body("bullet", block([0.02; 3], [1, 1, 1], Vec3::new(0.003, 0.002, 0.05)), soft(1e8, 1000.0)).unwrap();
+    b.set_initial_motion(bullet, [0.0, 0.0, -30.0], [0.0; 3]).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    // Frames at backward Euler's step ends (1/400 s): a frame between two steps is
+    // interpolated, and the interpolant is not checked against contact (docs/physics.md §9.4).
+    for (kind, tol) in implicit_kinds(1.0 / 400.0) {
+        let sim = run_clean(&model, kind, tol, 0.05, 400.0);
+        // Still above the plate's top face (z = 0.0025, less the plate's bulge).
+        let lowest = sim.frame_positions()[model.bodies[1].vertices()].iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+        assert!(lowest > -0.0025, "{kind:?}: the bullet's bottom at z = {lowest}");
+    }
+}
+
+#[test]
+fn a_long_bar_folded_onto_itself_touches_itself_without_crossing() {
+    // A soft bar clamped at x = 0, its far end carried over and down onto its first half: the
+    // halves meet face on face (self-contact).
+    let (length, side) = (0.6, 0.04);
+    let mesh = block([length, side, side], [15, 1, 1], Vec3::new(0.5 * length, 0.0, 0.0));
+    let clamped: Vec<usize> = (0..mesh.vertex_x.len()).filter(|&i| mesh.vertex_x[i].x < 1e-9).collect();
+    let tip: Vec<usize> = (0..mesh.vertex_x.len()).filter(|&i| mesh.vertex_x[i].x > length - 1e-9).collect();
+    let mut b = ModelBuilder::new([0.0; 3]);
+    let bar = b.add_body("bar", mesh, soft(1e5, 1000.0)).unwrap();
+    b.pin(bar, &clamped).unwrap();
+    let ids: Vec<VertexId> = tip.iter().map(|&i| b.global_vertex(bar, i).unwrap()).collect();
+    // The tip turns over 180° about y through (0.3, 0, 0.022): it ends 2 mm above the root half.
+    let keys = [(0.0, 0.0), (1.0, std::f64::consts::PI)];
+    let angle = Keyframes::new(&keys.map(|(t, a)| (t, Vec3::new(a, 0.0, 0.0))), Interpolation::Smooth, "fold").unwrap();
+    let shift = Keyframes::new(&[(0.0, Vec3::zeros()), (1.0, Vec3::zeros())], Interpolation::Linear, "still").unwrap();
+    b.prescribe(&ids, Motion::Rigid { pivot: Vec3::new(0.5 * length, 0.0, 0.022), axis: -Vec3::y_axis(), angle, translation: shift })
+        .unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    for (kind, tol) in implicit_kinds(1.0 / 100.0) {
+        let sim = run_clean(&model, kind, tol, 1.2, 50.0);
+        // Folded: the tip lies over the root half, above it by about the bar's thickness.
+        let x = sim.frame_positions();
+        let tip_x = ids.iter().map(|v| x[v.0].x).sum::<f64>() / ids.len() as f64;
+        assert!(tip_x < 0.1, "{kind:?}: the tip is at x = {tip_x}");
+    }
 }
