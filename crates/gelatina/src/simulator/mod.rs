@@ -639,7 +639,10 @@ impl Simulator {
             .map_err(|e| GelatinaError::IntegrationFailed { time: self.frame_time, reason: describe(e, "the frame") })?;
         let set = &self.model.constraints;
         let mut contacts = Vec::new();
-        ws.contact.nodal_forces(&mut contacts);
+        match &mut self.stepper {
+            Stepper::Implicit(s) => contacts = s.barrier_forces(&self.model, &x),
+            Stepper::Explicit(_) => ws.contact.nodal_forces(&mut contacts),
+        }
         Ok(FrameConstraints { reactions, forces: set.primary_forces(&ws.constraints), drift: set.drift(&ws.constraints), contacts })
     }
 

@@ -80,6 +80,7 @@ pub struct FrameConstraints {
     /// Violation |h| [m] of each constraint.
     pub drift: Vec<f64>,
     /// (vertex, force [N]) on each vertex that contacts in force push at the frame (a contact
-    /// between surfaces acts on the vertices of both primitives, weighted).
+    /// between surfaces acts on the vertices of both primitives, weighted); under implicit
+    /// steps, the barrier's forces.
     pub contacts: Vec<(usize, Vec3)>,
 }

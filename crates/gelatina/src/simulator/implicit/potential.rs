@@ -447,6 +447,33 @@ impl PotentialWorkspace {
         }
     }
 
+    /// The barrier's forces at `x` [N] on each vertex they push (against planes, obstacles and
+    /// between surfaces; friction is the stage's and not included).
+    pub fn barrier_forces(&mut self, model: &Model, x: &[Vec3]) -> Vec<(usize, Vec3)> {
+        let d_hat = self.barrier_distance;
+        let mut force = vec![Vec3::zeros(); x.len()];
+        for (&(i, _), &kappa) in model.collision.vertices.iter().zip(&self.barrier_stiffness) {
+            for plane in &model.collision.planes {
+                let d = plane.gap(x[i]);
+                if d > 0.0 && d < d_hat {
+                    force[i] -= plane.normal * (kappa * barrier(d, d_hat).1);
+                }
+            }
+            for obstacle in &model.collision.obstacles {
+                if let Some((d, n)) = obstacle_gap(obstacle, x[i], d_hat) {
+                    if d > 0.0 {
+                        force[i] -= n * (kappa * barrier(d, d_hat).1);
+                    }
+                }
+            }
+        }
+        if let Some(surface) = self.surface.as_mut() {
+            // A frame's state lies in the barrier's domain (it interpolates accepted ones).
+            let _ = surface.evaluate(&model.collision, x, &mut force, None);
+        }
+        force.into_iter().enumerate().filter(|(_, f)| *f != Vec3::zeros()).collect()
+    }
+
     /// The barrier's energy κ Σ b(d) at `x` [J] (the audit counts it as the contacts').
     pub fn barrier_energy(&mut self, model: &Model, x: &[Vec3]) -> f64 {
         let mut e = match self.surface.as_mut() {

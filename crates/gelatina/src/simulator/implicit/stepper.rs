@@ -149,6 +149,11 @@ impl ImplicitStepper {
         })
     }
 
+    /// The barrier's forces at positions `x` [N], per vertex they push.
+    pub fn barrier_forces(&mut self, model: &Model, x: &[Vec3]) -> Vec<(usize, Vec3)> {
+        self.potential.barrier_forces(model, x)
+    }
+
     /// The barrier contact's counters over the run.
     pub fn contact_stats(&self) -> super::ContactStats {
         let mut c = self.potential.surface.as_ref().map(|s| s.stats).unwrap_or_default();
