@@ -84,3 +84,10 @@ def test_a_tr_bdf2_drop_lands_and_the_contact_counters_are_reported(tmp_path: Pa
     # barrier is per vertex. Friction was re-lagged where the landings changed the normal forces.
     assert c["contact_searches"] > 0 and c["pair_hessians"] >= 0 and c["friction_passes"] > 0
     assert 0.0 <= c["friction_residual"] <= 1.0
+    # The audit: the landings' losses are the contacts' (friction and damping, 9.9 J) and the
+    # viscosity's (12.7 J); TR-BDF2 itself damps next to nothing (measured 0.055 J), and what the
+    # barrier stores is its own line, back to about nothing once the cubes bounce clear.
+    e = rec.energy
+    taken = e.dissipated[-1] + e.contact_dissipated[-1]
+    assert e.contact_dissipated[-1] > 1.0 and abs(e.numerical_dissipated[-1]) < 0.01 * taken
+    assert np.all(e.barrier_energy > -1e-12 * taken)

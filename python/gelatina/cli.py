@@ -246,6 +246,7 @@ def _info(args: argparse.Namespace) -> int:
                 ("work of prescribed motion", e.prescribed_work),
                 ("work of constraint forces", e.constraint_work),
                 ("taken by contacts", e.contact_dissipated),
+                ("stored in contact barriers", e.barrier_energy),
                 ("taken by numerical damping", e.numerical_dissipated),
             )
             if np.any(series != 0)

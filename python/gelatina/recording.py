@@ -21,7 +21,7 @@ forces in N):
   (rows frame_end[k−1]:frame_end[k]); ``/impulses/{frame_end, vertex, impulse}`` likewise for the
   impact impulses since the frame before [N·s]
 - ``/energy/{kinetic,elastic,gravitational,dissipated,drag_dissipated,external_work,prescribed_work,
-  constraint_work,contact_dissipated,total}`` (F,)
+  constraint_work,contact_dissipated,barrier_energy,numerical_dissipated,total}`` (F,)
 - ``/status`` (1,): 0 while running, 1 when the run finished; ``/summary`` attributes once it finished.
 
 The file is written in HDF5's single-writer/multiple-reader mode and flushed after every frame, so
@@ -65,6 +65,7 @@ ENERGY_KEYS = (
     "prescribed_work",
     "constraint_work",
     "contact_dissipated",
+    "barrier_energy",
     "numerical_dissipated",
     "total",
 )
@@ -75,8 +76,9 @@ ENERGY_SCALE_FLOOR = 1e-300
 @dataclass(frozen=True)
 class EnergyAudit:
     """Per-frame energies [J], each (F,). The balance ``total = kinetic + elastic + gravitational
-    + dissipated + drag_dissipated + contact_dissipated + numerical_dissipated − external_work −
-    prescribed_work − constraint_work`` stays constant up to the integration error."""
+    + barrier_energy + dissipated + drag_dissipated + contact_dissipated + numerical_dissipated −
+    external_work − prescribed_work − constraint_work`` stays constant up to the integration
+    error."""
 
     kinetic: NDArray[np.float64]
     elastic: NDArray[np.float64]
@@ -91,8 +93,10 @@ class EnergyAudit:
     prescribed_work: NDArray[np.float64]
     #: Done by constraint forces (drift corrections, soft constraints).
     constraint_work: NDArray[np.float64]
-    #: Taken by contacts: impacts and friction (under implicit steps: the collider barrier's energy).
+    #: Taken by contacts: impacts and friction (under implicit steps: the barrier's friction and damping).
     contact_dissipated: NDArray[np.float64]
+    #: Under implicit steps, the change of the energy stored in the contact barrier since the start.
+    barrier_energy: NDArray[np.float64]
     #: Taken by the implicit methods' numerical damping (zero for the explicit ones).
     numerical_dissipated: NDArray[np.float64]
     total: NDArray[np.float64]
@@ -117,6 +121,7 @@ class EnergyAudit:
                 self.prescribed_work,
                 self.constraint_work,
                 self.numerical_dissipated,
+                self.barrier_energy,
             )
         )
         return float(np.max(self.kinetic + self.elastic + self.dissipated + g + works))

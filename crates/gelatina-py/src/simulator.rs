@@ -179,6 +179,7 @@ impl Simulator {
         d.set_item("prescribed_work", a.prescribed_work)?;
         d.set_item("constraint_work", a.constraint_work)?;
         d.set_item("contact_dissipated", a.contact_dissipated)?;
+        d.set_item("barrier_energy", a.barrier_energy)?;
         d.set_item("numerical_dissipated", a.numerical_dissipated)?;
         d.set_item("total", a.total)?;
         Ok(d)

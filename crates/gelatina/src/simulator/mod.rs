@@ -31,8 +31,8 @@ pub use implicit::{
 };
 pub use report::{EnergyAudit, FrameConstraints, StepStats};
 use system::{
-    place_prescribed, ElasticSystem, StateVector, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_NUMERICAL,
-    AUDIT_PRESCRIBED, AUDIT_VISCOUS,
+    place_prescribed, ElasticSystem, StateVector, AUDIT_BARRIER, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_DRAG, AUDIT_EXTERNAL,
+    AUDIT_NUMERICAL, AUDIT_PRESCRIBED, AUDIT_VISCOUS,
 };
 
 use crate::collision::{Contact, Detector};
@@ -605,9 +605,10 @@ impl Simulator {
         let elastic = elastic_energy(&self.model.elastic, x);
         let gravitational = self.model.gravitational_energy(x);
         let e = self.system.layout.audit(&self.frame_y);
-        let [dissipated, drag_dissipated, external_work, prescribed_work, constraint_work, contact_dissipated, integrated_numerical] =
-            [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_NUMERICAL].map(|k| e[k]);
-        let balance = kinetic + elastic + gravitational + dissipated + drag_dissipated + contact_dissipated
+        let [dissipated, drag_dissipated, external_work, prescribed_work, constraint_work, contact_dissipated, integrated_numerical, barrier_energy] =
+            [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_NUMERICAL, AUDIT_BARRIER]
+                .map(|k| e[k]);
+        let balance = kinetic + elastic + gravitational + barrier_energy + dissipated + drag_dissipated + contact_dissipated
             - external_work
             - prescribed_work
             - constraint_work;
@@ -625,6 +626,7 @@ impl Simulator {
             prescribed_work,
             constraint_work,
             contact_dissipated,
+            barrier_energy,
             numerical_dissipated,
             total: balance + numerical_dissipated,
         }

@@ -37,9 +37,9 @@ impl StepStats {
 }
 
 /// The energy audit at one instant [J]:
-/// `total = kinetic + elastic + gravitational + dissipated + drag_dissipated + contact_dissipated +
-/// numerical_dissipated − external_work − prescribed_work − constraint_work` is constant up to the
-/// integration error.
+/// `total = kinetic + elastic + gravitational + barrier_energy + dissipated + drag_dissipated +
+/// contact_dissipated + numerical_dissipated − external_work − prescribed_work − constraint_work`
+/// is constant up to the integration error.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EnergyAudit {
     /// Time [s].
@@ -61,8 +61,11 @@ pub struct EnergyAudit {
     /// Work done by constraint forces since the start (Baumgarte corrections, soft constraints).
     pub constraint_work: f64,
     /// Energy taken by contacts since the start: impacts (restitution below 1) and friction;
-    /// under implicit steps, the energy stored in the collider barrier.
+    /// under implicit steps, the barrier contact's friction and damping.
     pub contact_dissipated: f64,
+    /// Under implicit steps, the change since the start of the energy stored in the contact
+    /// barrier κ Σ b(d) (zero for the explicit methods).
+    pub barrier_energy: f64,
     /// Energy the implicit methods' numerical damping took since the start (zero for the
     /// explicit ones, whose error the audit's drift shows instead).
     pub numerical_dissipated: f64,

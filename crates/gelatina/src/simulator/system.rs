@@ -17,7 +17,10 @@ pub(super) const AUDIT_CONSTRAINT: usize = 4;
 pub(super) const AUDIT_CONTACT: usize = 5;
 /// Energy the implicit methods' numerical damping took (zero rate in the explicit equations).
 pub(super) const AUDIT_NUMERICAL: usize = 6;
-pub(super) const AUDIT_COMPONENTS: usize = 7;
+/// Change of the energy stored in the implicit methods' contact barrier (zero rate in the
+/// explicit equations).
+pub(super) const AUDIT_BARRIER: usize = 7;
+pub(super) const AUDIT_COMPONENTS: usize = 8;
 
 /// Typed views of a state vector (or its derivative) of a model of `n` vertices:
 /// `y = (x [m], v [m/s], e [J])`, x and v of shape (n, 3), e of length [`AUDIT_COMPONENTS`].
@@ -116,6 +119,9 @@ impl OdeSystem for ElasticSystem {
         de[AUDIT_PRESCRIBED] = p.prescribed;
         de[AUDIT_CONSTRAINT] = p.constraint;
         de[AUDIT_CONTACT] = -p.contact;
+        // The explicit equations have no numerical-damping or barrier line.
+        de[AUDIT_NUMERICAL] = 0.0;
+        de[AUDIT_BARRIER] = 0.0;
         Ok(())
     }
 }

@@ -28,8 +28,8 @@ use crate::integrator::{
 };
 use crate::model::Model;
 use crate::simulator::system::{
-    StateVector, AUDIT_COMPONENTS, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_NUMERICAL, AUDIT_PRESCRIBED,
-    AUDIT_VISCOUS,
+    StateVector, AUDIT_BARRIER, AUDIT_COMPONENTS, AUDIT_CONSTRAINT, AUDIT_CONTACT, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_NUMERICAL,
+    AUDIT_PRESCRIBED, AUDIT_VISCOUS,
 };
 use crate::Vec3;
 
@@ -470,7 +470,8 @@ impl ImplicitStepper {
         };
         let end_rates = rates(&self.end.powers);
         let mut e1: [f64; AUDIT_COMPONENTS] = std::array::from_fn(|k| e0[k]);
-        // Contact: the friction's loss here, the barrier's energy change below.
+        // Contact: the friction's and damping's loss here; the barrier's energy change below, its
+        // own line.
         let physical = [AUDIT_VISCOUS, AUDIT_DRAG, AUDIT_EXTERNAL, AUDIT_PRESCRIBED, AUDIT_CONTACT];
         let stages: &[(f64, [f64; AUDIT_COMPONENTS])] = if self.kind == IntegratorKind::TrBdf2 {
             &[(GAMMA * h, rates(&self.mid.powers)), ((1.0 - GAMMA) * h, end_rates)]
@@ -486,7 +487,7 @@ impl ImplicitStepper {
         }
         let (x1, v1) = (&self.end.x, &self.end.v);
         let (b0, b1) = (self.potential.barrier_energy(model, xn), self.potential.barrier_energy(model, x1));
-        e1[AUDIT_CONTACT] += b1 - b0;
+        e1[AUDIT_BARRIER] += b1 - b0;
         let mechanical = |x: &[Vec3], v: &[Vec3], e: &[f64]| {
             model.mass.matrix.kinetic_energy(v)
                 + elastic_energy(&model.elastic, x)
@@ -494,6 +495,7 @@ impl ImplicitStepper {
                 + e[AUDIT_VISCOUS]
                 + e[AUDIT_DRAG]
                 + e[AUDIT_CONTACT]
+                + e[AUDIT_BARRIER]
                 - e[AUDIT_EXTERNAL]
                 - e[AUDIT_PRESCRIBED]
                 - e[AUDIT_CONSTRAINT]
