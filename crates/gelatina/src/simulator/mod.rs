@@ -26,8 +26,8 @@ mod system;
 
 use implicit::ImplicitStepper;
 pub use implicit::{
-    StaticSolution, BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, CONSTRAINT_TOLERANCE_RELATIVE, FRICTION_SLIP_SPEED, START_GAP_FRACTION,
-    STATIC_TOLERANCE_RELATIVE,
+    StaticSolution, BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, CONSTRAINT_TOLERANCE_RELATIVE, FRICTION_SLIP_SPEED,
+    REST_SELF_GAP_FRACTION, START_GAP_FRACTION, STATIC_TOLERANCE_RELATIVE,
 };
 pub use report::{EnergyAudit, FrameConstraints, StepStats};
 use system::{
@@ -683,7 +683,7 @@ fn check_implicit_support(model: &Model, kind: IntegratorKind, tol: &Tolerances,
     let names: Vec<String> = model.bodies.iter().map(|b| b.name.clone()).collect();
     if let Some(what) = implicit::start_too_close(&model.collision, &names, x, d_hat) {
         return Err(GelatinaError::InvalidArgument(format!(
-            "integrator '{name}' keeps surfaces apart with a barrier that acts within d̂ = {d_hat:.3e} m (1e-3 of the scene's size), \
+            "integrator '{name}' keeps surfaces apart with a barrier that acts within d̂ = {d_hat:.3e} m (1e-3 of the scene's size, or half the closest approach of a surface to itself at rest), \
              and the start is closer than {:.3e} m: {what}; place the bodies at least d̂ from each other and from the colliders \
              (lift a body resting on the floor by d̂), or use an explicit integrator ('rkf45', 'dopri5')",
             implicit::START_GAP_FRACTION * d_hat

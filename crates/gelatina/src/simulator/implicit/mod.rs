@@ -8,7 +8,7 @@ mod stepper;
 mod surface_contact;
 
 pub(crate) use potential::barrier_distance;
-pub use potential::{BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, FRICTION_SLIP_SPEED};
+pub use potential::{BARRIER_DISTANCE_RELATIVE, BARRIER_STIFFNESS, FRICTION_SLIP_SPEED, REST_SELF_GAP_FRACTION};
 pub use static_solve::{solve_static, StaticSolution, STATIC_TOLERANCE_RELATIVE};
 pub(crate) use stepper::ImplicitStepper;
 pub use stepper::CONSTRAINT_TOLERANCE_RELATIVE;

@@ -55,8 +55,19 @@ pub(crate) fn vertex_colliders(model: &Model) -> usize {
 }
 
 /// The barrier's reach d̂ for `model` [m]: [`BARRIER_DISTANCE_RELATIVE`] of its size.
+/// Within one body's surface the rest shape may already hold primitives closer than that (a
+/// fine mesh's thin feature): d̂ is then this fraction of the closest such pair, so that no
+/// pair starts in the band.
+pub const REST_SELF_GAP_FRACTION: f64 = 0.5;
+
+/// The barrier's reach d̂ for `model` [m]: [`BARRIER_DISTANCE_RELATIVE`] of its size, or less
+/// where a surface comes that close to itself at rest ([`REST_SELF_GAP_FRACTION`]).
 pub(crate) fn barrier_distance(model: &Model) -> f64 {
-    BARRIER_DISTANCE_RELATIVE * crate::model::extent(&model.mesh.vertex_rest_x)
+    let d_hat = BARRIER_DISTANCE_RELATIVE * crate::model::extent(&model.mesh.vertex_rest_x);
+    match super::surface_contact::rest_self_gap(&model.collision, &model.mesh.vertex_rest_x, d_hat) {
+        Some(gap) => d_hat.min(REST_SELF_GAP_FRACTION * gap),
+        None => d_hat,
+    }
 }
 
 /// The distance from `p` to the nearest face of `obstacle` within `reach`, and the unit

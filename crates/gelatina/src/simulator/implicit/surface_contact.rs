@@ -398,6 +398,29 @@ impl SurfaceContact {
 /// at rest sits at about 0.98 d̂, so a state an implicit run ended in starts another.
 pub const START_GAP_FRACTION: f64 = 0.9;
 
+/// The smallest distance below `reach` between two primitives of one body's surface (not
+/// sharing a vertex or a tet) at positions `x`, None when there is none.
+pub(crate) fn rest_self_gap(collision: &CollisionModel, x: &[Vec3], reach: f64) -> Option<f64> {
+    let surfaces = &collision.surfaces;
+    if !surfaces.pairs.iter().any(|&(s, t)| s == t) {
+        return None;
+    }
+    let mut all = x.to_vec();
+    all.extend_from_slice(&surfaces.fixed_points);
+    let mut hierarchies = SurfaceWorkspace::new(surfaces, &all);
+    hierarchies.find_candidates(surfaces, &all, &all, reach);
+    let n = x.len();
+    let same_body =
+        |c: &Candidate| c.vertices.iter().all(|&i| i < n && collision.body_of_vertex(i) == collision.body_of_vertex(c.vertices[0]));
+    hierarchies
+        .candidates
+        .iter()
+        .filter(|c| same_body(c))
+        .map(|c| distance_type(c.kind, &c.vertices.map(|i| all[i])).0.sqrt())
+        .filter(|&d| d < reach)
+        .reduce(f64::min)
+}
+
 /// Why `x` cannot start an implicit run: a colliding vertex within `START_GAP_FRACTION` d̂ of
 /// a plane or obstacle, or a pair of surface primitives as close; None when none is.
 pub(crate) fn start_too_close(collision: &CollisionModel, names: &[String], x: &[Vec3], d_hat: f64) -> Option<String> {
