@@ -47,8 +47,9 @@ def _torus_scene() -> Scene:
     from gelatina.bench import benchmark_torus_scene
 
     scene = benchmark_torus_scene()
-    # Implicit steps do not handle self-contact yet (docs/physics.md §8.4): every run here,
-    # the converged reference included, lets the ring pass through itself.
+    # Without self-collision, as when these figures were first taken: every run here, the
+    # converged reference included, lets the ring pass through itself (the contact
+    # benchmarks are `gelatina bench --contact`).
     scene.disable_collision("torus")
     return scene
 

@@ -102,6 +102,9 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--quick", action="store_true", help="fewer repeats and no 1M-tet size (for a smoke test)")
     bench.add_argument("--repeats", type=int, default=5, help="runs per figure (median reported)")
     bench.add_argument("--implicit", action="store_true", help="only the implicit methods' benchmarks")
+    bench.add_argument(
+        "--contact", action="store_true", help="only the contact benchmarks (cube stack, bunny with self-contact)"
+    )
     return p
 
 
@@ -311,6 +314,13 @@ def _plot(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from gelatina.bench import run_benchmarks
 
+    if args.contact:
+        from rich.console import Console
+
+        from gelatina.bench_contact import contact_benchmarks
+
+        contact_benchmarks(quick=args.quick, console=Console(width=200))
+        return 0
     run_benchmarks(quick=args.quick, repeats=args.repeats, only_implicit=args.implicit)
     return 0
 

@@ -168,7 +168,7 @@ impl SurfaceContact {
         let slack = (SEARCH_MARGIN - 0.5) * self.d_hat;
         for c in &self.hierarchies.candidates {
             let (p0, p1) = (c.vertices.map(|i| self.start[i]), c.vertices.map(|i| self.end[i]));
-            let travel = (0..4).map(|k| (p1[k] - p0[k]).norm()).fold(0.0, f64::max) + 3f64.sqrt() * slack;
+            let travel = relative_travel(&p0, &p1) + 3f64.sqrt() * slack;
             if box_gap(c.kind, &p0) - 2.0 * travel >= self.d_hat || distance_type(c.kind, &p0).0.sqrt() - 2.0 * travel >= self.d_hat {
                 continue;
             }
@@ -322,7 +322,7 @@ impl SurfaceContact {
         let mut bound: f64 = 1.0;
         for (c, _, _) in &self.pairs {
             let (p0, p1) = (c.vertices.map(|i| self.start[i]), c.vertices.map(|i| self.end[i]));
-            let travel = (0..4).map(|k| (p1[k] - p0[k]).norm()).fold(0.0, f64::max);
+            let travel = relative_travel(&p0, &p1);
             // The gap closes by at most twice the largest displacement: pairs it cannot close
             // to a tenth of d̂ need no query.
             if box_gap(c.kind, &p0) - 2.0 * travel > CCD_KEEP_FRACTION * self.d_hat {
@@ -479,6 +479,16 @@ pub(crate) fn add_pair_blocks(m: &mut NewtonMatrix, vertices: &[usize; 4], n: us
             m.add_block(fb, offset, &block(a, b));
         }
     }
+}
+
+/// The largest displacement of a pair's points from `p0` to `p1` once their common translation
+/// is removed [m]: a distance changes by at most twice it (a body falling whole moves its
+/// neighbouring primitives together, and they stay as far apart).
+#[inline]
+fn relative_travel(p0: &[Vec3; 4], p1: &[Vec3; 4]) -> f64 {
+    let d: [Vec3; 4] = std::array::from_fn(|k| p1[k] - p0[k]);
+    let mean = (d[0] + d[1] + d[2] + d[3]) / 4.0;
+    d.iter().map(|v| (v - mean).norm()).fold(0.0, f64::max)
 }
 
 /// A lower bound of a pair's distance: the gap between its two primitives' boxes [m].
