@@ -694,8 +694,11 @@ class Scene:
         """Adds a fixed triangle mesh that bodies collide with: a file meshio reads (.obj, .ply,
         .stl, …) or (vertices (n, 3), triangles (m, 3)); scaled, rotated (Euler degrees, as
         add_body) and moved. Its triangles' normals (right-hand rule) must point to the free
-        side. Body vertices collide with its faces, and its vertices and edges with the bodies'
-        faces and edges (continuous detection). Returns its index."""
+        side. Body vertices collide with its faces, and its vertices and convex edges with the
+        bodies' faces and edges: by continuous detection and impulses under the explicit
+        integrators (a soft body pressed hard onto a sharp feature can still end up pierced by
+        about a millimetre), by the barrier under the implicit ones (never pierced; see
+        docs/physics.md §9.5). Returns its index."""
         k = len(self.obstacles)
         what = f"obstacle {k}"
         if isinstance(mesh, str | Path):
