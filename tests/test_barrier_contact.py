@@ -91,3 +91,21 @@ def test_a_tr_bdf2_drop_lands_and_the_contact_counters_are_reported(tmp_path: Pa
     taken = e.dissipated[-1] + e.contact_dissipated[-1]
     assert e.contact_dissipated[-1] > 1.0 and abs(e.numerical_dissipated[-1]) < 0.01 * taken
     assert np.all(e.barrier_energy > -1e-12 * taken)
+
+
+def test_three_cubes_of_135_tets_stack_rest_and_their_contact_work_stays_flat() -> None:
+    from gelatina.bench_contact import cube_stack_scene
+
+    scene = cube_stack_scene()
+    rec = scene.simulate(integrator="implicit-euler", settings=scene.settings.in_memory(), store_velocities=True)
+    groups = surface_groups(rec)
+    for frame in range(rec.frame_count):
+        hits = gel.collision.intersecting_triangles(rec.positions[frame], rec.surface_faces, groups)
+        assert len(hits) == 0, f"frame {frame}: triangles {hits[:3].tolist()} intersect"
+    # Landed within the first second; over the last one nothing moves faster than 1 mm/s and the
+    # contacts take no more energy (their friction and damping act on motion only).
+    last = rec.times >= 1.0
+    assert rec.velocities is not None and np.linalg.norm(rec.velocities[last], axis=2).max() < 1e-3
+    e = rec.energy
+    taken = e.dissipated[-1] + e.contact_dissipated[-1]
+    assert np.ptp(e.contact_dissipated[last]) < 1e-3 * taken, np.ptp(e.contact_dissipated[last])
