@@ -24,7 +24,7 @@ def two_cubes_without_floor() -> gel.Scene:
 
 def test_contacts_are_recorded_between_bodies_when_the_scene_has_no_floor(tmp_path: Path) -> None:
     for output in (None, tmp_path / "cubes.h5"):
-        rec = two_cubes_without_floor().simulate(0.12, 100, rtol=1e-4, output=output)
+        rec = two_cubes_without_floor().simulate(0.12, 100, integrator="rkf45", rtol=1e-4, output=output)
         assert any(len(rec.contact_impulses(k)[0]) for k in range(rec.frame_count)), "no impulse was recorded"
         # The thrown cube stops short of the still one and both move on: momentum went across.
         v = np.diff(rec.positions[-2:], axis=0)[0]

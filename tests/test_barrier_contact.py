@@ -109,3 +109,35 @@ def test_three_cubes_of_135_tets_stack_rest_and_their_contact_work_stays_flat() 
     e = rec.energy
     taken = e.dissipated[-1] + e.contact_dissipated[-1]
     assert np.ptp(e.contact_dissipated[last]) < 1e-3 * taken, np.ptp(e.contact_dissipated[last])
+
+
+def test_auto_runs_the_barrier_where_bodies_touch_others_and_says_why_when_it_cannot() -> None:
+    rubber = gel.Material(young=1e5, poisson=0.3, density=1000.0)
+    cube = gel.mesh.box(size=(0.1, 0.1, 0.1))
+    # Two cubes thrown at each other in free space (aligned faces, parallel edges): the barrier.
+    scene = gel.Scene(gravity=(0, 0, 0))
+    scene.add_body(cube, rubber, name="still")
+    scene.add_body(cube, rubber, name="thrown", position=(0.15, 0, 0), velocity=(-1.0, 0, 0))
+    assert scene.settings.integrator == "auto"
+    rec = scene.simulate(0.12, 100, settings=scene.settings.in_memory())
+    assert rec.attrs["integrator"] == "implicit-euler"
+    groups = surface_groups(rec)
+    assert all(
+        len(gel.collision.intersecting_triangles(rec.positions[f], rec.surface_faces, groups)) == 0
+        for f in range(rec.frame_count)
+    )
+    # Momentum went across: the still cube moves off in -x.
+    assert rec.body_positions("still")[-1, :, 0].mean() < -1e-3
+    # One body touching only itself: the paper's method.
+    alone = gel.Scene(gravity=(0, 0, -9.81))
+    alone.add_body(cube, rubber, name="cube")
+    assert alone.simulate(0.05, 20, settings=alone.settings.in_memory()).attrs["integrator"] == "rkf45"
+    # Resting exactly on the floor the barrier cannot start: the explicit method, with the reason.
+    resting = gel.Scene(gravity=(0, 0, -9.81))
+    resting.add_body(cube, rubber, name="cube")
+    resting.add_plane(point=(0, 0, -0.05))
+    with pytest.warns(
+        UserWarning, match=r"body 'cube' vertex \d+ is 0\.000e0 m from plane 0.*running the explicit rkf45"
+    ):
+        rec = resting.simulate(0.05, 20, settings=resting.settings.in_memory())
+    assert rec.attrs["integrator"] == "rkf45"

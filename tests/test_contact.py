@@ -30,7 +30,8 @@ def cube_on_floor(restitution: float, **body: object) -> gel.Scene:
 
 
 def test_a_dropped_cube_lands_rests_and_the_floor_carries_its_weight(tmp_path: Path) -> None:
-    rec = cube_on_floor(0.0).simulate(2.0, 30, output=tmp_path / "drop.h5")
+    # The explicit impulses (the run's recorded impulses are theirs).
+    rec = cube_on_floor(0.0).simulate(2.0, 30, integrator="rkf45", output=tmp_path / "drop.h5")
     assert rec.positions[..., 2].min() > -PENETRATION
     assert np.abs(rec.velocities[-1]).max() < 1e-2
     vertices, forces = rec.contact_forces(rec.frame_count - 1)
@@ -171,7 +172,7 @@ def test_a_block_slides_down_a_mesh_ramp_with_the_analytic_acceleration() -> Non
     mesh = gel.mesh.box(size=(0.1, 0.1, 0.1), cells=(2, 2, 2))
     scene.add_body(mesh, material, name="block", rotation=r, position=r @ (0, 0, 0.05))
     scene.add_obstacle((ramp, [[0, 1, 2], [0, 2, 3]]), friction=mu)
-    rec = scene.simulate(t, 30)
+    rec = scene.simulate(t, 30, integrator="rkf45")  # it starts on the ramp: the explicit impulses
     down = np.array([c, 0.0, -s])
     centre = rec.positions.mean(axis=1)
     expected = 0.5 * G * (s - mu * c) * t**2

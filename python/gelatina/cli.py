@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from gelatina.errors import GelatinaError
-from gelatina.vocabulary import INTEGRATORS, LINEAR_SOLVERS
+from gelatina.vocabulary import INTEGRATOR_CHOICES, LINEAR_SOLVERS
 
 __all__ = ["main"]
 
@@ -46,7 +46,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("-o", "--output", type=Path, help="recording to write (.h5); default: the scene's output")
     run.add_argument("--duration", type=float, help="simulated seconds (overrides the scene)")
     run.add_argument("--fps", type=float, help="frames per second (overrides the scene)")
-    run.add_argument("--integrator", choices=INTEGRATORS, help="time integrator (overrides the scene)")
+    run.add_argument(
+        "--integrator",
+        choices=INTEGRATOR_CHOICES,
+        help="time integrator (overrides the scene; auto: implicit-euler where bodies touch colliders or each other)",
+    )
     run.add_argument("--rtol", type=float, help="relative tolerance (overrides the scene)")
     run.add_argument("--atol", type=float, help="absolute tolerance (overrides the scene)")
     run.add_argument("--fixed-step", "--dt", type=float, help="fixed time step dt [s] (overrides the scene)")
@@ -131,6 +135,7 @@ def _run(args: argparse.Namespace) -> int:
     output = args.output or Path(settings.output or args.scene.with_suffix(".h5"))
     settings = settings.replace(output=str(output))
     model = scene.build()
+    settings = settings.resolved(model)
     console.print(
         f"[bold]{args.scene}[/]: {len(scene.bodies)} bodies, {model.vertex_count} vertices, {model.tet_count} tets, "
         f"{len(model.pinned_vertices)} pinned"

@@ -51,6 +51,17 @@ class Model:
         return self._core.vertex_count
 
     @property
+    def has_contact(self) -> bool:
+        """Whether bodies touch a plane, an obstacle or another body (not only themselves)."""
+        return bool(self._core.has_contact)
+
+    def barrier_start_problem(self) -> tuple[str, float] | None:
+        """Why the implicit integrators' barrier contact cannot start from the initial state —
+        a vertex or pair of surfaces closer than 0.9 d̂, named with its distance — and d̂ [m];
+        None when it can."""
+        return self._core.barrier_start_problem()
+
+    @property
     def tet_count(self) -> int:
         return self._core.tet_count
 

@@ -25,7 +25,7 @@ from gelatina.selection import Vertices
 from gelatina.settings import CollisionParameters, ContactResponse, RunSettings, StepControl
 from gelatina.vocabulary import (
     IMPACTS,
-    INTEGRATORS,
+    INTEGRATOR_CHOICES,
     INTERPOLATIONS,
     LINEAR_SOLVERS,
     MASS_KINDS,
@@ -181,7 +181,7 @@ SCENE_KEYS: dict[str, tuple[Check, str]] = {
 SIMULATION_KEYS: dict[str, tuple[Check, str]] = {
     "duration": (_ranged("duration"), "simulated seconds"),
     "fps": (_ranged("fps"), "frames per second"),
-    "integrator": (_choice(INTEGRATORS), "time integrator"),
+    "integrator": (_choice(INTEGRATOR_CHOICES), "time integrator"),
     "rtol": (_ranged("rtol"), "relative tolerance"),
     "atol": (_ranged("atol"), "absolute tolerance"),
     "max_step": (_ranged("max_step"), "largest step [s]"),

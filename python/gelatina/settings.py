@@ -6,11 +6,16 @@ command line and the benchmarks replace fields of the same value."""
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gelatina import _core
 from gelatina.errors import GelatinaError
+from gelatina.vocabulary import AUTO_INTEGRATOR, CONTACT_INTEGRATOR
+
+if TYPE_CHECKING:
+    from gelatina.model import Model
 
 __all__ = ["DEFAULTS", "FIXED_STEP_INTEGRATORS", "CollisionParameters", "ContactResponse", "RunSettings", "StepControl"]
 
@@ -118,8 +123,10 @@ class RunSettings:
     duration: float = _D["duration"]
     #: Frames per second (frames at t = k / fps).
     fps: float = _D["fps"]
-    #: Time integrator (see :data:`gelatina.vocabulary.INTEGRATORS`).
-    integrator: str = _D["integrator"]
+    #: Time integrator (see :data:`gelatina.vocabulary.INTEGRATORS`), or ``auto`` (the default):
+    #: the implicit barrier method where bodies touch anything but themselves, the paper's
+    #: ``rkf45`` otherwise (:meth:`resolved`).
+    integrator: str = AUTO_INTEGRATOR
     #: Relative tolerance of the local error.
     rtol: float = _D["rtol"]
     #: Absolute tolerance of the local error [m, m/s].
@@ -154,7 +161,7 @@ class RunSettings:
             _core.check_run_settings(
                 float(self.duration),
                 float(self.fps),
-                str(self.integrator),
+                _D["integrator"] if self.integrator == AUTO_INTEGRATOR else str(self.integrator),
                 float(self.rtol),
                 float(self.atol),
                 None if self.max_step is None else float(self.max_step),
@@ -184,6 +191,32 @@ class RunSettings:
         if self.fixed_step is None and self.integrator in FIXED_STEP_INTEGRATORS:
             return 1.0 / float(self.fps)
         return self.fixed_step
+
+    def resolved(self, model: Model) -> RunSettings:
+        """These settings with ``integrator = "auto"`` replaced by the one `model` gets: where
+        bodies touch a plane, an obstacle or another body, ``implicit-euler`` (one step per frame
+        unless ``fixed_step`` says otherwise) — only the implicit barrier contact guarantees that
+        no surfaces pass through each other (docs/physics.md §9.5) —, otherwise the paper's
+        ``rkf45``; and ``rkf45`` with a warning saying why when the bodies start closer to each
+        other or to a collider than the barrier allows (resting exactly on the floor). Name an
+        integrator to choose it yourself."""
+        if self.integrator != AUTO_INTEGRATOR:
+            return self
+        chosen = str(_D["integrator"])
+        if model.has_contact:
+            problem = model.barrier_start_problem()
+            if problem is None:
+                chosen = CONTACT_INTEGRATOR
+            else:
+                what, d_hat = problem
+                warnings.warn(
+                    f"integrator auto: bodies touch each other or colliders, but the barrier contact cannot start "
+                    f"here ({what}; it needs {d_hat:.3g} m): running the explicit {chosen}, whose impulses do not "
+                    f"guarantee that surfaces never pass through each other — lift the bodies by {d_hat:.3g} m, "
+                    "or name an integrator",
+                    stacklevel=4,
+                )
+        return dataclasses.replace(self, integrator=chosen)
 
     def replace(self, **changes: Any) -> RunSettings:
         """A copy with the given fields changed; a change of None keeps the field as it is (so

@@ -46,6 +46,7 @@ def run(scene: Scene, model: Model, settings: RunSettings, *, progress: Progress
     """Simulates `model` as `settings` say and returns its recording (written frame by frame to
     ``settings.output`` when it is set); with ``settings.static``, solves for its static
     equilibrium instead (a one-frame recording)."""
+    settings = settings.resolved(model)
     if settings.static:
         return run_static(scene, model, settings)
     times = frame_times(settings.duration, settings.fps)

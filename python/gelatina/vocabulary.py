@@ -10,8 +10,11 @@ from dataclasses import dataclass
 from gelatina import _core
 
 __all__ = [
+    "AUTO_INTEGRATOR",
+    "CONTACT_INTEGRATOR",
     "IMPACTS",
     "INTEGRATORS",
+    "INTEGRATOR_CHOICES",
     "INTERPOLATIONS",
     "LINEAR_SOLVERS",
     "MASS_KINDS",
@@ -25,6 +28,13 @@ _V = _core.VOCABULARIES
 #: Time integrators: explicit ``rkf45``, ``dopri5``; implicit ``implicit-euler``, ``bdf2`` (fixed
 #: steps) and ``tr-bdf2`` (steps chosen by rtol/atol).
 INTEGRATORS: tuple[str, ...] = tuple(_V["integrators"])
+#: The run settings' default: the engine picks the integrator from the scene (see
+#: :meth:`gelatina.RunSettings.resolved`).
+AUTO_INTEGRATOR = "auto"
+#: What ``auto`` picks for a scene with contact: the implicit barrier method, one step per frame.
+CONTACT_INTEGRATOR = "implicit-euler"
+#: Every name a scene file, the command line and ``Scene.simulate`` accept.
+INTEGRATOR_CHOICES: tuple[str, ...] = (AUTO_INTEGRATOR, *INTEGRATORS)
 #: How implicit methods solve Newton's linear systems.
 LINEAR_SOLVERS: tuple[str, ...] = tuple(_V["linear_solvers"])
 #: How keyframed paths are interpolated: "linear" (rate jumps at keys) or "smooth" (C¹ cubic,

@@ -53,6 +53,18 @@ impl Model {
         self.inner.tet_count()
     }
 
+    /// Whether bodies touch a plane, an obstacle or another body.
+    #[getter]
+    fn has_contact(&self) -> bool {
+        self.inner.collision.has_contact()
+    }
+
+    /// Why the implicit barrier contact cannot start here (what is closer than 0.9 d̂), with
+    /// d̂ [m]; None when it can.
+    fn barrier_start_problem(&self) -> Option<(String, f64)> {
+        gelatina::simulator::barrier_start_problem(&self.inner)
+    }
+
     /// Rest positions [m], shape (n,3).
     #[getter]
     fn rest_positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {

@@ -60,6 +60,12 @@ impl CollisionModel {
         self.bodies.partition_point(|b| b.vertices.start <= i) - 1
     }
 
+    /// Whether bodies touch anything but themselves: a plane, an obstacle or another body
+    /// (what makes the run's default integrator the implicit barrier method).
+    pub fn has_contact(&self) -> bool {
+        !(self.planes.is_empty() && self.obstacles.is_empty()) || self.surfaces.pairs.iter().any(|&(s, t)| s != t)
+    }
+
     /// Whether the model has anything to collide with: then the simulator detects contacts and
     /// the run records them.
     pub fn is_active(&self) -> bool {

@@ -660,6 +660,15 @@ impl Simulator {
     }
 }
 
+/// Why the implicit integrators' barrier contact cannot start from the model's initial state
+/// (a colliding vertex or surface pair closer than [`START_GAP_FRACTION`] d̂, named with its
+/// distance), with d̂ [m]; None when it can.
+pub fn barrier_start_problem(model: &Model) -> Option<(String, f64)> {
+    let d_hat = implicit::barrier_distance(model);
+    let names: Vec<String> = model.bodies.iter().map(|b| b.name.clone()).collect();
+    implicit::start_too_close(&model.collision, &names, &model.initial_state().x, d_hat).map(|what| (what, d_hat))
+}
+
 /// The static equilibrium of `model` (see [`implicit::solve_static`]); refuses what implicit
 /// steps do not handle yet.
 pub fn solve_static(model: &Model, settings: ImplicitSettings) -> Result<StaticSolution> {

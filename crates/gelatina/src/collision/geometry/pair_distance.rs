@@ -41,6 +41,33 @@ pub enum DistanceType {
     LineLine,
 }
 
+/// Edges closer to parallel than this (|e₀ × e₁|² over |e₀|²|e₁|², about 1e-5° apart) are
+/// parallel: their lines' distance divides by |e₀ × e₁| (rounding, or zero), so the distance is
+/// taken between an end and the other edge instead (the mollifier has faded the pair to ~1e-7).
+const PARALLEL_EDGES: f64 = 1e-14;
+
+/// The closest end-to-edge distance of two parallel edges and its type (point–line, or
+/// point–point where the end's projection falls outside the other edge).
+fn parallel_edges(x: &[Vec3; 4]) -> (f64, DistanceType) {
+    let mut best = (f64::INFINITY, DistanceType::PointPoint(0, 2));
+    for (p, a, b) in [(0u8, 2u8, 3u8), (1, 2, 3), (2, 0, 1), (3, 0, 1)] {
+        let (pp, pa, pb) = (x[p as usize], x[a as usize], x[b as usize]);
+        let e = pb - pa;
+        let t = (pp - pa).dot(&e) / e.norm_squared();
+        let (d2, kind) = if t <= 0.0 {
+            ((pp - pa).norm_squared(), DistanceType::PointPoint(p, a))
+        } else if t >= 1.0 {
+            ((pp - pb).norm_squared(), DistanceType::PointPoint(p, b))
+        } else {
+            ((pp - pa - e * t).norm_squared(), DistanceType::PointLine(p, a, b))
+        };
+        if d2 < best.0 {
+            best = (d2, kind);
+        }
+    }
+    best
+}
+
 /// The squared distance of the pair at `x` [m²] and the features that realise it.
 pub fn distance_type(kind: PairKind, x: &[Vec3; 4]) -> (f64, DistanceType) {
     match kind {
@@ -55,6 +82,10 @@ pub fn distance_type(kind: PairKind, x: &[Vec3; 4]) -> (f64, DistanceType) {
             (d2, t)
         }
         PairKind::EdgeEdge => {
+            let (e0, e1) = (x[1] - x[0], x[3] - x[2]);
+            if e0.cross(&e1).norm_squared() <= PARALLEL_EDGES * e0.norm_squared() * e1.norm_squared() {
+                return parallel_edges(x);
+            }
             let (d2, s, t) = segment_segment(x[0], x[1], x[2], x[3]);
             let end = |u: f64, first: u8| {
                 if u <= 0.0 {
@@ -257,6 +288,19 @@ mod tests {
             let psd = project_psd12(&h);
             assert!(SymmetricEigen::new(psd).eigenvalues.min() >= -1e-10 * h.norm());
         }
+    }
+
+    #[test]
+    fn exactly_parallel_edges_take_an_end_to_edge_distance_and_stay_finite() {
+        // Two edges of aligned cubes' faces: parallel, 1 mm apart, overlapping over half.
+        let x = [Vec3::zeros(), Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.05, 0.001, 0.0), Vec3::new(0.15, 0.001, 0.0)];
+        let (d2, t) = distance_type(PairKind::EdgeEdge, &x);
+        assert!((d2.sqrt() - 0.001).abs() < 1e-15, "{}", d2.sqrt());
+        assert!(matches!(t, DistanceType::PointLine(..)), "{t:?}");
+        let pair = PairBarrier { distance: t, mollifier: Some(EDGE_PARALLEL * 0.1f64.powi(4)), d_hat: 0.002 };
+        let (v, g, h) = pair.hessian(&x);
+        assert!(v.is_finite() && g.iter().all(|c| c.is_finite()) && h.iter().all(|c| c.is_finite()));
+        assert_eq!(v, 0.0, "the mollifier fades exactly parallel edges out");
     }
 
     #[test]
