@@ -129,7 +129,7 @@ def test_an_implicit_start_inside_the_barrier_reach_is_refused_with_what_to_do()
         gel.GelatinaError, match=r"d̂ = 3\.464e-4 m.*body 'box' vertex \d+ is 0\.000e0 m from plane 0.*lift"
     ):
         scene.simulate(0.1, 10, integrator="tr-bdf2")
-    assert scene.simulate(0.1, 10, settings=scene.settings.in_memory()).complete
+    assert scene.simulate(0.1, 10, integrator="rkf45", settings=scene.settings.in_memory()).complete
     # Lifted by d̂ it starts, lands and rests on the band.
     lifted = gel.Scene(gravity=(0.0, 0.0, -9.81))
     lifted.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2)), gel.Material("neo-hookean", young=1e5, poisson=0.3), name="box")
