@@ -286,3 +286,38 @@ fn a_long_bar_folded_onto_itself_touches_itself_without_crossing() {
         assert!(tip_x < 0.1, "{kind:?}: the tip is at x = {tip_x}");
     }
 }
+
+#[test]
+fn a_box_pushed_sideways_stops_at_the_analytic_distance_on_the_floor_and_on_another_body() {
+    // Sliding at v0 = 1 m/s with μ = 0.5 it stops after v0²/(2μg) = 0.102 m; the lagged friction
+    // (re-lagged at each stage's solution) and the smoothing below ε_v = 1 mm/s move that by far
+    // less than 2 %. On the floor the plane's barrier carries it; on a pinned plate, pairs between
+    // the two bodies' surfaces (vertex–face, edge–edge) do.
+    let (mu, v0) = (0.5, 1.0);
+    let expected = v0 * v0 / (2.0 * mu * G);
+    let d_gap = 0.0008;
+    for on_plate in [false, true] {
+        let mut b = ModelBuilder::new([0.0, 0.0, -G]);
+        let cube = block([0.1; 3], [2, 2, 2], Vec3::new(0.0, 0.0, 0.05 + d_gap));
+        let boxed = b.add_body("box", cube, soft(1e6, 1000.0)).unwrap();
+        if on_plate {
+            let mesh = block([0.6, 0.3, 0.02], [6, 3, 1], Vec3::new(0.15, 0.0, -0.01));
+            let bottom: Vec<usize> = (0..mesh.vertex_x.len()).filter(|&i| mesh.vertex_x[i].z < -0.0199).collect();
+            let plate = b.add_body("plate", mesh, soft(1e7, 1000.0)).unwrap();
+            b.pin(plate, &bottom).unwrap();
+            b.set_contact(boxed, true, gelatina::collision::BodyContact { friction: Some(mu), ..Default::default() }).unwrap();
+            b.set_contact(plate, true, gelatina::collision::BodyContact { friction: Some(mu), ..Default::default() }).unwrap();
+        } else {
+            b.add_plane([0.0; 3], [0.0, 0.0, 1.0], friction(mu)).unwrap();
+        }
+        b.set_initial_motion(boxed, [v0, 0.0, 0.0], [0.0; 3]).unwrap();
+        let model = Arc::new(b.finalize().unwrap());
+        let tol = Tolerances { rtol: 1e-3, atol: 1e-6, ..Default::default() };
+        let sim = run_clean(&model, IntegratorKind::TrBdf2, tol, 0.3, 50.0);
+        let x = sim.frame_positions();
+        let start = model.mesh.vertex_rest_x[model.bodies[0].vertices()].iter().map(|p| p.x).sum::<f64>();
+        let travelled = (x[model.bodies[0].vertices()].iter().map(|p| p.x).sum::<f64>() - start) / model.bodies[0].vertex_count as f64;
+        println!("on the plate: {on_plate}: travelled {travelled} m, expected {expected} m");
+        assert!((travelled - expected).abs() < 0.02 * expected, "on the plate: {on_plate}: {travelled} vs {expected}");
+    }
+}
