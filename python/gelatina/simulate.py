@@ -261,6 +261,7 @@ def _summary(stats: dict[str, float], series: dict[str, list[Any]], *, wall: flo
                 "contact_pair_seconds",
                 "friction_passes",
                 "friction_residual",
+                "barrier_stiffness_scale",
             )
         },
         "linear_solver": str(stats.get("linear_solver", "")),

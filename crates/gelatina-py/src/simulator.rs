@@ -215,6 +215,7 @@ impl Simulator {
         d.set_item("contact_pair_seconds", c.pair_seconds)?;
         d.set_item("friction_passes", c.friction_passes)?;
         d.set_item("friction_residual", c.friction_residual)?;
+        d.set_item("barrier_stiffness_scale", c.stiffness_scale)?;
         if let Some((solver, nnz)) = self.inner.newton_solver() {
             d.set_item("linear_solver", solver)?;
             d.set_item("factor_nnz", nnz)?;

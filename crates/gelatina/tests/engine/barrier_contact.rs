@@ -321,3 +321,27 @@ fn a_box_pushed_sideways_stops_at_the_analytic_distance_on_the_floor_and_on_anot
         assert!((travelled - expected).abs() < 0.02 * expected, "on the plate: {on_plate}: {travelled} vs {expected}");
     }
 }
+
+#[test]
+fn the_barrier_stiffens_after_a_step_presses_a_contact_deep_into_its_band() {
+    // A soft cube falling 1 m lands at 4.4 m/s (and bounces, as soft bodies do); the impact
+    // presses it deeper than 90 % into the band (the start κ balances a vertex's weight, not an
+    // impact): κ doubles after each step that ends within 10 % of d̂, and the run goes on clean
+    // to rest.
+    let mut b = ModelBuilder::new([0.0, 0.0, -G]);
+    b.add_body("cube", block([0.1; 3], [2, 2, 2], Vec3::new(0.0, 0.0, 1.05)), soft(1e6, 1000.0)).unwrap();
+    b.add_plane([0.0; 3], [0.0, 0.0, 1.0], friction(0.5)).unwrap();
+    let model = Arc::new(b.finalize().unwrap());
+    let tol = Tolerances { rtol: 1e-3, atol: 1e-6, ..Default::default() };
+    let mut lowest = f64::INFINITY;
+    let sim = run_clean_with(&model, IntegratorKind::TrBdf2, tol, 3.0, 50.0, |_, x| lowest = lowest.min(plane_gap(&model, x)));
+    println!("lowest frame gap {lowest:e}, {:?}", sim.stats().contact);
+    let c = sim.stats().contact;
+    assert!(c.stiffness_scale > 1.0, "κ was never raised: {c:?}");
+    let d_hat = gelatina::simulator::BARRIER_DISTANCE_RELATIVE * gelatina::model::extent(&model.mesh.vertex_rest_x);
+    let resting = plane_gap(&model, sim.frame_positions());
+    assert!(resting > 0.1 * d_hat && resting < d_hat, "resting {resting:e} m, d̂ = {d_hat:e} m");
+    // The audit's lines: what the barrier stores at rest is small, and positive.
+    let a = sim.audit();
+    assert!(a.barrier_energy > 0.0 && a.barrier_energy < 1e-2 * a.numerical_dissipated.abs(), "{a:?}");
+}

@@ -280,6 +280,8 @@ pub(crate) struct PotentialWorkspace {
     pub barrier_distance: f64,
     /// Barrier stiffness κ of each colliding vertex (the collision model's order) [J/m²].
     barrier_stiffness: Vec<f64>,
+    /// κ's factor over its start value (raised by the adaptation).
+    pub stiffness_scale: f64,
     /// The surfaces' barrier (between bodies, within one, against obstacles' features); None
     /// when no surfaces collide.
     pub surface: Option<SurfaceContact>,
@@ -360,6 +362,7 @@ impl PotentialWorkspace {
         let surface = SurfaceContact::new(&model.collision, &model.mesh.vertex_rest_x, barrier_distance, (0..n).map(stiffness).collect());
         PotentialWorkspace {
             surface,
+            stiffness_scale: 1.0,
             generation: matrix.generation,
             plane_slip: SlipHistory::with_capacity(vertex_colliders(model)),
             pair_slip: SlipHistory::default(),
@@ -456,6 +459,39 @@ impl PotentialWorkspace {
                 .fold(0.0, f64::max);
             self.penalties[r] = AL_PENALTY * m * per_mass;
         }
+    }
+
+    /// The smallest distance of any contact within d̂ at `x` [m]: vertex to plane, vertex to
+    /// obstacle, pair of surfaces (∞ when none is that close).
+    pub fn closest_contact(&mut self, model: &Model, x: &[Vec3]) -> f64 {
+        let d_hat = self.barrier_distance;
+        let mut closest = f64::INFINITY;
+        for &(i, _) in &model.collision.vertices {
+            for plane in &model.collision.planes {
+                let d = plane.gap(x[i]);
+                if d < d_hat {
+                    closest = closest.min(d);
+                }
+            }
+            for obstacle in &model.collision.obstacles {
+                if let Some((d, _)) = obstacle_gap(obstacle, x[i], d_hat) {
+                    closest = closest.min(d);
+                }
+            }
+        }
+        if let Some(surface) = self.surface.as_mut() {
+            closest = closest.min(surface.closest(&model.collision, x));
+        }
+        closest
+    }
+
+    /// Multiplies every barrier stiffness κ by `factor` (IPC's adaptation, see the stepper).
+    pub fn scale_barrier(&mut self, factor: f64) {
+        self.barrier_stiffness.iter_mut().for_each(|k| *k *= factor);
+        if let Some(surface) = self.surface.as_mut() {
+            surface.scale_stiffness(factor);
+        }
+        self.stiffness_scale *= factor;
     }
 
     /// The barrier's forces at `x` [N] on each vertex they push (against planes, obstacles and

@@ -47,6 +47,14 @@ const FRICTION_PASSES: u32 = 3;
 /// The passes stop when Σ μλ changes by less than this fraction.
 const FRICTION_LAG_TOLERANCE: f64 = 1e-2;
 
+/// A step that ends with a contact closer than this fraction of d̂ doubles the barrier's
+/// stiffness κ for the steps after it (IPC's adaptive κ: the start value balances a vertex's
+/// weight, but a contact carrying much more, or stopping an impact, is pressed deep into the
+/// band, where the barrier's curvature grows as d̂²/d² and the gap heads for rounding).
+const KAPPA_RAISE_FRACTION: f64 = 0.1;
+/// κ is doubled at most this many times in a run (2¹⁰ ≈ 1000×).
+const KAPPA_MAX_RAISES: u32 = 10;
+
 /// A guess that would cross a collider is moved back to this fraction of the way.
 const GUESS_DOMAIN_FRACTION: f64 = 0.9;
 /// Hard constraints hold within this fraction of the model's size at a stage's end (the
@@ -110,6 +118,8 @@ pub(crate) struct ImplicitStepper {
     pub last_iterations: u32,
     /// Friction passes and residual (the rest of the contact counters are the potential's).
     friction: (u64, f64),
+    /// Times κ was doubled.
+    kappa_raises: u32,
 }
 
 impl ImplicitStepper {
@@ -145,6 +155,7 @@ impl ImplicitStepper {
             stats: NewtonStats::default(),
             last_iterations: 0,
             friction: (0, 0.0),
+            kappa_raises: 0,
             matrix,
         })
     }
@@ -158,6 +169,7 @@ impl ImplicitStepper {
     pub fn contact_stats(&self) -> super::ContactStats {
         let mut c = self.potential.surface.as_ref().map(|s| s.stats).unwrap_or_default();
         (c.friction_passes, c.friction_residual) = self.friction;
+        c.stiffness_scale = self.potential.stiffness_scale;
         c
     }
 
@@ -488,6 +500,17 @@ impl ImplicitStepper {
         let (x1, v1) = (&self.end.x, &self.end.v);
         let (b0, b1) = (self.potential.barrier_energy(model, xn), self.potential.barrier_energy(model, x1));
         e1[AUDIT_BARRIER] += b1 - b0;
+        // Adapt κ after a step that pressed a contact deep into the band: the stored energy
+        // jumps with κ, and since nothing physical did that work the numerical line takes it.
+        let raised = if self.kappa_raises < KAPPA_MAX_RAISES
+            && self.potential.closest_contact(model, x1) < KAPPA_RAISE_FRACTION * self.potential.barrier_distance
+        {
+            self.potential.scale_barrier(2.0);
+            self.kappa_raises += 1;
+            b1
+        } else {
+            0.0
+        };
         let mechanical = |x: &[Vec3], v: &[Vec3], e: &[f64]| {
             model.mass.matrix.kinetic_energy(v)
                 + elastic_energy(&model.elastic, x)
@@ -501,7 +524,8 @@ impl ImplicitStepper {
                 - e[AUDIT_CONSTRAINT]
         };
         let lost = mechanical(xn, vn, e0) - mechanical(x1, v1, &e1);
-        e1[AUDIT_NUMERICAL] += lost;
+        e1[AUDIT_NUMERICAL] += lost - raised;
+        e1[AUDIT_BARRIER] += raised;
         let mut r1 = end_rates;
         r1[AUDIT_NUMERICAL] = lost / h;
         let (yx, yv, ye) = layout.blocks_mut(&mut self.y_new);

@@ -55,6 +55,9 @@ pub struct ContactStats {
     pub friction_passes: u64,
     /// The largest relative change of the friction bounds Σ μλ left by a stage's last pass.
     pub friction_residual: f64,
+    /// The barrier stiffness's factor over its start (doubled where a step pressed a contact
+    /// within 10 % of d̂).
+    pub stiffness_scale: f64,
 }
 
 /// A pair touching at a stage's start, with its lagged friction.
@@ -299,6 +302,25 @@ impl SurfaceContact {
         }
         self.stats.pair_seconds += started.elapsed().as_secs_f64();
         Ok(e)
+    }
+
+    /// Multiplies every pair's barrier stiffness by `factor` (the adaptation of κ).
+    pub fn scale_stiffness(&mut self, factor: f64) {
+        self.vertex_stiffness.iter_mut().for_each(|k| *k *= factor);
+        self.pairs.iter_mut().for_each(|p| p.1 *= factor);
+    }
+
+    /// The smallest distance of a pair closer than d̂ at `x` [m] (∞ when none is).
+    pub fn closest(&mut self, collision: &CollisionModel, x: &[Vec3]) -> f64 {
+        self.cover(collision, x);
+        let mut closest = f64::INFINITY;
+        for (c, _, _) in &self.pairs {
+            let p = self.points(c);
+            if box_gap(c.kind, &p) < self.d_hat {
+                closest = closest.min(distance_type(c.kind, &p).0.sqrt());
+            }
+        }
+        closest
     }
 
     /// The largest α ≤ 1 such that moving from `x` by `α dx` closes no pair's gap below
