@@ -420,6 +420,18 @@ impl SurfaceContact {
 /// at rest sits at about 0.98 d̂, so a state an implicit run ended in starts another.
 pub const START_GAP_FRACTION: f64 = 0.9;
 
+/// Every surface vertex's position (the model's `x`, then the obstacles' fixed points) and the
+/// candidate pairs of the colliding surfaces whose boxes at those positions come within
+/// 2 `reach` of each other (a search outside a run: built, used once).
+fn static_candidates(collision: &CollisionModel, x: &[Vec3], reach: f64) -> (Vec<Vec3>, Vec<Candidate>) {
+    let surfaces = &collision.surfaces;
+    let mut all = x.to_vec();
+    all.extend_from_slice(&surfaces.fixed_points);
+    let mut hierarchies = SurfaceWorkspace::new(surfaces, &all);
+    hierarchies.find_candidates(surfaces, &all, &all, reach);
+    (all, hierarchies.candidates)
+}
+
 /// The smallest distance below `reach` between two primitives of one body's surface (not
 /// sharing a vertex or a tet) at positions `x`, None when there is none.
 pub(crate) fn rest_self_gap(collision: &CollisionModel, x: &[Vec3], reach: f64) -> Option<f64> {
@@ -427,15 +439,11 @@ pub(crate) fn rest_self_gap(collision: &CollisionModel, x: &[Vec3], reach: f64) 
     if !surfaces.pairs.iter().any(|&(s, t)| s == t) {
         return None;
     }
-    let mut all = x.to_vec();
-    all.extend_from_slice(&surfaces.fixed_points);
-    let mut hierarchies = SurfaceWorkspace::new(surfaces, &all);
-    hierarchies.find_candidates(surfaces, &all, &all, reach);
+    let (all, candidates) = static_candidates(collision, x, reach);
     let n = x.len();
     let same_body =
         |c: &Candidate| c.vertices.iter().all(|&i| i < n && collision.body_of_vertex(i) == collision.body_of_vertex(c.vertices[0]));
-    hierarchies
-        .candidates
+    candidates
         .iter()
         .filter(|c| same_body(c))
         .map(|c| distance_type(c.kind, &c.vertices.map(|i| all[i])).0.sqrt())
@@ -465,13 +473,10 @@ pub(crate) fn start_too_close(collision: &CollisionModel, names: &[String], x: &
     if surfaces.pairs.is_empty() {
         return None;
     }
-    let mut all = x.to_vec();
-    all.extend_from_slice(&surfaces.fixed_points);
-    let mut hierarchies = SurfaceWorkspace::new(surfaces, &all);
-    hierarchies.find_candidates(surfaces, &all, &all, reach);
+    let (all, candidates) = static_candidates(collision, x, reach);
     let n = x.len();
     let owner = |i: usize| if i < n { format!("body '{}'", body(i)) } else { format!("obstacle {}", surfaces.fixed_owner[i - n]) };
-    for c in &hierarchies.candidates {
+    for c in &candidates {
         let p = c.vertices.map(|i| all[i]);
         let (d2, _) = distance_type(c.kind, &p);
         if d2 < reach * reach {
