@@ -7,6 +7,7 @@ import socket
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import gelatina as gel
@@ -68,3 +69,9 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def surface_groups(rec: gel.Recording) -> np.ndarray:
+    """Body index of each surface triangle of a recording (for the exact intersection check)."""
+    starts = np.array([b.vertex_start for b in rec.bodies])
+    return np.searchsorted(starts, rec.surface_faces[:, 0], side="right") - 1

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import gelatina as gel
-from conftest import EXAMPLES
+from conftest import EXAMPLES, surface_groups
 
 G = 9.81
 
@@ -36,11 +36,6 @@ def with_integrator(name: str, integrator: str, tmp_path: Path) -> gel.Scene:
     path = tmp_path / name
     path.write_text(text)
     return gel.Scene.from_toml(path)
-
-
-def surface_groups(rec: gel.Recording) -> np.ndarray:
-    starts = np.array([b.vertex_start for b in rec.bodies])
-    return np.searchsorted(starts, rec.surface_faces[:, 0], side="right") - 1
 
 
 @pytest.mark.parametrize("name", CONTACT_EXAMPLES)

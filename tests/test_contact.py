@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import gelatina as gel
-from conftest import EXAMPLES
+from conftest import EXAMPLES, surface_groups
 
 G = 9.81
 #: Penetration allowed at any frame [m]: vertices meet the floor at their impact time, and the
@@ -222,13 +222,6 @@ def test_a_body_starting_inside_an_obstacle_is_reported() -> None:
         gel.GelatinaError, match=r"body 'cube' starts intersecting obstacle 0: its vertex \d+ is 5.000e-3 m behind face"
     ):
         scene.build()
-
-
-def surface_groups(rec: gel.Recording) -> np.ndarray:
-    """Body index of each surface triangle of a recording."""
-    faces = rec.surface_faces
-    starts = np.array([b.vertex_start for b in rec.bodies])
-    return np.searchsorted(starts, faces[:, 0], side="right") - 1
 
 
 def test_the_stack_example_never_interpenetrates_and_settles(example_run: Callable[[str], gel.Recording]) -> None:

@@ -6,7 +6,9 @@ barrier's searches, CCD queries and pair Hessians, and where the time went."""
 
 from __future__ import annotations
 
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,9 +38,6 @@ def cube_stack_scene() -> Scene:
     text = (EXAMPLES / "stack.toml").read_text()
     text = text.replace("cells = [1, 1, 1]", "cells = [3, 3, 3]").replace("duration = 3.0", "duration = 2.0")
     text = text[: text.index('[[bodies]]\nname = "cube 3"')]
-    import tempfile
-    from pathlib import Path
-
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "stack3.toml"
         path.write_text(text)

@@ -664,9 +664,14 @@ impl Simulator {
 /// (a colliding vertex or surface pair closer than [`START_GAP_FRACTION`] d̂, named with its
 /// distance), with d̂ [m]; None when it can.
 pub fn barrier_start_problem(model: &Model) -> Option<(String, f64)> {
+    barrier_start_problem_at(model, &model.initial_state().x)
+}
+
+/// [`barrier_start_problem`] for a start at positions `x`.
+fn barrier_start_problem_at(model: &Model, x: &[Vec3]) -> Option<(String, f64)> {
     let d_hat = implicit::barrier_distance(model);
     let names: Vec<String> = model.bodies.iter().map(|b| b.name.clone()).collect();
-    implicit::start_too_close(&model.collision, &names, &model.initial_state().x, d_hat).map(|what| (what, d_hat))
+    implicit::start_too_close(&model.collision, &names, x, d_hat).map(|what| (what, d_hat))
 }
 
 /// The static equilibrium of `model` (see [`implicit::solve_static`]); refuses what implicit
@@ -688,9 +693,7 @@ fn check_implicit_support(model: &Model, kind: IntegratorKind, tol: &Tolerances,
             "integrator '{name}' takes fixed steps: give fixed_step (dt, for instance 1/fps), or use 'tr-bdf2' for steps chosen by rtol/atol"
         )));
     }
-    let d_hat = implicit::barrier_distance(model);
-    let names: Vec<String> = model.bodies.iter().map(|b| b.name.clone()).collect();
-    if let Some(what) = implicit::start_too_close(&model.collision, &names, x, d_hat) {
+    if let Some((what, d_hat)) = barrier_start_problem_at(model, x) {
         return Err(GelatinaError::InvalidArgument(format!(
             "integrator '{name}' keeps surfaces apart with a barrier that acts within d̂ = {d_hat:.3e} m (1e-3 of the scene's size, or half the closest approach of a surface to itself at rest), \
              and the start is closer than {:.3e} m: {what}; place the bodies at least d̂ from each other and from the colliders \

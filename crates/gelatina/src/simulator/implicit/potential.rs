@@ -110,6 +110,46 @@ fn slip_curvature(y: f64, ratio: f64, weight: f64) -> f64 {
     }
 }
 
+/// One lagged contact's friction and damping at the relative velocity of its contact points.
+struct Dissipation {
+    /// D/τ = μλ f₀(|u_T|) + ½ η u_n² [W].
+    potential: f64,
+    /// −∂(D/τ)/∂u [N]: the force on the relative motion.
+    force: Vec3,
+    /// The tangential relative velocity u_T [m/s].
+    slip: Vec3,
+    /// |u_T| [m/s].
+    y: f64,
+    /// f₁(y)/y, with its limit 2/ε_v at y = 0 [s/m].
+    ratio: f64,
+}
+
+impl Dissipation {
+    fn at(rel: Vec3, normal: Vec3, bound: f64, damping: f64) -> Dissipation {
+        let rel_n = normal.dot(&rel);
+        let slip = rel - normal * rel_n;
+        let y = slip.norm();
+        let ratio = if y > 0.0 { friction_mollifier(y, FRICTION_SLIP_SPEED) / y } else { 2.0 / FRICTION_SLIP_SPEED };
+        Dissipation {
+            potential: bound * friction_potential(y, FRICTION_SLIP_SPEED) + 0.5 * damping * rel_n * rel_n,
+            force: -slip * (bound * ratio) - normal * (damping * rel_n),
+            slip,
+            y,
+            ratio,
+        }
+    }
+
+    /// Newton's block for the relative motion (τ D's curvature in position, u = Δx/τ), the
+    /// slip's curvature weighted by `weight` (see `slip_curvature`).
+    fn block(&self, normal: Vec3, bound: f64, damping: f64, tau: f64, weight: f64) -> Mat3 {
+        let normal_part = normal * normal.transpose();
+        let unit = if self.y > 0.0 { self.slip / self.y } else { Vec3::zeros() };
+        let along = unit * unit.transpose();
+        let c = slip_curvature(self.y, self.ratio, weight);
+        (along * c + (Mat3::identity() - normal_part - along) * self.ratio) * (bound / tau) + normal_part * (damping / tau)
+    }
+}
+
 /// f₀(y) = ∫ f₁: −y³/(3ε²) + y²/ε + ε/3 below ε, y above.
 #[inline]
 fn friction_potential(y: f64, eps: f64) -> f64 {
@@ -852,72 +892,45 @@ impl StagePotential<'_> {
                 }
             }
         }
-        // Friction against the planes: D = τ μλ f₀(|v_T|), force −μλ f₁(|v_T|) v̂_T. Newton's
-        // matrix: see `slip_curvature`.
+        // Friction and damping of the contacts lagged at the stage's start: D = τ (μλ f₀(|u_T|) +
+        // ½ η u_n²) on each contact's relative velocity u (a vertex's against a plane or obstacle;
+        // Σ w_k v_k between two surfaces' closest points). Newton's matrix: see `slip_curvature`.
         let mut friction_power = 0.0;
         if dynamic {
             for (index, fc) in stage.friction.iter().enumerate() {
                 let i = fc.vertex;
                 let v = stage.velocity(i, x[i]);
-                let v_t = v - fc.normal * fc.normal.dot(&v);
-                let y = v_t.norm();
-                let f1 = friction_mollifier(y, FRICTION_SLIP_SPEED);
-                let v_n = fc.normal.dot(&v);
-                phi += tau * (fc.bound * friction_potential(y, FRICTION_SLIP_SPEED) + 0.5 * fc.damping * v_n * v_n);
-                // f₁(y)/y, with its limit 2/ε at y = 0.
-                let ratio = if y > 0.0 { f1 / y } else { 2.0 / FRICTION_SLIP_SPEED };
-                let force = -v_t * (fc.bound * ratio) - fc.normal * (fc.damping * v_n);
-                friction_power += force.dot(&v);
+                let d = Dissipation::at(v, fc.normal, fc.bound, fc.damping);
+                phi += tau * d.potential;
+                friction_power += d.force.dot(&v);
                 if gradient {
-                    ws.force[i] += force;
+                    ws.force[i] += d.force;
                 }
                 if let Some(m) = matrix.as_deref_mut() {
                     let k = m.free_index[i];
                     if k != u32::MAX {
-                        let tangent = Mat3::identity() - fc.normal * fc.normal.transpose();
-                        let along = if y > 0.0 { v_t / y } else { Vec3::zeros() };
-                        let slip = along * along.transpose();
-                        let c = slip_curvature(y, ratio, ws.plane_slip.weight(index, v_t));
-                        let block = (slip * c + (tangent - slip) * ratio) * (fc.bound / tau)
-                            + fc.normal * fc.normal.transpose() * (fc.damping / tau);
+                        let block = d.block(fc.normal, fc.bound, fc.damping, tau, ws.plane_slip.weight(index, d.slip));
                         let offset = m.block_offset(k, k).expect("diagonal block");
                         m.add_block(k, offset, &block);
                     }
                 }
             }
-        }
-        // Friction between surfaces: the same potential on the closest points' relative
-        // tangential velocity u = Tᵀ Σ w_k v_k.
-        if dynamic {
             let n = x.len();
             for (index, pf) in stage.pair_friction.iter().enumerate() {
                 let v_of = |i: usize| if i < n { stage.velocity(i, x[i]) } else { Vec3::zeros() };
                 let rel: Vec3 = (0..4).map(|k| v_of(pf.vertices[k]) * pf.weights[k]).sum();
-                let [t0, t1] = pf.tangent;
-                let u = nalgebra::Vector2::new(t0.dot(&rel), t1.dot(&rel));
-                let y = u.norm();
-                let f1 = friction_mollifier(y, FRICTION_SLIP_SPEED);
-                let rel_n = pf.normal.dot(&rel);
-                phi += tau * (pf.bound * friction_potential(y, FRICTION_SLIP_SPEED) + 0.5 * pf.damping * rel_n * rel_n);
-                let ratio = if y > 0.0 { f1 / y } else { 2.0 / FRICTION_SLIP_SPEED };
-                // The force on the relative motion, in 3-D: −μλ f₁(y)/y T u, and the damping's.
-                let along = t0 * u.x + t1 * u.y;
-                let force = -along * (pf.bound * ratio) - pf.normal * (pf.damping * rel_n);
-                friction_power += force.dot(&rel);
+                let d = Dissipation::at(rel, pf.normal, pf.bound, pf.damping);
+                phi += tau * d.potential;
+                friction_power += d.force.dot(&rel);
                 if gradient {
                     for k in 0..4 {
                         if pf.vertices[k] < n {
-                            ws.force[pf.vertices[k]] += force * pf.weights[k];
+                            ws.force[pf.vertices[k]] += d.force * pf.weights[k];
                         }
                     }
                 }
                 if let Some(m) = matrix.as_deref_mut() {
-                    let tangent = t0 * t0.transpose() + t1 * t1.transpose();
-                    let unit = if y > 0.0 { along / y } else { Vec3::zeros() };
-                    let slip = unit * unit.transpose();
-                    let c = slip_curvature(y, ratio, ws.pair_slip.weight(index, along));
-                    let block =
-                        (slip * c + (tangent - slip) * ratio) * (pf.bound / tau) + pf.normal * pf.normal.transpose() * (pf.damping / tau);
+                    let block = d.block(pf.normal, pf.bound, pf.damping, tau, ws.pair_slip.weight(index, d.slip));
                     add_pair_blocks(m, &pf.vertices, n, |a, b| block * (pf.weights[a] * pf.weights[b]));
                 }
             }

@@ -67,8 +67,6 @@ pub(crate) struct PairFriction {
     pub vertices: [usize; 4],
     /// The closest points' relative motion is `Σ w_k x_k` (side one minus side two).
     pub weights: [f64; 4],
-    /// An orthonormal basis of the tangent plane, as columns.
-    pub tangent: [Vec3; 2],
     /// The unit normal, from the second primitive's closest point to the first's.
     pub normal: Vec3,
     /// μ λ [N].
@@ -364,7 +362,7 @@ impl SurfaceContact {
         bound
     }
 
-    /// The pairs touching at `x`, into `out`: their closest points, normal and tangent plane,
+    /// The pairs touching at `x`, into `out`: their closest points, normal,
     /// Coulomb bound μ κ |∂(e b)/∂d| and damping (`mass`: the model vertices' lumped masses
     /// [kg]; `eliminated`: those moved by no contact).
     pub fn friction(
@@ -384,7 +382,7 @@ impl SurfaceContact {
             if self.active(c, *mollifier, &p)?.is_none() {
                 continue;
             }
-            let (weights, _) = closest_weights(c.kind, &p);
+            let weights = closest_weights(c.kind, &p);
             let gap: Vec3 = (0..4).map(|k| p[k] * weights[k]).sum();
             let distance = gap.norm();
             if distance <= 0.0 {
@@ -405,10 +403,7 @@ impl SurfaceContact {
             if bound <= 0.0 && damping <= 0.0 {
                 continue;
             }
-            let normal = gap / distance;
-            let t0 = normal.cross(&if normal.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() }).normalize();
-            let t1 = normal.cross(&t0);
-            out.push(PairFriction { vertices: c.vertices, weights, tangent: [t0, t1], normal, bound, damping });
+            out.push(PairFriction { vertices: c.vertices, weights, normal: gap / distance, bound, damping });
         }
         Ok(())
     }
@@ -532,17 +527,17 @@ fn box_gap(kind: PairKind, p: &[Vec3; 4]) -> f64 {
     gap.norm()
 }
 
-/// The weights of a pair's closest points (`Σ w_k p_k` = point on the first primitive minus
-/// point on the second) and their distance.
-fn closest_weights(kind: PairKind, p: &[Vec3; 4]) -> ([f64; 4], f64) {
+/// The weights of a pair's closest points: `Σ w_k p_k` = point on the first primitive minus
+/// point on the second.
+fn closest_weights(kind: PairKind, p: &[Vec3; 4]) -> [f64; 4] {
     match kind {
         PairKind::VertexFace => {
-            let (d2, w) = point_triangle(p[0], p[1], p[2], p[3]);
-            ([1.0, -w[0], -w[1], -w[2]], d2.sqrt())
+            let (_, w) = point_triangle(p[0], p[1], p[2], p[3]);
+            [1.0, -w[0], -w[1], -w[2]]
         }
         PairKind::EdgeEdge => {
-            let (d2, s, t) = segment_segment(p[0], p[1], p[2], p[3]);
-            ([1.0 - s, s, t - 1.0, -t], d2.sqrt())
+            let (_, s, t) = segment_segment(p[0], p[1], p[2], p[3]);
+            [1.0 - s, s, t - 1.0, -t]
         }
     }
 }
