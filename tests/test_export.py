@@ -49,6 +49,13 @@ def test_usd_time_samples_match(recording: gel.Recording, tmp_path: Path) -> Non
         for k in (0, 3, 6):
             np.testing.assert_allclose(np.array(points.Get(k)), recording.positions[k, s.vertices], atol=1e-6)
         assert np.array(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3).tolist() == s.faces.tolist()
+        # Motion blur and framing: velocities and extents per frame.
+        assert mesh.GetVelocitiesAttr().GetNumTimeSamples() == recording.frame_count
+        lo, hi = np.array(mesh.GetExtentAttr().Get(6))
+        np.testing.assert_allclose(lo, s.positions[6].min(axis=0), atol=1e-6)
+        np.testing.assert_allclose(hi, s.positions[6].max(axis=0), atol=1e-6)
+        colours = np.array(mesh.GetDisplayColorAttr().Get(6))
+        assert colours.shape == (len(s.positions[6]), 3) and 0 <= colours.min() and colours.max() <= 1
 
 
 def test_glb_morph_targets_match(recording: gel.Recording, tmp_path: Path) -> None:
@@ -82,15 +89,21 @@ def test_glb_morph_targets_match(recording: gel.Recording, tmp_path: Path) -> No
 
 def test_vtk_series_matches(recording: gel.Recording, tmp_path: Path) -> None:
     files = export(recording, "vtk", tmp_path / "rec.pvd")
-    assert files[0].suffix == ".pvd" and len(files) == 1 + recording.frame_count
+    # The collection, then per frame the tets (part 0) and the surfaces (part 1).
+    assert files[0].suffix == ".pvd" and len(files) == 1 + 2 * recording.frame_count
     text = files[0].read_text()
-    assert text.count("<DataSet") == recording.frame_count
+    assert text.count("<DataSet") == 2 * recording.frame_count and text.count('part="1"') == recording.frame_count
+    surfaces = body_surfaces(recording)
     for k in (0, 6):
-        m = meshio.read(files[1 + k])
+        m = meshio.read(files[1 + 2 * k])
         np.testing.assert_allclose(m.points, recording.positions[k])
         assert m.cells_dict["tetra"].tolist() == recording.tets.tolist()
         assert recording.energy_density is not None
         np.testing.assert_allclose(m.cell_data["strain_energy_density"][0], recording.energy_density[k])
+        assert m.cell_data["material"][0].tolist() == recording.tet_material.tolist()
+        shell = meshio.read(files[2 + 2 * k])
+        np.testing.assert_allclose(shell.points, np.concatenate([s.positions[k] for s in surfaces]))
+        assert len(shell.cells_dict["triangle"]) == sum(len(s.faces) for s in surfaces)
 
 
 def test_obj_sequence_matches(recording: gel.Recording, tmp_path: Path) -> None:

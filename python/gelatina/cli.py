@@ -66,8 +66,35 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--static", action="store_true", default=None, help="solve for the static equilibrium (one frame)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    info = sub.add_parser("info", help="summarize a recording", description="Summarize a recording file.")
-    info.add_argument("recording", type=Path, help="recording file (.h5)")
+    info = sub.add_parser(
+        "info",
+        help="summarize a recording or a mesh",
+        description="Summarize a recording file, or report a mesh file's quality (tet meshes) or check (surfaces).",
+    )
+    info.add_argument("recording", type=Path, help="recording file (.h5) or mesh file (.msh, .vtu, .obj, .stl, …)")
+
+    mesh = sub.add_parser(
+        "mesh",
+        help="tetrahedralize a surface mesh and report mesh quality",
+        description="Tetrahedralize a triangle surface (OBJ, STL, PLY, …) with fTetWild (or TetGen), after checking "
+        "and repairing it, and write the tet mesh; or report the quality of a tet mesh.",
+    )
+    mesh.add_argument("input", type=Path, help="surface mesh (.obj, .stl, .ply, .off, …) or tet mesh (.msh, .vtu, …)")
+    mesh.add_argument("-o", "--output", type=Path, help="tet mesh to write (.msh, .vtu, .vtk, .mesh, …)")
+    size = mesh.add_mutually_exclusive_group()
+    size.add_argument("--edge-length", type=float, help="target tet edge length [m] (default: 1/20 of the diagonal)")
+    size.add_argument("--max-volume", type=float, help="largest tet volume [m³] (as a regular tet's edge)")
+    mesh.add_argument("--epsilon", type=float, help="fTetWild's envelope, a fraction of the diagonal (default 1e-3)")
+    mesh.add_argument("--backend", choices=("ftetwild", "tetgen"), default="ftetwild", help="tetrahedralizer")
+    mesh.add_argument("--report", action="store_true", help="print the mesh's quality report")
+    for flag, default, what in (
+        ("--young", 1e5, "Young's modulus [Pa]"),
+        ("--poisson", 0.3, "Poisson's ratio"),
+        ("--density", 1000.0, "density [kg/m³]"),
+    ):
+        mesh.add_argument(
+            flag, type=float, default=default, help=f"{what} the explicit step is quoted for (default {default:g})"
+        )
 
     export = sub.add_parser(
         "export", help="export a recording (usd, glb, vtk, obj)", description="Export a recording for other tools."
@@ -81,6 +108,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     export.add_argument("--fps", type=float, help="video frame rate (default: the recording's)")
     export.add_argument("--size", type=int, nargs=2, metavar=("WIDTH", "HEIGHT"), default=(640, 480), help="video size")
+    export.add_argument(
+        "--surface",
+        choices=("render", "simulation"),
+        default="render",
+        help="which surface to write: each body's render surface (default) or its simulation surface",
+    )
+    export.add_argument("--no-volumes", action="store_true", help="usd: leave out the TetMesh prims")
 
     view = sub.add_parser(
         "view", help="play a recording in the browser", description="Play a recording in real time in the browser."
@@ -89,6 +123,9 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("--host", default="127.0.0.1", help="address to serve on (0.0.0.0 for remote machines)")
     view.add_argument("--port", type=int, default=8080, help="port to serve on")
     view.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
+    view.add_argument(
+        "--surface", choices=("render", "simulation"), default="render", help="show render or simulation surfaces"
+    )
     view.add_argument(
         "--pixel-ratio",
         type=float,
@@ -191,11 +228,14 @@ def _tell_where(console: Any, output: Path) -> None:
 
 
 def _info(args: argparse.Namespace) -> int:
+    import h5py
     from rich.console import Console
     from rich.table import Table
 
     from gelatina.recording import load
 
+    if args.recording.is_file() and not h5py.is_hdf5(args.recording):
+        return _mesh_info(args.recording)
     rec = load(args.recording)
     console = Console()
     t = Table(title=str(args.recording), show_header=False)
@@ -207,6 +247,16 @@ def _info(args: argparse.Namespace) -> int:
         f"{rec.rest_positions.shape[0]} vertices, {rec.tets.shape[0]} tets, {rec.surface_faces.shape[0]} surface faces",
     )
     t.add_row("bodies", ", ".join(f"{b.name} ({b.vertex_count} vertices, {b.tet_count} tets)" for b in rec.bodies))
+    r = rec.render
+    if r.embedded.any():
+        own = [
+            f"{b.name} ({int(r.body_vertex_count[i])} vertices, {int(r.body_face_count[i])} faces)"
+            for i, b in enumerate(rec.bodies)
+            if r.embedded[i]
+        ]
+        t.add_row("render surfaces", ", ".join(own))
+    counts = np.bincount(rec.tet_material, minlength=len(rec.material_names))
+    t.add_row("materials", ", ".join(f"{n} ({c} tets)" for n, c in zip(rec.material_names, counts, strict=True)))
     t.add_row("pinned", f"{rec.pinned.shape[0]} vertices")
     prescribed = rec.reaction_vertices.shape[0] - rec.pinned.shape[0]
     if prescribed:
@@ -266,12 +316,79 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _mesh(args: argparse.Namespace) -> int:
+    import meshio
+
+    from gelatina.material import Material
+    from gelatina.mesh import load, quality
+    from gelatina.mesh.load import read_surface
+    from gelatina.mesh.tet_mesh import TET_CELL_TYPES
+
+    material = Material(young=args.young, poisson=args.poisson, density=args.density)
+    is_tet_mesh = args.input.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz") or _has_tets(args.input)
+    if is_tet_mesh:
+        mesh = load(args.input)
+    else:
+        options = {"edge_length": args.edge_length, "max_volume": args.max_volume, "epsilon": args.epsilon}
+        options = {k: v for k, v in options.items() if v is not None}
+        surface = read_surface(args.input)
+        print(
+            f"{args.input}: {len(surface.vertices)} vertices, {len(surface.faces)} triangles; "
+            f"tetrahedralizing with {args.backend} …",
+            flush=True,
+        )
+        mesh = load(args.input, tetrahedralize={**options, "backend": args.backend})
+        if mesh.surface_report is not None:
+            print(mesh.surface_report)
+    if args.output is not None:
+        if args.output.suffix.lower() in ("", ".h5"):
+            raise GelatinaError(f"{args.output}: give a mesh file name meshio writes (.msh, .vtu, .vtk, .mesh)")
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        meshio.write(args.output, meshio.Mesh(mesh.vertices, [(TET_CELL_TYPES[0], mesh.tets)]))
+        print(f"wrote {args.output}: {mesh.tet_count} tets, {mesh.vertex_count} vertices")
+    if args.report or args.output is None:
+        print(quality(mesh, material))
+    return 0
+
+
+def _has_tets(path: Path) -> bool:
+    """Whether a mesh file holds tetrahedra (read once more by the caller; meshes are small)."""
+    from gelatina.mesh.load import read_mesh_file
+    from gelatina.mesh.tet_mesh import TET_CELL_TYPES
+
+    return any(c.type in TET_CELL_TYPES for c in read_mesh_file(path).cells)
+
+
+def _mesh_info(path: Path) -> int:
+    """`gelatina info` on a mesh file: a tet mesh's quality, or a surface's check."""
+    from gelatina.mesh import load, quality, repair_surface
+    from gelatina.mesh.load import read_surface
+
+    if path.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz") or _has_tets(path):
+        mesh = load(path)
+        print(f"{path}: tet mesh")
+        print(quality(mesh))
+        tags = ", ".join(f"{k} ({len(np.unique(v))} values)" for k, v in mesh.cell_data.items())
+        if tags:
+            print(f"cell tags: {tags}")
+        return 0
+    surface = read_surface(path)
+    _, report = repair_surface(surface.vertices, surface.faces)
+    print(f"{path}: triangle surface (no tets)")
+    print(report)
+    print(f"tetrahedralize it with: gelatina mesh {path} -o {path.with_suffix('.msh').name} --report")
+    return 0
+
+
 def _export(args: argparse.Namespace) -> int:
     from gelatina.export import export
     from gelatina.recording import load
 
     rec = load(args.recording)
-    options = {"fps": args.fps, "size": tuple(args.size)} if args.fmt in ("mp4", "gif") else {}
+    options: dict[str, Any] = {"fps": args.fps, "size": tuple(args.size)} if args.fmt in ("mp4", "gif") else {}
+    options["surface"] = args.surface
+    if args.fmt == "usd":
+        options["volumes"] = not args.no_volumes
     files = export(rec, args.fmt, args.output, **options)
     more = f" and {len(files) - 1} more files beside it" if len(files) > 1 else ""
     print(f"wrote {files[0]}{more} ({rec.frame_count} frames at {rec.fps:g} fps)")
@@ -288,7 +405,7 @@ def _view(args: argparse.Namespace) -> int:
     if ratio is not None and not 0 < ratio <= MAX_PIXEL_RATIO:
         raise GelatinaError(f"--pixel-ratio {ratio:g} is invalid: use a number in (0, {MAX_PIXEL_RATIO:g}]")
     rec = load(args.recording)
-    server, _, stop = serve(rec, host=args.host, port=args.port, speed=args.speed)
+    server, _, stop = serve(rec, host=args.host, port=args.port, speed=args.speed, surface=args.surface)
     shown = "localhost" if args.host in ("0.0.0.0", "127.0.0.1") else args.host
     # viser's page reads a fixed device-pixel ratio from its address.
     query = f"/?fixedDpr={ratio:g}" if ratio is not None else ""
@@ -333,7 +450,15 @@ def _bench(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``gelatina`` command; returns the exit code."""
     args = _parser().parse_args(argv)
-    handlers = {"run": _run, "info": _info, "view": _view, "export": _export, "plot": _plot, "bench": _bench}
+    handlers = {
+        "run": _run,
+        "info": _info,
+        "mesh": _mesh,
+        "view": _view,
+        "export": _export,
+        "plot": _plot,
+        "bench": _bench,
+    }
     try:
         return handlers[args.command](args)
     except GelatinaError as e:

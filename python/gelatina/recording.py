@@ -1,6 +1,6 @@
 """The recording file: an HDF5 file written frame by frame, readable after a crash.
 
-Layout (format ``gelatina-recording`` version 2; all lengths in m, times in s, energies in J,
+Layout (format ``gelatina-recording`` version 3; all lengths in m, times in s, energies in J,
 forces in N):
 
 - attributes of ``/``: ``format``, ``format_version``, ``gelatina_version``, ``scene`` (TOML text or ""),
@@ -9,6 +9,13 @@ forces in N):
   ``/mesh/reaction_vertices`` (r,): the pinned vertices, then the prescribed ones
 - ``/constraints/name`` (c,), ``/constraints/vertex`` (c,): each constraint and the vertex its
   reported force acts on
+- ``/mesh/tet_material`` (k,): each tet's index into ``/materials/name`` (m,) (version 3)
+- ``/render/{vertices (r,4), weights (r,4), faces (f,3), body_vertex_start, body_vertex_count,
+  body_face_start, body_face_count, embedded (b,)}``: every body's render surface, stored once
+  (render vertex i = Σ weights[i,k] · positions[vertices[i,k]]; a body without one of its own has
+  its simulation surface there, ``embedded`` False) (version 3)
+- ``/colliders/{plane_points, plane_normals (p,3), obstacle_vertices (v,3), obstacle_faces (f,3),
+  obstacle_face_start (o,)}``: the static colliders, for drawing (version 3)
 - ``/bodies/name`` (b,), ``/bodies/vertex_start``, ``vertex_count``, ``tet_start``, ``tet_count`` (b,)
 - ``/frames/time`` (F,), ``/frames/positions`` (F,n,3), ``/frames/velocities`` (F,n,3, optional),
   ``/frames/reactions`` (F,r,3) force of each pin and prescribed path on the body,
@@ -29,7 +36,8 @@ The file is written in HDF5's single-writer/multiple-reader mode and flushed aft
 written, and the time is written last.
 
 Version 1 files (before constraints and external forces) read with zero work terms and no
-constraints.
+constraints; version 1 and 2 files read with the simulation surfaces as render surfaces, one
+material per body and no colliders.
 """
 
 from __future__ import annotations
@@ -46,6 +54,7 @@ from numpy.typing import NDArray
 from gelatina import _core
 from gelatina.errors import RecordingError
 from gelatina.model import BodyInfo
+from gelatina.scene_geometry import Colliders, RenderSurfaces, TetMaterials
 
 #: Per-frame series a writer's caller may leave out, with the value stored then.
 SERIES_DEFAULTS: dict[str, Any] = {"frames/inverted_tets": 0}
@@ -53,7 +62,7 @@ SERIES_DEFAULTS: dict[str, Any] = {"frames/inverted_tets": 0}
 __all__ = ["FORMAT", "FORMAT_VERSION", "EnergyAudit", "Recording", "RecordingWriter", "load"]
 
 FORMAT = "gelatina-recording"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 #: Energy components stored per frame.
 ENERGY_KEYS = (
     "kinetic",
@@ -170,6 +179,9 @@ class Recording:
         stats: dict[str, Any],
         complete: bool,
         frame_inverted_tets: NDArray[np.int64] | None = None,
+        render: RenderSurfaces | None = None,
+        materials: TetMaterials | None = None,
+        colliders: Colliders | None = None,
     ) -> None:
         self.path = path
         self.attrs = attrs
@@ -211,6 +223,49 @@ class Recording:
         )
         self.stats = stats
         self.complete = complete
+        #: Every body's render surface (its own, or its simulation surface).
+        self.render = render or RenderSurfaces.of_simulation_surfaces(rest_positions, tets, bodies)
+        self.materials = materials or TetMaterials(
+            [b.name for b in bodies],
+            np.repeat(np.arange(len(bodies), dtype=np.int64), [b.tet_count for b in bodies]),
+        )
+        #: The static colliders (planes and obstacles), for drawing.
+        self.colliders = colliders or Colliders.none()
+        self._render_positions: NDArray[np.float64] | None = None
+
+    @property
+    def render_positions(self) -> NDArray[np.float64]:
+        """Render vertex positions at every frame [m], (F, r, 3): all bodies' render surfaces in
+        body order (computed once from the stored weights)."""
+        if self._render_positions is None:
+            self._render_positions = self.render.positions(self.positions)
+        return self._render_positions
+
+    @property
+    def render_faces(self) -> NDArray[np.int64]:
+        """Triangles over the render vertices, (f, 3)."""
+        return self.render.faces
+
+    @property
+    def material_names(self) -> list[str]:
+        """The scene's materials (region names for bodies with several)."""
+        return self.materials.names
+
+    @property
+    def tet_material(self) -> NDArray[np.int64]:
+        """Each tet's index into :attr:`material_names`, (k,)."""
+        return self.materials.tet_material
+
+    @property
+    def tet_strain_energy(self) -> NDArray[np.float64] | None:
+        """Strain energy of each tet at each frame [J], (F, k): the stored density times the
+        tet's rest volume (None unless energy density was stored)."""
+        if self.energy_density is None:
+            return None
+        x = self.rest_positions[self.tets]
+        volume = np.einsum("ij,ij->i", x[:, 1] - x[:, 0], np.cross(x[:, 2] - x[:, 0], x[:, 3] - x[:, 0])) / 6.0
+        energy: NDArray[np.float64] = np.asarray(self.energy_density, dtype=np.float64) * volume
+        return energy
 
     @property
     def frame_count(self) -> int:
@@ -363,6 +418,15 @@ def load(path: str | Path) -> Recording:
                 frame_inverted_tets=frames["inverted_tets"][:count] if "inverted_tets" in frames else None,
                 stats=summary,
                 complete=status == 1 and bool(summary),
+                render=RenderSurfaces.read(f["render"]) if "render" in f else None,
+                materials=(
+                    TetMaterials(
+                        [_plain(n) for n in f["materials/name"][()]], f["mesh/tet_material"][()].astype(np.int64)
+                    )
+                    if "materials" in f
+                    else None
+                ),
+                colliders=Colliders.read(f["colliders"]) if "colliders" in f else None,
             )
         except KeyError as e:
             raise RecordingError(f"{p}: the recording is truncated or damaged: missing {e}") from e
@@ -407,6 +471,9 @@ class RecordingWriter:
         constraint_vertices: list[int] | None = None,
         store_velocities: bool,
         store_energy_density: bool,
+        render: RenderSurfaces | None = None,
+        materials: TetMaterials | None = None,
+        colliders: Colliders | None = None,
     ) -> None:
         self.path = path
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -433,6 +500,13 @@ class RecordingWriter:
         c = f.create_group("constraints")
         c["name"] = np.array(names, dtype=h5py.string_dtype())
         c["vertex"] = np.asarray(constraint_vertices or [], dtype=np.int64)
+        if materials is not None:
+            mesh["tet_material"] = materials.tet_material
+            f.create_group("materials")["name"] = np.array(materials.names, dtype=h5py.string_dtype())
+        if render is not None:
+            render.write(f.create_group("render"))
+        if colliders is not None:
+            colliders.write(f.create_group("colliders"))
         g = f.create_group("bodies")
         g["name"] = np.array([b[0] for b in bodies], dtype=h5py.string_dtype())
         for i, key in enumerate(("vertex_start", "vertex_count", "tet_start", "tet_count"), start=1):

@@ -4,7 +4,7 @@ motion and constraints, and pushed by external forces (docs/physics.md §6–7).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from gelatina import _core
 from gelatina.errors import GelatinaError
 from gelatina.material import Material
-from gelatina.mesh import TetMesh
+from gelatina.mesh import Embedding, TetMesh, TriangleSurface, embed, read_surface
 from gelatina.model import Model
 from gelatina.selection import (
     BoxSelection,
@@ -74,6 +74,7 @@ class Body:
     index: int
     name: str
     mesh: TetMesh
+    #: Its (first) material.
     material: Material
     velocity: tuple[float, float, float]
     angular_velocity: tuple[float, float, float]
@@ -85,6 +86,12 @@ class Body:
     restitution: float | None = None
     #: How its impacts act: on the touching vertices ("vertex") or on its rigid motion ("rigid").
     impact: str = "vertex"
+    #: Its materials by name (one, or one per region).
+    materials: dict[str, Material] = field(default_factory=dict)
+    #: Index into ``materials`` (in order) of each tet, (k,) int64.
+    tet_material: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    #: Its render surface carried by the tets (None: the simulation surface is shown).
+    render: Embedding | None = None
 
 
 def _vec3(value: ArrayLike, what: str) -> tuple[float, float, float]:
@@ -187,6 +194,88 @@ def _interpolation(value: str, what: str) -> str:
     return value
 
 
+def _regions(
+    mesh: TetMesh,
+    material: Material | Mapping[str, Material],
+    regions: ArrayLike | str | Mapping[str, Selection] | None,
+    body: str,
+) -> tuple[dict[str, Material], NDArray[np.int64]]:
+    """The body's materials by name and each tet's index into them."""
+    if isinstance(material, Material):
+        if regions is not None:
+            raise GelatinaError(f"body '{body}': regions need materials by name, e.g. {{'soft': m1, 'hard': m2}}")
+        return {body: material}, np.zeros(mesh.tet_count, np.int64)
+    if not isinstance(material, Mapping) or not material:
+        raise GelatinaError(
+            f"body '{body}': add_body needs a gelatina.Material or a mapping name → Material; got {material!r}"
+        )
+    for key, m in material.items():
+        if not isinstance(m, Material):
+            raise GelatinaError(f"body '{body}': material '{key}' is a {type(m).__name__}, not a gelatina.Material")
+    names = [str(k) for k in material]
+    if regions is None:
+        if len(names) == 1:
+            return {names[0]: next(iter(material.values()))}, np.zeros(mesh.tet_count, np.int64)
+        raise GelatinaError(
+            f"body '{body}': {len(names)} materials need regions=: a per-tet array of their names or the name "
+            f"of a cell tag of the mesh ({', '.join(map(repr, mesh.cell_data)) or 'the mesh has none'})"
+        )
+    if isinstance(regions, Mapping):
+        # Every tet starts with the first material; each selection, in order, gives the tets
+        # whose centroids it holds its region's material.
+        centroids = mesh.vertices[mesh.tets].mean(axis=1)
+        tolerance = 1e-9 * float(np.ptp(mesh.vertices, axis=0).max())
+        labels = [names[0]] * mesh.tet_count
+        for label, sel in regions.items():
+            if not isinstance(sel, BoxSelection | PlaneSideSelection):
+                raise GelatinaError(
+                    f"body '{body}': region '{label}' must be a box or plane_side selection of tets (by centroid); "
+                    f"got {sel!r}"
+                )
+            for tet in np.flatnonzero(sel.contains(centroids, tolerance)).tolist():
+                labels[tet] = str(label)
+    elif isinstance(regions, str):
+        if regions not in mesh.cell_data:
+            tags = ", ".join(map(repr, mesh.cell_data)) or "none"
+            raise GelatinaError(f"body '{body}': the mesh has no cell tag '{regions}'; its cell tags are {tags}")
+        labels = [mesh.tag_names.get(int(t), str(int(t))) for t in mesh.cell_data[regions]]
+    else:
+        a = np.asarray(regions)
+        if a.shape != (mesh.tet_count,):
+            raise GelatinaError(f"body '{body}': regions has shape {a.shape}; give one per tet ({mesh.tet_count},)")
+        labels = [str(int(x)) if isinstance(x, np.integer) else str(x) for x in a.tolist()]
+    index = {n: i for i, n in enumerate(names)}
+    tet_material = np.empty(mesh.tet_count, np.int64)
+    for tet, label in enumerate(labels):
+        if label not in index:
+            raise GelatinaError(
+                f"body '{body}': tet {tet} is in region '{label}', which has no material; materials are "
+                f"{', '.join(map(repr, names))}"
+            )
+        tet_material[tet] = index[label]
+    return {n: material[n] for n in names}, tet_material
+
+
+def _render_surface(
+    mesh: TetMesh, given: TriangleSurface | tuple[ArrayLike, ArrayLike] | str | Path | bool | None, body: str
+) -> Embedding | None:
+    """The body's render surface embedded in its rest mesh (None: its simulation surface)."""
+    if given is False:
+        return None
+    if given is None or given is True:
+        if mesh.source_surface is None:
+            if given is True:
+                raise GelatinaError(f"body '{body}': render_surface=True needs a mesh tetrahedralized from a surface")
+            return None
+        given = mesh.source_surface
+    if isinstance(given, str | Path):
+        given = read_surface(given)
+    try:
+        return embed(mesh, given)
+    except GelatinaError as e:
+        raise GelatinaError(f"body '{body}': render surface: {e}") from None
+
+
 class Scene:
     """What to simulate: bodies, materials, pins and gravity [m/s²].
 
@@ -255,7 +344,7 @@ class Scene:
     def add_body(
         self,
         mesh: TetMesh,
-        material: Material,
+        material: Material | Mapping[str, Material],
         *,
         name: str | None = None,
         position: ArrayLike = (0.0, 0.0, 0.0),
@@ -266,8 +355,23 @@ class Scene:
         restitution: float | None = None,
         collide: bool = True,
         impact: str = "vertex",
+        regions: ArrayLike | str | Mapping[str, Selection] | None = None,
+        render_surface: TriangleSurface | tuple[ArrayLike, ArrayLike] | str | Path | bool | None = None,
     ) -> Body:
         """Adds a body.
+
+        ``material`` is a :class:`Material`, or a mapping name → Material for a body whose tets
+        take materials by region: ``regions`` is then a per-tet array of those names (or of
+        integer tags), or the name of one of the mesh's cell tags (``mesh.cell_data``, e.g.
+        ``"gmsh:physical"``, whose values name the materials through gmsh's physical names or
+        as decimal strings), or a mapping name → box or plane-side selection (every tet starts
+        with the first material; each selection, in order, gives the tets whose centroids it
+        holds, in the mesh's own coordinates, its material).
+
+        ``render_surface`` is a detailed surface the tets carry and the viewer and exporters
+        show: (vertices, faces) or a file, in the mesh's own coordinates (before ``position``
+        and ``rotation``). A mesh tetrahedralized from a surface renders that surface by
+        default; ``render_surface=False`` shows the simulation surface instead.
 
         The mesh is rotated about its own origin (Euler angles in degrees about x, y, z, or a
         3×3 matrix), then translated by ``position`` [m]. ``velocity`` [m/s] and
@@ -289,27 +393,30 @@ class Scene:
         """
         if not isinstance(mesh, TetMesh):
             raise GelatinaError(f"add_body needs a gelatina.mesh.TetMesh; got {type(mesh).__name__}")
-        if not isinstance(material, Material):
-            raise GelatinaError(f"add_body needs a gelatina.Material; got {type(material).__name__}")
         name = name if name is not None else f"body{len(self.bodies)}"
+        materials, tet_material = _regions(mesh, material, regions, name)
         if impact not in IMPACTS:
             valid = ", ".join(map(repr, IMPACTS))
             raise GelatinaError(f"body '{name}': impact = {impact!r} is invalid: use one of {valid}")
         if any(b.name == name for b in self.bodies):
             raise GelatinaError(f"a body named '{name}' already exists; body names must be unique")
         r = rotation_matrix(rotation)
-        placed = TetMesh(mesh.vertices @ r.T + np.asarray(_vec3(position, "position")), mesh.tets)
+        placed = mesh.transformed(r, _vec3(position, "position"))
+        render = _render_surface(mesh, render_surface, name)
         body = Body(
             len(self.bodies),
             name,
             placed,
-            material,
+            next(iter(materials.values())),
             _vec3(velocity, "velocity"),
             _vec3(angular_velocity, "angular_velocity"),
             collide=bool(collide),
             friction=None if friction is None else _scalar(friction, f"body '{name}': friction"),
             restitution=None if restitution is None else _restitution(restitution, f"body '{name}'"),
             impact=impact,
+            materials=materials,
+            tet_material=tet_material,
+            render=render,
         )
         self.bodies.append(body)
         return body
@@ -755,6 +862,8 @@ class Scene:
                     b.mesh.vertices,
                     b.mesh.tets,
                     b.material._core,
+                    tuple(m._core for m in b.materials.values()) if len(b.materials) > 1 else (),
+                    b.tet_material if len(b.materials) > 1 else None,
                     b.velocity,
                     b.angular_velocity,
                     tuple(b.pinned),

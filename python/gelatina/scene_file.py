@@ -20,6 +20,8 @@ from gelatina import selection
 from gelatina.errors import GelatinaError, SceneError
 from gelatina.material import Material
 from gelatina.mesh import TetMesh, box, load, single_tet, torus
+from gelatina.mesh.cache import CACHE_DIRECTORY
+from gelatina.mesh.tetrahedralize import BACKENDS
 from gelatina.scene import Scene
 from gelatina.selection import Vertices
 from gelatina.settings import CollisionParameters, ContactResponse, RunSettings, StepControl
@@ -207,7 +209,18 @@ MATERIAL_KEYS: dict[str, tuple[Check, str]] = {
 }
 BODY_KEYS: dict[str, tuple[Check, str]] = {
     "name": (_string, "unique body name"),
-    "material": (_string, "name of a [materials.NAME] table"),
+    "material": (
+        lambda v, w: _material_names(v, w),
+        "name of a [materials.NAME] table, or a table region → material name",
+    ),
+    "regions": (
+        lambda v, w: _regions(v, w),
+        "the mesh's cell tag naming each tet's region, or a table region → box/plane_side selection of tets",
+    ),
+    "render_surface": (
+        lambda v, w: v if isinstance(v, bool) else _string(v, w),
+        "surface file the tets carry for display, relative to the scene file (false: the simulation surface)",
+    ),
     "mesh": (lambda v, w: v, "primitive or file mesh table"),
     "position": (_VEC3, "translation [m]"),
     "rotation": (_VEC3, "Euler angles in degrees about x, y, z"),
@@ -233,10 +246,43 @@ MESH_KEYS: dict[str, dict[str, tuple[Check, str]]] = {
     },
     "single_tet": {"edge": (_number(0, lo_open=True), "edge length [m]")},
 }
+TETRAHEDRALIZE_KEYS: dict[str, tuple[Check, str]] = {
+    "edge_length": (_number(0, lo_open=True), "target tet edge length [m]"),
+    "max_volume": (_number(0, lo_open=True), "largest tet volume [m³]"),
+    "epsilon": (_number(0, 1, lo_open=True), "fTetWild's envelope, a fraction of the bounding-box diagonal"),
+    "backend": (_choice(tuple(BACKENDS)), "tetrahedralizer: ftetwild (default) or tetgen (AGPL-3.0)"),
+}
 FILE_MESH_KEYS: dict[str, tuple[Check, str]] = {
     "file": (_string, "mesh file, relative to the scene file"),
     "scale": (_number(0, lo_open=True), "uniform scale factor"),
+    "tetrahedralize": (
+        lambda v, w: v if isinstance(v, dict) else _bool(v, w),
+        "tetrahedralize a surface file: true, or a table of options (edge_length, max_volume, epsilon, backend)",
+    ),
 }
+
+
+def _material_names(v: Any, what: str) -> str | dict[str, str]:
+    if isinstance(v, dict):
+        if not v:
+            raise ValueError(f'give at least one region = "material" ({what})')
+        return {str(k): _string(m, f"{what}.{k}") for k, m in v.items()}
+    return _string(v, what)
+
+
+def _regions(v: Any, what: str) -> str | dict[str, Any]:
+    if isinstance(v, dict):
+        out = {}
+        for k, sel in v.items():
+            chosen = _vertices(sel, f"{what}.{k}")
+            if not isinstance(chosen, selection.BoxSelection | selection.PlaneSideSelection):
+                raise ValueError(
+                    "expected { box = { min, max } } or { plane_side = { point, normal } } "
+                    f"({what}.{k}); got {sel!r}"
+                )
+            out[str(k)] = chosen
+        return out
+    return _string(v, what)
 
 
 def _vertices(v: Any, what: str) -> Vertices:
@@ -490,16 +536,31 @@ def parse_scene(text: str, path: Path) -> Scene:
         for required in ("material", "mesh"):
             if required not in opts:
                 raise ctx.error(where, f"missing key '{required}'")
-        if opts["material"] not in materials:
+        wanted = opts["material"] if isinstance(opts["material"], dict) else {opts["material"]: opts["material"]}
+        for region, material_name in wanted.items():
+            if material_name not in materials:
+                key = f"{where}.material" if isinstance(opts["material"], str) else f"{where}.material.{region}"
+                raise ctx.error(
+                    key,
+                    f"no material named '{material_name}'; defined materials are {', '.join(map(repr, materials))}",
+                )
+        if "regions" in opts and not isinstance(opts["material"], dict):
             raise ctx.error(
-                f"{where}.material",
-                f"no material named '{opts['material']}'; defined materials are {', '.join(map(repr, materials))}",
+                f"{where}.regions", 'regions need materials by region: material = { soft = "a", hard = "b" }'
             )
         mesh = _mesh(ctx, opts["mesh"], f"{where}.mesh", path)
         try:
+            chosen = (
+                {region: materials[m] for region, m in opts["material"].items()}
+                if isinstance(opts["material"], dict)
+                else materials[opts["material"]]
+            )
+            render = opts.get("render_surface")
             body = scene.add_body(
                 mesh,
-                materials[opts["material"]],
+                chosen,
+                regions=opts.get("regions"),
+                render_surface=path.parent / render if isinstance(render, str) else render,
                 name=opts.get("name", f"body{i}"),
                 position=opts.get("position", (0.0, 0.0, 0.0)),
                 rotation=opts.get("rotation"),
@@ -606,7 +667,15 @@ def _mesh(ctx: _Context, raw: Any, where: str, scene_path: Path) -> TetMesh:
     try:
         if "file" in raw:
             opts = _table(ctx, raw, where, FILE_MESH_KEYS)
-            mesh = load(scene_path.parent / opts["file"])
+            tetrahedralize = opts.get("tetrahedralize")
+            if isinstance(tetrahedralize, dict):
+                tetrahedralize = _table(ctx, tetrahedralize, f"{where}.tetrahedralize", TETRAHEDRALIZE_KEYS)
+            # Tetrahedralized surfaces are cached beside the scene file, by content and options.
+            mesh = load(
+                scene_path.parent / opts["file"],
+                tetrahedralize=tetrahedralize,
+                cache=scene_path.parent / CACHE_DIRECTORY if tetrahedralize else None,
+            )
             return mesh.scaled(opts["scale"]) if "scale" in opts else mesh
         kind = raw.get("primitive")
         if kind not in MESH_KEYS:

@@ -81,10 +81,14 @@ class BoxSelection:
     max: tuple[float, float, float]
 
     def resolve(self, mesh: TetMesh) -> NDArray[np.int64]:
-        tol = _tolerance(mesh)
-        x = mesh.vertices
-        inside = np.all((x >= np.asarray(self.min) - tol) & (x <= np.asarray(self.max) + tol), axis=1)
-        return np.flatnonzero(inside).astype(np.int64)
+        return np.flatnonzero(self.contains(mesh.vertices, _tolerance(mesh))).astype(np.int64)
+
+    def contains(self, x: NDArray[np.float64], tol: float) -> NDArray[np.bool_]:
+        """Which of the points (m, 3) are inside, within `tol` [m]."""
+        inside: NDArray[np.bool_] = np.all(
+            (x >= np.asarray(self.min) - tol) & (x <= np.asarray(self.max) + tol), axis=1
+        )
+        return inside
 
     def describe(self) -> str:
         return f"box from {list(self.min)} to {list(self.max)}"
@@ -98,9 +102,13 @@ class PlaneSideSelection:
     normal: tuple[float, float, float]
 
     def resolve(self, mesh: TetMesh) -> NDArray[np.int64]:
+        return np.flatnonzero(self.contains(mesh.vertices, _tolerance(mesh))).astype(np.int64)
+
+    def contains(self, x: NDArray[np.float64], tol: float) -> NDArray[np.bool_]:
+        """Which of the points (m, 3) are on the side, within `tol` [m]."""
         n = np.asarray(self.normal) / np.linalg.norm(self.normal)
-        side = (mesh.vertices - np.asarray(self.point)) @ n
-        return np.flatnonzero(side >= -_tolerance(mesh)).astype(np.int64)
+        side: NDArray[np.bool_] = (x - np.asarray(self.point)) @ n >= -tol
+        return side
 
     def describe(self) -> str:
         return f"side of the plane through {list(self.point)} with normal {list(self.normal)}"

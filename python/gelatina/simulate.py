@@ -12,6 +12,7 @@ import numpy as np
 from gelatina import _core
 from gelatina.errors import GelatinaError
 from gelatina.recording import ENERGY_KEYS, EnergyAudit, Recording, RecordingWriter, load
+from gelatina.scene_geometry import Colliders, RenderSurfaces, TetMaterials
 
 if TYPE_CHECKING:
     from gelatina.model import Model
@@ -120,6 +121,9 @@ class _Recorder:
             "mass": scene.mass,
             "gravity": np.asarray(scene.gravity, dtype=np.float64),
         }
+        self.render = RenderSurfaces.of_scene(scene)
+        self.materials = TetMaterials.of_scene(scene)
+        self.colliders = Colliders.of_scene(scene)
         self.reaction_vertices = model.reaction_vertices
         self.constraint_names = model.constraint_names
         self.constraint_vertices = model._core.constraint_vertices
@@ -142,6 +146,9 @@ class _Recorder:
                 constraint_vertices=self.constraint_vertices,
                 store_velocities=settings.store_velocities,
                 store_energy_density=settings.store_energy_density,
+                render=self.render,
+                materials=self.materials,
+                colliders=self.colliders,
             )
         self.series: dict[str, list[Any]] = {}
         self.start = time.perf_counter()
@@ -222,6 +229,9 @@ class _Recorder:
             frame_inverted_tets=np.asarray(series["frames/inverted_tets"], dtype=np.int64),
             stats=summary,
             complete=True,
+            render=self.render,
+            materials=self.materials,
+            colliders=self.colliders,
         )
 
 

@@ -215,6 +215,9 @@ class BodySpec:
     vertices: NDArray[np.float64]
     tets: NDArray[np.int64]
     material: Any  # gelatina._core.Material
+    #: Materials by region (empty: ``material`` for every tet), and each tet's index into them.
+    region_materials: tuple[Any, ...] = ()
+    tet_material: NDArray[np.int64] | None = None
     velocity: Vec3 = (0.0, 0.0, 0.0)
     angular_velocity: Vec3 = (0.0, 0.0, 0.0)
     #: Local indices of its pinned vertices.

@@ -9,7 +9,7 @@ use gelatina::force::Drag;
 use gelatina::model::CollisionParameters;
 use gelatina::{vocabulary, BodyId, ModelBuilder, Vec3, VertexId};
 use nalgebra::Unit;
-use numpy::PyReadonlyArray2;
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 use crate::callback::PyForceCallback;
@@ -147,6 +147,9 @@ struct BodySpec<'py> {
     vertices: PyReadonlyArray2<'py, f64>,
     tets: PyReadonlyArray2<'py, i64>,
     material: PyRef<'py, Material>,
+    /// Materials by region (empty: `material` for every tet), with each tet's index into them.
+    region_materials: Vec<PyRef<'py, Material>>,
+    tet_material: Option<PyReadonlyArray1<'py, i64>>,
     velocity: [f64; 3],
     angular_velocity: [f64; 3],
     pinned: Vec<usize>,
@@ -288,6 +291,16 @@ impl ModelSpec<'_> {
             let mesh = gelatina::TetMesh::new(raw.vertex_x, raw.tet_vertices)
                 .map_err(|source| to_py(gelatina::GelatinaError::Mesh { body: Some(spec.name.clone()), source }))?;
             let body = b.add_body(&spec.name, mesh, spec.material.inner).map_err(to_py)?;
+            if let Some(tet_material) = &spec.tet_material {
+                let indices = tet_material
+                    .as_array()
+                    .iter()
+                    .map(|&m| u32::try_from(m))
+                    .collect::<std::result::Result<Vec<u32>, _>>()
+                    .map_err(|_| GelatinaError::new_err(format!("body '{}': per-tet material indices must be ≥ 0", spec.name)))?;
+                let materials = spec.region_materials.iter().map(|m| m.inner).collect();
+                b.set_tet_materials(body, materials, indices).map_err(to_py)?;
+            }
             b.set_initial_motion(body, spec.velocity, spec.angular_velocity).map_err(to_py)?;
             if !spec.pinned.is_empty() {
                 b.pin(body, &spec.pinned).map_err(to_py)?;

@@ -28,8 +28,10 @@ FORMATS: dict[str, tuple[str, str | None]] = {
 
 
 def export(recording: Recording, fmt: str, path: str | Path, **options: object) -> list[Path]:
-    """Writes `recording` as `fmt` to `path`; returns the files written. Videos take ``fps`` and
-    ``size=(width, height)``."""
+    """Writes `recording` as `fmt` to `path`; returns the files written. Every format takes
+    ``surface="render"`` (the default: each body's render surface, or its simulation surface
+    where it has none) or ``"simulation"``; videos take ``fps`` and ``size=(width, height)``;
+    USD takes ``volumes`` (TetMesh prims beside the surfaces, default True)."""
     if fmt not in FORMATS:
         raise GelatinaError(f"unknown export format '{fmt}'; valid formats are {', '.join(FORMATS)}")
     if recording.frame_count == 0:

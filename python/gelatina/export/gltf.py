@@ -1,4 +1,5 @@
-"""glTF binary (.glb, pygltflib): one mesh per body whose animation is a morph target per frame,
+"""glTF binary (.glb, pygltflib): one mesh per body (its render surface, or its simulation
+surface with ``surface="simulation"``) whose animation is a morph target per frame,
 driven by a weights track (one-hot per frame, linear in between), which standard viewers play."""
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ FLOAT, UNSIGNED_INT = 5126, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 
 
-def write(recording: Recording, path: Path) -> list[Path]:
+def write(recording: Recording, path: Path, *, surface: str = "render") -> list[Path]:
     """Writes a .glb."""
     g: Any = require("pygltflib", "pygltflib")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -44,8 +45,8 @@ def write(recording: Recording, path: Path) -> list[Path]:
     meshes, nodes, animations = [], [], []
     samplers, channels = [], []
     time_accessor = add(times, FLOAT, "SCALAR", None, minmax=True)
-    for s in body_surfaces(recording):
-        positions = s.positions(recording).astype(np.float32)
+    for s in body_surfaces(recording, surface):
+        positions = s.positions.astype(np.float32)
         base = positions[0]
         indices = add(s.faces.astype(np.uint32).ravel(), UNSIGNED_INT, "SCALAR", ELEMENT_ARRAY_BUFFER)
         base_accessor = add(base, FLOAT, "VEC3", ARRAY_BUFFER, minmax=True)

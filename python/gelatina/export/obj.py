@@ -1,5 +1,6 @@
-"""OBJ sequence: the surface of every body at each frame, one .obj per frame (``<stem>_NNNN.obj``),
-one ``o`` group per body."""
+"""OBJ sequence: the surface of every body at each frame (its render surface, or its simulation
+surface with ``surface="simulation"``), one .obj per frame (``<stem>_NNNN.obj``), one ``o``
+group per body."""
 
 from __future__ import annotations
 
@@ -11,10 +12,10 @@ from gelatina.recording import Recording
 __all__ = ["write"]
 
 
-def write(recording: Recording, path: Path) -> list[Path]:
+def write(recording: Recording, path: Path, *, surface: str = "render") -> list[Path]:
     """Writes ``<stem>_NNNN.obj`` beside `path` for every frame."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    surfaces = body_surfaces(recording)
+    surfaces = body_surfaces(recording, surface)
     written = []
     for k in range(recording.frame_count):
         out = path.with_name(f"{path.stem}_{k:04d}.obj")
@@ -22,9 +23,9 @@ def write(recording: Recording, path: Path) -> list[Path]:
         offset = 1
         for s in surfaces:
             lines.append(f"o {s.name}")
-            lines.extend(f"v {p[0]:.9g} {p[1]:.9g} {p[2]:.9g}" for p in recording.positions[k, s.vertices])
+            lines.extend(f"v {p[0]:.9g} {p[1]:.9g} {p[2]:.9g}" for p in s.positions[k])
             lines.extend(f"f {a + offset} {b + offset} {c + offset}" for a, b, c in s.faces)
-            offset += len(s.vertices)
+            offset += s.positions.shape[1]
         out.write_text("\n".join(lines) + "\n")
         written.append(out)
     return written

@@ -34,7 +34,9 @@ def video_frame_indices(recording: Recording, fps: float) -> np.ndarray:
     return np.asarray(np.abs(recording.times[None, :] - times[:, None]).argmin(axis=1))
 
 
-def render_frames(recording: Recording, indices: np.ndarray, size: tuple[int, int]) -> list[np.ndarray]:
+def render_frames(
+    recording: Recording, indices: np.ndarray, size: tuple[int, int], surface: str = "render"
+) -> list[np.ndarray]:
     """RGB images (height, width, 3) uint8 of the given recording frames."""
     require("matplotlib", "matplotlib")
     import matplotlib
@@ -43,7 +45,7 @@ def render_frames(recording: Recording, indices: np.ndarray, size: tuple[int, in
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    surfaces = body_surfaces(recording)
+    surfaces = body_surfaces(recording, surface)
     lo = recording.positions.min(axis=(0, 1))
     hi = recording.positions.max(axis=(0, 1))
     centre, radius = (lo + hi) / 2, (hi - lo).max() / 2
@@ -53,7 +55,7 @@ def render_frames(recording: Recording, indices: np.ndarray, size: tuple[int, in
     for k in indices:
         ax.cla()
         for b, s in enumerate(surfaces):
-            tri = recording.positions[k, s.vertices][s.faces]
+            tri = s.positions[k][s.faces]
             normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
             normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
             shade = 0.35 + 0.65 * np.clip(normal @ LIGHT, 0, 1)
@@ -72,7 +74,12 @@ def render_frames(recording: Recording, indices: np.ndarray, size: tuple[int, in
 
 
 def write(
-    recording: Recording, path: Path, *, fps: float | None = None, size: tuple[int, int] = DEFAULT_SIZE
+    recording: Recording,
+    path: Path,
+    *,
+    fps: float | None = None,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    surface: str = "render",
 ) -> list[Path]:
     """Writes an .mp4 or .gif at `fps` (default: the recording's) and `size` (width, height)."""
     imageio = require("imageio.v3", "imageio")
@@ -84,7 +91,7 @@ def write(
         # H.264 in yuv420p needs even dimensions.
         size = (size[0] + size[0] % 2, size[1] + size[1] % 2)
     rate = fps or recording.fps
-    frames = render_frames(recording, video_frame_indices(recording, rate), size)
+    frames = render_frames(recording, video_frame_indices(recording, rate), size, surface)
     path.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".gif":
         imageio.imwrite(path, np.stack(frames), duration=1000.0 / rate, loop=0)  # type: ignore[attr-defined]

@@ -24,18 +24,32 @@ class EnergyColouring:
     """Maps per-tet energy densities (F, k) [J/m³] to colours of the given vertices."""
 
     def __init__(
-        self, tets: NDArray[np.int64], vertices: NDArray[np.int64], energy_density: NDArray[np.float32]
+        self,
+        tets: NDArray[np.int64],
+        vertices: NDArray[np.int64],
+        energy_density: NDArray[np.float32],
+        weights: NDArray[np.float64] | None = None,
     ) -> None:
+        """`vertices` (s,) are the mesh vertices shown; or (s, 4) with `weights` (s, 4), each shown
+        vertex a weighted sum of four mesh vertices (a render surface)."""
         k = tets.shape[0]
-        local = np.full(int(max(tets.max(), vertices.max())) + 1, -1, dtype=np.int64)
-        local[vertices] = np.arange(vertices.size)
+        combos = vertices.reshape(len(vertices), -1)
+        w = np.ones(combos.shape) if weights is None else weights.reshape(combos.shape)
+        used = np.unique(combos)
+        local = np.full(int(max(tets.max(), used.max())) + 1, -1, dtype=np.int64)
+        local[used] = np.arange(used.size)
         rows = local[tets.ravel()]
         cols = np.repeat(np.arange(k), 4)
         keep = rows >= 0
-        incidence = sp.csr_matrix((np.ones(int(keep.sum())), (rows[keep], cols[keep])), shape=(vertices.size, k))
-        # Mean over the tets that share each vertex.
+        incidence = sp.csr_matrix((np.ones(int(keep.sum())), (rows[keep], cols[keep])), shape=(used.size, k))
+        # Mean over the tets that share each vertex, then each shown vertex's weighted sum.
         counts = np.asarray(incidence.sum(axis=1)).ravel()
-        self._mean = sp.diags(1.0 / np.maximum(counts, 1.0)) @ incidence
+        mean = sp.diags(1.0 / np.maximum(counts, 1.0)) @ incidence
+        shown = sp.csr_matrix(
+            (w.ravel(), (np.repeat(np.arange(len(combos)), combos.shape[1]), local[combos.ravel()])),
+            shape=(len(combos), used.size),
+        )
+        self._mean = shown @ mean
         self._density = energy_density
         positive = energy_density[energy_density > 0]
         top = float(np.percentile(positive, SCALE_TOP_PERCENTILE)) if positive.size else 1.0
@@ -45,7 +59,7 @@ class EnergyColouring:
 
     def colours(self, frame: int) -> NDArray[np.uint8]:
         """RGB colours (s, 3) of the vertices at `frame`."""
-        values = self._mean @ self._density[frame].astype(np.float64)
+        values = np.maximum(self._mean @ self._density[frame].astype(np.float64), 0.0)
         lo, hi = self.log_range
         s = (np.log10(np.maximum(values, 10**lo)) - lo) / (hi - lo)
         x = np.clip(s, 0.0, 1.0) * (len(ENERGY_RAMP) - 1)

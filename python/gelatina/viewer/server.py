@@ -1,4 +1,6 @@
-"""The browser viewer: viser serves a page with the bodies and playback controls; a thread plays
+"""The browser viewer: viser serves a page with the bodies (their render surfaces, or their
+simulation surfaces), the planes (a finite patch with a grid, sized to the scene) and the
+obstacles, with the camera framed on the scene's bounds, and playback controls; a thread plays
 the recording at its frame rate, sending only the new vertex positions of each frame."""
 
 from __future__ import annotations
@@ -32,10 +34,79 @@ CONSTRAINT_COLOUR = (46, 204, 113)
 CONTACT_COLOUR = (255, 215, 0)
 #: Colour of the bodies while the energy colouring is shown (the points carry the colour).
 NEUTRAL_COLOUR = (200, 200, 200)
+#: Planes and obstacles: a light warm grey floor with a darker grid, obstacles a cool grey.
+PLANE_COLOUR = (214, 208, 196)
+GRID_COLOUR = (120, 116, 108)
+OBSTACLE_COLOUR = (150, 160, 170)
+#: A plane's patch spans this many times the scene's size; its grid has this many cells per side.
+PLANE_PATCH_FRACTION = 3.0
+GRID_CELLS = 20
+#: The camera starts this many scene sizes from the scene's centre, looking at it from a
+#: direction above and in front (world z up).
+CAMERA_DISTANCE = 1.8
+CAMERA_DIRECTION = np.array([1.0, -1.6, 0.9]) / np.linalg.norm([1.0, -1.6, 0.9])
+
+
+def rotation_to(normal: np.ndarray) -> tuple[float, float, float, float]:
+    """The quaternion (w, x, y, z) turning +z onto the unit `normal`."""
+    z = np.array([0.0, 0.0, 1.0])
+    n = normal / np.linalg.norm(normal)
+    c = float(z @ n)
+    if c < -1.0 + 1e-12:
+        return (0.0, 1.0, 0.0, 0.0)  # half a turn about x
+    axis = np.cross(z, n)
+    w = np.sqrt((1.0 + c) / 2.0)
+    xyz = axis / (2.0 * w)
+    return (float(w), float(xyz[0]), float(xyz[1]), float(xyz[2]))
+
+
+def scene_bounds(recording: Recording) -> tuple[np.ndarray, np.ndarray]:
+    """The box around the bodies over the whole recording and the obstacles [m]."""
+    points = recording.positions.reshape(-1, 3)
+    if recording.colliders.obstacle_vertices.size:
+        points = np.concatenate([points, recording.colliders.obstacle_vertices])
+    return points.min(axis=0), points.max(axis=0)
+
+
+def add_colliders(server: Any, recording: Recording, centre: np.ndarray, size: float) -> None:
+    """Draws each plane as a grid patch centred under the scene and each obstacle as a mesh."""
+    c = recording.colliders
+    patch = PLANE_PATCH_FRACTION * size
+    for i, (point, normal) in enumerate(zip(c.plane_points, c.plane_normals, strict=True)):
+        foot = centre - float((centre - point) @ normal) * normal
+        server.scene.add_grid(
+            f"/planes/{i}",
+            width=patch,
+            height=patch,
+            plane="xy",
+            cell_size=patch / GRID_CELLS,
+            section_size=patch / (GRID_CELLS / 5),
+            cell_color=GRID_COLOUR,
+            section_color=GRID_COLOUR,
+            plane_color=PLANE_COLOUR,
+            plane_opacity=1.0,
+            shadow_opacity=0.0,
+            wxyz=rotation_to(normal),
+            # A hair below the plane, so that resting bodies are not hidden by the patch.
+            position=tuple(foot - 1e-4 * size * normal),
+        )
+    starts = [*c.obstacle_face_start.tolist(), len(c.obstacle_faces)]
+    for i in range(len(starts) - 1):
+        faces = c.obstacle_faces[starts[i] : starts[i + 1]]
+        used, local = np.unique(faces, return_inverse=True)
+        server.scene.add_mesh_simple(
+            f"/obstacles/{i}",
+            c.obstacle_vertices[used].astype(np.float32),
+            local.reshape(-1, 3).astype(np.uint32),
+            color=OBSTACLE_COLOUR,
+            side="double",
+            cast_shadow=False,
+            receive_shadow=False,
+        )
 
 
 def serve(
-    recording: Recording, *, host: str = "127.0.0.1", port: int = 8080, speed: float = 1.0
+    recording: Recording, *, host: str = "127.0.0.1", port: int = 8080, speed: float = 1.0, surface: str = "render"
 ) -> tuple[Any, Player, threading.Event]:
     """Starts the viewer; returns the server, the player and an event that stops playback."""
     try:
@@ -52,8 +123,14 @@ def serve(
     server.scene.configure_default_lights(enabled=True, cast_shadow=False)
     server.scene.configure_environment_map(None)
     player = Player(recording.frame_count, recording.fps, speed=speed)
-    surfaces = body_surfaces(recording)
-    positions = [s.positions(recording).astype(np.float32) for s in surfaces]
+    surfaces = body_surfaces(recording, surface)
+    positions = [s.positions.astype(np.float32) for s in surfaces]
+    lo, hi = scene_bounds(recording)
+    centre, size = (lo + hi) / 2, float(np.max(hi - lo)) or 1.0
+    add_colliders(server, recording, centre, size)
+    server.initial_camera.look_at = tuple(centre)
+    server.initial_camera.position = tuple(centre + CAMERA_DISTANCE * size * CAMERA_DIRECTION)
+    server.initial_camera.up = (0.0, 0.0, 1.0)
     meshes = [
         server.scene.add_mesh_simple(
             f"/bodies/{i}",
@@ -100,9 +177,22 @@ def serve(
         if has_contacts
         else None
     )
-    surface_vertices = np.concatenate([s.vertices for s in surfaces])
+    # The energy colouring's points sit on the shown surfaces: each a weighted sum of mesh vertices.
+    shown_vertices, shown_weights = [], []
+    render = recording.render
+    for i, s in enumerate(surfaces):
+        if s.embedded:
+            v0, nv = int(render.body_vertex_start[i]), int(render.body_vertex_count[i])
+            shown_vertices.append(render.vertices[v0 : v0 + nv])
+            shown_weights.append(render.weights[v0 : v0 + nv])
+        else:
+            assert s.vertices is not None
+            shown_vertices.append(np.pad(s.vertices[:, None], ((0, 0), (0, 3))))
+            shown_weights.append(np.pad(np.ones((len(s.vertices), 1)), ((0, 0), (0, 3))))
+    point_vertices, point_weights = np.concatenate(shown_vertices), np.concatenate(shown_weights)
+    surface_points = np.concatenate(positions, axis=1)  # (F, s, 3)
     colouring = (
-        EnergyColouring(recording.tets, surface_vertices, recording.energy_density)
+        EnergyColouring(recording.tets, point_vertices, recording.energy_density, point_weights)
         if recording.energy_density is not None and recording.frame_count
         else None
     )
@@ -135,7 +225,7 @@ def serve(
                 if len(touching):
                     contact_points.points = recording.positions[frame, touching].astype(np.float32)
             if energy_points is not None and colouring is not None:
-                energy_points.points = recording.positions[frame, surface_vertices].astype(np.float32)
+                energy_points.points = surface_points[frame]
                 energy_points.colors = colouring.colours(frame)
             status.content = f"**t = {recording.times[frame]:.3f} s** · frame {frame} / {recording.frame_count - 1}"
             if frame_slider.value != frame:
@@ -180,7 +270,7 @@ def serve(
                 frame = max(shown["frame"], 0)
                 energy_points = server.scene.add_point_cloud(
                     "/energy",
-                    recording.positions[frame, surface_vertices].astype(np.float32),
+                    surface_points[frame],
                     colouring.colours(frame),
                     point_size=POINT_FRACTION * extent,
                     point_shape="circle",

@@ -33,14 +33,18 @@ impl ModelBuilder {
             surface_faces.extend(Surface::of(mesh).face_vertices.iter().map(|f| f.map(|i| (i + offset) as u32)));
             vertex_rest_x.extend_from_slice(&mesh.vertex_x);
             tet_vertices.extend(mesh.tet_vertices.iter().map(|t| t.map(|i| (i + offset) as u32)));
-            let material_index = match materials.iter().position(|m| m == material) {
-                Some(i) => i,
-                None => {
-                    materials.push(*material);
-                    materials.len() - 1
-                }
-            };
-            tet_material.extend(std::iter::repeat_n(material_index as u32, mesh.tet_count()));
+            // Distinct materials once; each tet takes the index of its own.
+            let indices: Vec<u32> = material
+                .materials
+                .iter()
+                .map(|m| {
+                    materials.iter().position(|known| known == m).unwrap_or_else(|| {
+                        materials.push(*m);
+                        materials.len() - 1
+                    }) as u32
+                })
+                .collect();
+            tet_material.extend((0..mesh.tet_count()).map(|t| indices[material.tet_material.get(t).map_or(0, |&m| m as usize)]));
             bodies.push(body.clone());
         }
         let n = vertex_rest_x.len();

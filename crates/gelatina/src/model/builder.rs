@@ -24,7 +24,7 @@ pub struct ModelBuilder {
     pub(super) gravity: Vec3,
     pub(super) mass_kind: MassKind,
     pub(super) mass_solve: MassSolveMethod,
-    pub(super) bodies: Vec<(Body, TetMesh, Material)>,
+    pub(super) bodies: Vec<(Body, TetMesh, BodyMaterials)>,
     pub(super) pinned: Vec<usize>,
     pub(super) prescriptions: Vec<Prescription>,
     pub(super) constraints: Vec<Constraint>,
@@ -38,6 +38,20 @@ pub struct ModelBuilder {
     pub(super) collision_parameters: CollisionParameters,
     /// How contacts respond.
     pub(super) contact_response: ContactResponse,
+}
+
+/// A body's materials: the list its tets take materials from, and each tet's index into it
+/// (empty: every tet takes the first).
+#[derive(Debug, Clone)]
+pub(super) struct BodyMaterials {
+    pub(super) materials: Vec<Material>,
+    pub(super) tet_material: Vec<u32>,
+}
+
+impl BodyMaterials {
+    fn uniform(material: Material) -> Self {
+        BodyMaterials { materials: vec![material], tet_material: Vec::new() }
+    }
 }
 
 impl ModelBuilder {
@@ -99,8 +113,36 @@ impl ModelBuilder {
             collides: true,
             contact: BodyContact::default(),
         };
-        self.bodies.push((body, mesh, material));
+        self.bodies.push((body, mesh, BodyMaterials::uniform(material)));
         Ok(BodyId(self.bodies.len() - 1))
+    }
+
+    /// Gives a body's tets materials by region: tet `t` of the body (in its mesh's order) takes
+    /// `materials[tet_material[t]]`. Replaces the material given to [`Self::add_body`].
+    pub fn set_tet_materials(&mut self, body: BodyId, materials: Vec<Material>, tet_material: Vec<u32>) -> Result<()> {
+        let count = self.bodies.len();
+        let (b, mesh, slot) = self.bodies.get_mut(body.0).ok_or_else(|| no_body(body, count))?;
+        if materials.is_empty() {
+            return Err(GelatinaError::Model(format!("body '{}': give at least one material", b.name)));
+        }
+        if tet_material.len() != mesh.tet_count() {
+            return Err(GelatinaError::Model(format!(
+                "body '{}': {} per-tet materials given for {} tets; give one per tet",
+                b.name,
+                tet_material.len(),
+                mesh.tet_count()
+            )));
+        }
+        if let Some((tet, &m)) = tet_material.iter().enumerate().find(|&(_, &m)| m as usize >= materials.len()) {
+            return Err(GelatinaError::Model(format!(
+                "body '{}': tet {tet} takes material {m}, but only {} materials are given (0..{})",
+                b.name,
+                materials.len(),
+                materials.len()
+            )));
+        }
+        *slot = BodyMaterials { materials, tet_material };
+        Ok(())
     }
 
     /// Sets a body's initial linear velocity [m/s] and angular velocity about its centre of mass

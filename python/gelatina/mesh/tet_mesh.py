@@ -1,12 +1,14 @@
-"""Tetrahedral meshes: primitives, import, validation, surfaces, transforms and gluing.
+"""Tetrahedral meshes: validation, surfaces, transforms, primitives, gluing and reading tet files.
 
 Shapes: ``vertices`` is (n, 3) float64 in metres, ``tets`` is (k, 4) int64 of vertex indices.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -15,7 +17,22 @@ from gelatina import _core
 from gelatina.errors import GelatinaError
 from gelatina.transforms import rotation_matrix
 
-__all__ = ["Surface", "TetMesh", "box", "glue", "load", "merge", "single_tet", "torus"]
+if TYPE_CHECKING:
+    from gelatina.mesh.surface_check import SurfaceReport
+
+__all__ = ["Surface", "TetMesh", "TriangleSurface", "box", "glue", "merge", "read_tet_file", "single_tet", "torus"]
+
+
+@dataclass(frozen=True)
+class TriangleSurface:
+    """A triangle surface in metres: ``vertices`` (n, 3) float64, ``faces`` (f, 3) int64."""
+
+    vertices: NDArray[np.float64]
+    faces: NDArray[np.int64]
+
+    def transformed(self, matrix: NDArray[np.float64], offset: ArrayLike = (0.0, 0.0, 0.0)) -> TriangleSurface:
+        """``x ↦ matrix x + offset`` applied to the vertices."""
+        return TriangleSurface(self.vertices @ matrix.T + np.asarray(offset, dtype=np.float64), self.faces)
 
 
 @dataclass(frozen=True)
@@ -36,13 +53,28 @@ class TetMesh:
     """A validated mesh of linear tetrahedra.
 
     Construction checks every index, coordinate and volume and raises :class:`GelatinaError`
-    naming the first bad tet or vertex; negatively oriented tets are reordered.
+    naming the first bad tet or vertex; negatively oriented tets are reordered (the tets keep
+    their order, so per-tet data stays aligned).
+
+    ``cell_data`` holds integer tags per tet read from the file (gmsh physical groups as
+    ``"gmsh:physical"``, meshio's other cell data), each (k,) int64; ``tag_names`` names tag
+    values (gmsh's physical names). ``source_surface`` is the triangle surface a tetrahedralized
+    mesh was made from: the body's render surface by default.
     """
 
     vertices: NDArray[np.float64]
     tets: NDArray[np.int64]
 
-    def __init__(self, vertices: ArrayLike, tets: ArrayLike, *, drop_unreferenced: bool = False) -> None:
+    def __init__(
+        self,
+        vertices: ArrayLike,
+        tets: ArrayLike,
+        *,
+        drop_unreferenced: bool = False,
+        cell_data: Mapping[str, ArrayLike] | None = None,
+        tag_names: dict[int, str] | None = None,
+        source_surface: TriangleSurface | None = None,
+    ) -> None:
         v = np.ascontiguousarray(vertices, dtype=np.float64)
         t_in = np.asarray(tets)
         if (
@@ -60,6 +92,31 @@ class TetMesh:
         self.vertices.flags.writeable = False
         self.tets.flags.writeable = False
         self._surface: Surface | None = None
+        self.cell_data: dict[str, NDArray[np.int64]] = {}
+        for name, values in (cell_data or {}).items():
+            a = np.asarray(values)
+            if a.shape != (self.tet_count,):
+                raise GelatinaError(
+                    f"cell data '{name}' has shape {a.shape}; it needs one value per tet ({self.tet_count},)"
+                )
+            self.cell_data[name] = a.astype(np.int64)
+        self.tag_names: dict[int, str] = dict(tag_names or {})
+        self.source_surface = source_surface
+        #: What the check found on the surface this mesh was tetrahedralized from (None otherwise).
+        self.surface_report: SurfaceReport | None = None
+
+    def _with(self, vertices: NDArray[np.float64], surface: TriangleSurface | None) -> TetMesh:
+        """The same tets and tags on moved vertices."""
+        return TetMesh(
+            vertices, self.tets, cell_data=dict(self.cell_data), tag_names=self.tag_names, source_surface=surface
+        )
+
+    def transformed(self, matrix: ArrayLike, offset: ArrayLike = (0.0, 0.0, 0.0)) -> TetMesh:
+        """A copy under ``x ↦ matrix x + offset`` (its source surface too)."""
+        a = np.asarray(matrix, dtype=np.float64)
+        b = np.asarray(offset, dtype=np.float64)
+        surface = None if self.source_surface is None else self.source_surface.transformed(a, b)
+        return self._with(self.vertices @ a.T + b, surface)
 
     @classmethod
     def _trusted(cls, vertices: NDArray[np.float64], tets: NDArray[np.int64]) -> TetMesh:
@@ -101,17 +158,16 @@ class TetMesh:
 
     def translated(self, offset: ArrayLike) -> TetMesh:
         """A copy moved by `offset` [m]."""
-        return TetMesh(self.vertices + np.asarray(offset, dtype=np.float64), self.tets)
+        return self.transformed(np.eye(3), offset)
 
     def rotated(self, rotation: ArrayLike) -> TetMesh:
         """A copy rotated about the origin: Euler angles in degrees (x, y, z) or a 3×3 matrix."""
-        r = rotation_matrix(rotation)
-        return TetMesh(self.vertices @ r.T, self.tets)
+        return self.transformed(rotation_matrix(rotation))
 
     def scaled(self, factor: float | ArrayLike) -> TetMesh:
         """A copy scaled about the origin, uniformly or per axis."""
         f = np.broadcast_to(np.asarray(factor, dtype=np.float64), (3,))
-        return TetMesh(self.vertices * f, self.tets)
+        return self.transformed(np.diag(f))
 
 
 def torus(segments: int = 20, sides: int = 8, major_radius: float = 1.0, minor_radius: float = 0.3) -> TetMesh:
@@ -156,31 +212,27 @@ def glue(mesh: TetMesh, tolerance: float = 1e-9) -> tuple[TetMesh, NDArray[np.in
 
 
 #: Cell types meshio reports for linear tetrahedra.
-_TET_CELL_TYPES = ("tetra",)
+TET_CELL_TYPES = ("tetra",)
 
 
-def load(path: str | Path) -> TetMesh:
-    """Reads a tet mesh from any format meshio reads (.msh, .vtu, .vtk, .mesh, TetGen .node/.ele …).
-
-    Only linear tetrahedra are used; vertices no tet uses (e.g. of surface elements) are dropped.
-    """
-    import meshio
-
-    p = Path(path)
-    if not p.exists():
-        raise GelatinaError(f"{p}: no such mesh file")
+def read_tet_file(path: Path, mesh: Any) -> TetMesh:
+    """The linear tetrahedra of a mesh meshio has read from `path`, with their integer cell data
+    (gmsh physical groups and the like) and the names gmsh gives them. Vertices no tet uses (e.g.
+    of surface elements) are dropped."""
+    blocks = [k for k, c in enumerate(mesh.cells) if c.type in TET_CELL_TYPES]
+    tets = np.concatenate([mesh.cells[k].data for k in blocks])
+    cell_data: dict[str, NDArray[np.int64]] = {}
+    for name, per_block in mesh.cell_data.items():
+        values = [np.asarray(per_block[k]) for k in blocks]
+        if all(v.ndim == 1 and np.issubdtype(v.dtype, np.integer) for v in values):
+            cell_data[name] = np.concatenate(values).astype(np.int64)
+    # gmsh names its physical groups in field_data: name -> [tag, dimension]; volumes have dimension 3.
+    tag_names = {
+        int(v[0]): str(name)
+        for name, v in getattr(mesh, "field_data", {}).items()
+        if np.asarray(v).size >= 2 and int(np.asarray(v)[1]) == 3
+    }
     try:
-        m = meshio.read(p)
-    except (Exception, SystemExit) as e:  # meshio raises many kinds of errors, and exits on unknown formats
-        raise GelatinaError(f"{p}: cannot read as a mesh ({type(e).__name__}: {e})") from e
-    blocks = [c.data for c in m.cells if c.type in _TET_CELL_TYPES]
-    if not blocks:
-        kinds = sorted({c.type for c in m.cells})
-        raise GelatinaError(
-            f"{p}: holds no linear tetrahedra (cell types: {', '.join(kinds) or 'none'}); "
-            "surface meshes must be tetrahedralized first"
-        )
-    try:
-        return TetMesh(m.points[:, :3], np.concatenate(blocks), drop_unreferenced=True)
+        return TetMesh(mesh.points[:, :3], tets, drop_unreferenced=True, cell_data=cell_data, tag_names=tag_names)
     except GelatinaError as e:
-        raise GelatinaError(f"{p}: {e}") from e
+        raise GelatinaError(f"{path}: {e}") from e
