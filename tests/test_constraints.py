@@ -283,7 +283,7 @@ def test_recording_file_keeps_constraint_forces_drift_and_reactions(tmp_path: Pa
     scene = gel.Scene.from_toml(EXAMPLES / "shake.toml")
     rec = run(scene, 0.3, output=tmp_path / "shake.h5")
     back = gel.load(tmp_path / "shake.h5")
-    assert back.attrs["format_version"] == 2
+    assert back.attrs["format_version"] == gel.recording.FORMAT_VERSION
     np.testing.assert_array_equal(back.reactions, rec.reactions)
     assert back.reactions.shape == (10, 25, 3) and back.reaction_vertices.shape == (25,)
     np.testing.assert_array_equal(back.energy.prescribed_work, rec.energy.prescribed_work)

@@ -55,7 +55,63 @@ def test_usd_time_samples_match(recording: gel.Recording, tmp_path: Path) -> Non
         np.testing.assert_allclose(lo, s.positions[6].min(axis=0), atol=1e-6)
         np.testing.assert_allclose(hi, s.positions[6].max(axis=0), atol=1e-6)
         colours = np.array(mesh.GetDisplayColorAttr().Get(6))
-        assert colours.shape == (len(s.positions[6]), 3) and 0 <= colours.min() and colours.max() <= 1
+        assert colours.shape == (len(s.positions[6]), 3) and colours.min() >= 0 and colours.max() <= 1
+
+
+def test_usd_tet_meshes_round_trip_and_read_as_blender_and_houdini_do(recording: gel.Recording, tmp_path: Path) -> None:
+    from pxr import Usd, UsdGeom
+
+    path = tmp_path / "rec.usdc"
+    export(recording, "usd", path)
+    stage = Usd.Stage.Open(str(path))
+    # What the recipes in docs/export.md rely on: Z up in metres, one time code per frame, the
+    # surfaces as Mesh prims with time-sampled points (Blender's USD import turns them into a
+    # Mesh Sequence Cache), the volumes as TetMesh prims with their boundary faces (Houdini's
+    # LOP import makes tetrahedron primitives), velocities for motion blur.
+    assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0 and stage.GetEndTimeCode() == recording.frame_count - 1
+    kinds = {str(p.GetPath()): p.GetTypeName() for p in stage.Traverse()}
+    assert kinds == {
+        "/World": "Xform",
+        "/World/torus": "Mesh",
+        "/World/torus_volume": "TetMesh",
+        "/World/block_2": "Mesh",
+        "/World/block_2_volume": "TetMesh",
+    }
+    for b in recording.bodies:
+        tet = UsdGeom.TetMesh(stage.GetPrimAtPath(f"/World/{b.name.replace(' ', '_')}_volume"))
+        faces = np.array(tet.GetSurfaceFaceVertexIndicesAttr().Get())
+        # usd-core's own boundary extraction agrees with the faces written.
+        computed = np.array(UsdGeom.TetMesh.ComputeSurfaceFaces(tet, Usd.TimeCode(0)))
+        assert sorted(map(tuple, np.sort(faces, axis=1))) == sorted(map(tuple, np.sort(computed, axis=1)))
+        assert tet.GetVelocitiesAttr().GetNumTimeSamples() == recording.frame_count
+        span = slice(b.vertex_start, b.vertex_start + b.vertex_count)
+        # Velocities: the recording's own (stored by default).
+        k = 3
+        assert recording.velocities is not None
+        np.testing.assert_allclose(np.array(tet.GetVelocitiesAttr().Get(k)), recording.velocities[k, span], atol=1e-6)
+        energy = UsdGeom.PrimvarsAPI(tet.GetPrim()).GetPrimvar("strainEnergyDensity")
+        assert energy.GetInterpolation() == UsdGeom.Tokens.uniform and len(energy.Get(k)) == b.tet_count
+    # The round trip: TetMesh prims read back as the recording's meshes (float32 points).
+    meshes = gel.mesh.read_usd_tet_meshes(path)
+    for b in recording.bodies:
+        m = meshes[f"/World/{b.name.replace(' ', '_')}_volume"]
+        np.testing.assert_allclose(
+            m.vertices, recording.rest_positions[b.vertex_start : b.vertex_start + b.vertex_count], atol=1e-6
+        )
+        np.testing.assert_array_equal(m.tets, recording.tets[b.tet_start : b.tet_start + b.tet_count] - b.vertex_start)
+    one = gel.mesh.load(path, prim="/World/torus_volume")
+    assert (one.vertex_count, one.tet_count) == (180, 480)
+    with pytest.raises(gel.GelatinaError, match="holds 2 TetMesh prims"):
+        gel.mesh.load(path)
+    with pytest.raises(gel.GelatinaError, match="no TetMesh prim at /World/x"):
+        gel.mesh.load(path, prim="/World/x")
+    # As a body: from a scene file.
+    scene_file = tmp_path / "again.toml"
+    scene_file.write_text(
+        '[materials.m]\nyoung = 1e5\npoisson = 0.3\n[[bodies]]\nmaterial = "m"\n'
+        f'mesh = {{ file = "{path.name}", prim = "/World/block_2_volume" }}\n'
+    )
+    assert gel.Scene.from_toml(scene_file).bodies[0].mesh.tet_count == 48
 
 
 def test_glb_morph_targets_match(recording: gel.Recording, tmp_path: Path) -> None:
@@ -173,3 +229,22 @@ def test_export_and_plot_report_bad_files_in_one_sentence(tmp_path: Path) -> Non
         assert r.returncode == 2, (args, r.stderr)
         assert "Traceback" not in r.stderr and message in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_usd_velocities_are_differenced_when_not_stored(tmp_path: Path) -> None:
+    from pxr import Usd, UsdGeom
+
+    scene = gel.Scene()
+    scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2)), gel.Material(young=1e5, poisson=0.3), name="box")
+    rec = scene.simulate(duration=0.2, fps=30, store_velocities=False)
+    assert rec.velocities is None
+    export(rec, "usd", tmp_path / "fall.usda", volumes=False)
+    stage = Usd.Stage.Open(str(tmp_path / "fall.usda"))
+    assert not stage.GetPrimAtPath("/World/box_volume")
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/box"))
+    (s,) = body_surfaces(rec)
+    # Free fall: central differences of a parabola are exact at the interior frames.
+    for k in (1, 3, 5):
+        expected = (s.positions[k + 1] - s.positions[k - 1]) * rec.fps / 2
+        np.testing.assert_allclose(np.array(mesh.GetVelocitiesAttr().Get(k)), expected, atol=1e-5)
+        np.testing.assert_allclose(expected[:, 2], -9.81 * rec.times[k], rtol=1e-4)

@@ -74,7 +74,9 @@ def test_load_errors_name_the_file(tmp_path: Path, shared_meshes: Path) -> None:
     with pytest.raises(gel.GelatinaError, match="no such mesh file"):
         gel.mesh.load(tmp_path / "missing.msh")
     # A surface where a tet mesh is expected: the message says to tetrahedralize it, and how.
-    with pytest.raises(gel.GelatinaError, match=r"is a surface mesh \(5002 triangles.*tetrahedralize it.*gelatina mesh"):
+    with pytest.raises(
+        gel.GelatinaError, match=r"is a surface mesh \(5002 triangles.*tetrahedralize it.*gelatina mesh"
+    ):
         gel.mesh.load(shared_meshes / "bunny-surface.ply")
     bad = tmp_path / "bad.msh"
     bad.write_text("not a mesh\n")

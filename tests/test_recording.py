@@ -99,3 +99,29 @@ def test_missing_foreign_and_truncated_files(tmp_path: Path) -> None:
     truncated.write_bytes(data[: len(data) // 3])
     with pytest.raises(gel.RecordingError, match="truncated or damaged"):
         gel.load(truncated)
+
+
+def test_a_version_2_file_reads_with_its_simulation_surfaces(tmp_path: Path) -> None:
+    scene = gel.Scene()
+    scene.add_plane((0, 0, -1), (0, 0, 1))
+    scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2)), gel.Material(young=1e5, poisson=0.3), name="cube")
+    out = tmp_path / "v2.h5"
+    scene.simulate(duration=0.1, fps=30, output=out, integrator="rkf45")
+    # What a version 2 file lacks: render surfaces, materials, colliders.
+    with h5py.File(out, "r+") as f:
+        for group in ("render", "materials", "colliders", "mesh/tet_material"):
+            del f[group]
+        f.attrs["format_version"] = 2
+    rec = gel.load(out)
+    assert rec.attrs["format_version"] == 2
+    assert rec.material_names == ["cube"] and rec.tet_material.tolist() == [0] * 6
+    assert not rec.render.embedded.any()
+    used = np.unique(rec.surface_faces)
+    np.testing.assert_array_equal(rec.render_positions, rec.positions[:, used])
+    assert rec.colliders.plane_points.shape == (0, 3)
+    # The version 3 file itself holds them.
+    fresh = gel.Scene()
+    fresh.add_plane((0, 0, -1), (0, 0, 1))
+    fresh.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2)), gel.Material(young=1e5, poisson=0.3), name="cube")
+    rec3 = fresh.simulate(duration=0.1, fps=30, output=tmp_path / "v3.h5", integrator="rkf45")
+    np.testing.assert_allclose(gel.load(rec3.path).colliders.plane_normals, [[0, 0, 1]])

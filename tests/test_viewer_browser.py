@@ -187,6 +187,48 @@ def test_page_shows_the_torus_and_play_advances_the_frame(browser: Callable[[str
         assert ramp.mean() > 0.002, f"no strain-energy colours on screen (fraction {ramp.mean():.4f})"
 
 
+def test_the_floor_and_an_obstacle_are_drawn_and_the_camera_frames_the_scene(
+    browser: Callable[[str], Page], tmp_path: Path
+) -> None:
+    from gelatina.viewer.server import PLANE_COLOUR
+
+    scene = gel.Scene()
+    scene.add_plane((0, 0, 0), (0, 0, 1))
+    # A ramp obstacle beside the box: two triangles.
+    ramp = np.array([[0.3, -0.3, 0.0], [0.9, -0.3, 0.0], [0.9, 0.3, 0.3], [0.3, 0.3, 0.3]])
+    scene.add_obstacle((ramp, [[0, 1, 2], [0, 2, 3]]))
+    # A body with a render surface of its own (the surface it was tetrahedralized from).
+    import trimesh
+
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.1)
+    mesh = gel.mesh.tetrahedralize(ball.vertices, ball.faces, edge_length=0.05)
+    scene.add_body(mesh, gel.Material(young=1e5, poisson=0.3), position=(0, 0, 0.15))
+    out = tmp_path / "floor.h5"
+    scene.simulate(duration=0.2, fps=30, output=out, fixed_step=1 / 30, store_energy_density=True)
+    with viewing(out) as url:
+        page = browser(url)
+        time.sleep(2.0)
+        image = page.screenshot()[..., :3].astype(int)
+        floor = np.all(np.abs(image - np.asarray(PLANE_COLOUR)) < 30, axis=2).mean()
+        body = ((image[..., 0] - image[..., 2] > 40) & (image[..., 0] > 120)).mean()
+        # The obstacle is the one cool grey (blue above red) in the picture, shaded by the light.
+        cool = (
+            (image[..., 2] - image[..., 0] > 10) & (np.abs(image[..., 1] - image[..., 0]) < 30) & (image[..., 0] > 60)
+        )
+        print(f"floor pixel fraction {floor:.3f}, body {body:.4f}, obstacle {cool.mean():.3f}")
+        # The floor patch spans three scene sizes and the camera looks down on the scene: it
+        # fills a good part of the picture, and the body is in view.
+        assert floor > 0.05, f"no floor on screen (fraction {floor:.3f})"
+        assert body > 0.002, f"the body is not in view (fraction {body:.4f})"
+        assert cool.mean() > 0.01, f"the obstacle is not drawn (fraction {cool.mean():.3f})"
+        # The energy colouring works on the render surface too.
+        assert click(page, "label", "Colour by strain energy"), "no strain-energy checkbox"
+        deadline = time.monotonic() + 30
+        while "strain energy density:" not in page.text():
+            assert time.monotonic() < deadline, "the colour legend never appeared"
+            time.sleep(0.2)
+
+
 #: The playback-rate check: a recording of at least this many tets…
 LARGE_TETS = 100_000
 #: …shown at this frame rate…

@@ -234,7 +234,7 @@ def _info(args: argparse.Namespace) -> int:
 
     from gelatina.recording import load
 
-    if args.recording.is_file() and not h5py.is_hdf5(args.recording):
+    if args.recording.is_file() and not h5py.is_hdf5(args.recording) and _is_mesh_path(args.recording):
         return _mesh_info(args.recording)
     rec = load(args.recording)
     console = Console()
@@ -321,7 +321,7 @@ def _mesh(args: argparse.Namespace) -> int:
 
     from gelatina.material import Material
     from gelatina.mesh import load, quality
-    from gelatina.mesh.load import read_surface
+    from gelatina.mesh.reading import read_surface
     from gelatina.mesh.tet_mesh import TET_CELL_TYPES
 
     material = Material(young=args.young, poisson=args.poisson, density=args.density)
@@ -353,16 +353,26 @@ def _mesh(args: argparse.Namespace) -> int:
 
 def _has_tets(path: Path) -> bool:
     """Whether a mesh file holds tetrahedra (read once more by the caller; meshes are small)."""
-    from gelatina.mesh.load import read_mesh_file
+    from gelatina.mesh.reading import read_mesh_file
     from gelatina.mesh.tet_mesh import TET_CELL_TYPES
 
     return any(c.type in TET_CELL_TYPES for c in read_mesh_file(path).cells)
 
 
+def _is_mesh_path(path: Path) -> bool:
+    """Whether the file name ends like a mesh format meshio or USD reads."""
+    import meshio
+
+    name = path.name.lower()
+    return name.endswith((".usd", ".usda", ".usdc", ".usdz")) or any(
+        name.endswith(ext) for ext in meshio.extension_to_filetypes
+    )
+
+
 def _mesh_info(path: Path) -> int:
     """`gelatina info` on a mesh file: a tet mesh's quality, or a surface's check."""
     from gelatina.mesh import load, quality, repair_surface
-    from gelatina.mesh.load import read_surface
+    from gelatina.mesh.reading import read_surface
 
     if path.suffix.lower() in (".usd", ".usda", ".usdc", ".usdz") or _has_tets(path):
         mesh = load(path)

@@ -255,6 +255,7 @@ TETRAHEDRALIZE_KEYS: dict[str, tuple[Check, str]] = {
 FILE_MESH_KEYS: dict[str, tuple[Check, str]] = {
     "file": (_string, "mesh file, relative to the scene file"),
     "scale": (_number(0, lo_open=True), "uniform scale factor"),
+    "prim": (_string, "USD stages: the path of the TetMesh prim to read"),
     "tetrahedralize": (
         lambda v, w: v if isinstance(v, dict) else _bool(v, w),
         "tetrahedralize a surface file: true, or a table of options (edge_length, max_volume, epsilon, backend)",
@@ -675,6 +676,7 @@ def _mesh(ctx: _Context, raw: Any, where: str, scene_path: Path) -> TetMesh:
                 scene_path.parent / opts["file"],
                 tetrahedralize=tetrahedralize,
                 cache=scene_path.parent / CACHE_DIRECTORY if tetrahedralize else None,
+                prim=opts.get("prim"),
             )
             return mesh.scaled(opts["scale"]) if "scale" in opts else mesh
         kind = raw.get("primitive")

@@ -5,8 +5,8 @@ Shapes: ``vertices`` is (n, 3) float64 in metres, ``tets`` is (k, 4) int64 of ve
 """
 
 from gelatina.mesh.embedding import Embedding, embed
-from gelatina.mesh.load import load, read_surface
 from gelatina.mesh.quality import MeshQuality, quality
+from gelatina.mesh.reading import load, read_surface
 from gelatina.mesh.surface_check import SurfaceError, SurfaceReport, repair_surface
 from gelatina.mesh.tet_mesh import Surface, TetMesh, TriangleSurface, box, glue, merge, single_tet, torus
 from gelatina.mesh.tetrahedralize import tetrahedralize

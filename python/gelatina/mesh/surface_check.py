@@ -148,11 +148,15 @@ def repair_surface(
     tolerance = MERGE_RELATIVE * diagonal
     keys = np.round((v - v.min(axis=0)) / tolerance).astype(np.int64)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.ravel()
+    # Keep the input's order: each merged vertex takes the place of its first occurrence.
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
     used_before = np.unique(f).size
-    f = inverse[f]
+    f = rank[inverse.ravel()][f]
     report.merged_vertices = used_before - np.unique(f).size
-    v = v[first]
+    source = first[order]  # input index of each vertex kept
+    v = v[source]
 
     area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     degenerate = (
@@ -178,11 +182,12 @@ def repair_surface(
     renumber = np.full(len(v), -1, dtype=np.int64)
     renumber[used] = np.arange(used.size)
     v, f = v[used], renumber[f]
+    source = source[used]
 
     edges, counts = _edge_faces(f)
     nonmanifold = edges[counts > 2]
     if nonmanifold.size:
-        a, b = used[nonmanifold[0]]
+        a, b = source[nonmanifold[0]]
         users = [int(original[k]) for k in np.flatnonzero(np.sum(np.isin(f, nonmanifold[0]), axis=1) == 2)]
         raise SurfaceError(
             f"{len(nonmanifold)} edges are shared by more than two faces (non-manifold), e.g. the edge between "
@@ -191,10 +196,10 @@ def repair_surface(
         )
     boundary = edges[counts == 1]
     if boundary.size:
-        loop_vertices = np.unique(used[boundary])
+        loop_vertices = np.unique(source[boundary])
         raise SurfaceError(
             f"the surface is not closed: {len(boundary)} edges border only one face (a hole), e.g. between vertices "
-            f"{used[boundary[0, 0]]} and {used[boundary[0, 1]]}; the hole's rim has vertices "
+            f"{source[boundary[0, 0]]} and {source[boundary[0, 1]]}; the hole's rim has vertices "
             f"{loop_vertices[:NAMED_AT_MOST].tolist()}{' …' if loop_vertices.size > NAMED_AT_MOST else ''}. "
             "Close it in a modelling tool (Blender: Select → All by Trait → Non Manifold, then Fill) or with "
             "trimesh.repair.fill_holes"

@@ -15,6 +15,10 @@ from __future__ import annotations
 import importlib.machinery
 import importlib.util
 import math
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -133,30 +137,45 @@ def _ftetwild_wrapper() -> ModuleType:
     return module
 
 
+@contextmanager
+def _in_scratch_directory() -> Iterator[None]:
+    """Runs the block in a temporary working directory: fTetWild writes a file of its own
+    (``__tracked_surface.stl``) into the current directory, which must not land in the user's.
+    The working directory is process-wide, so tetrahedralizations do not run in parallel threads."""
+    here = os.getcwd()
+    with tempfile.TemporaryDirectory(prefix="gelatina-ftetwild-") as scratch:
+        os.chdir(scratch)
+        try:
+            yield
+        finally:
+            os.chdir(here)
+
+
 def _ftetwild(
     v: NDArray[np.float64], f: NDArray[np.int64], options: TetrahedralizeOptions, threads: int
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     wrapper = _ftetwild_wrapper()
-    nodes, tets = wrapper.tetrahedralize_mesh(
-        np.ascontiguousarray(v),
-        np.ascontiguousarray(f, dtype=np.uint32),
-        True,  # optimize
-        False,  # skip_simplify
-        DEFAULT_EDGE_FRACTION,
-        options.edge_length or 0.0,  # absolute edge length; 0 keeps the relative one
-        options.epsilon or DEFAULT_EPSILON,
-        FTETWILD_STOP_ENERGY,
-        False,  # coarsen
-        threads,
-        FTETWILD_ITERATIONS,
-        FTETWILD_SILENT,
-        True,  # quiet
-        False,  # vtk_ordering
-        False,  # disable_filtering
-        np.zeros((0, 3)),
-        np.zeros((0, 4), dtype=np.int32),
-        np.zeros(0),
-    )
+    with _in_scratch_directory():
+        nodes, tets = wrapper.tetrahedralize_mesh(
+            np.ascontiguousarray(v),
+            np.ascontiguousarray(f, dtype=np.uint32),
+            True,  # optimize
+            False,  # skip_simplify
+            DEFAULT_EDGE_FRACTION,
+            options.edge_length or 0.0,  # absolute edge length; 0 keeps the relative one
+            options.epsilon or DEFAULT_EPSILON,
+            FTETWILD_STOP_ENERGY,
+            False,  # coarsen
+            threads,
+            FTETWILD_ITERATIONS,
+            FTETWILD_SILENT,
+            True,  # quiet
+            False,  # vtk_ordering
+            False,  # disable_filtering
+            np.zeros((0, 3)),
+            np.zeros((0, 4), dtype=np.int32),
+            np.zeros(0),
+        )
     return np.asarray(nodes, dtype=np.float64), np.asarray(tets, dtype=np.int64)
 
 
@@ -165,10 +184,18 @@ def _tetgen(
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     import tetgen
 
-    volume = -1.0 if options.edge_length is None else options.edge_length**3 / (6.0 * math.sqrt(2.0))
+    # TetGen's -a bound: the volume asked, or the regular tet's of the edge length asked. Its mesh
+    # improvement after refinement moves vertices and can leave a few tets above it (on a
+    # 320-face sphere with a bound of 2e-6 m³: 25 of 3,981 tets, the largest 1.25×).
+    if options.max_volume is not None:
+        volume = options.max_volume
+    elif options.edge_length is not None:
+        volume = options.edge_length**3 / (6.0 * math.sqrt(2.0))
+    else:
+        volume = -1.0
     try:
         nodes, tets, *_ = tetgen.TetGen(v, f.astype(np.int32)).tetrahedralize(
-            quality=True, minratio=TETGEN_RADIUS_EDGE, maxvolume=volume, quiet=True
+            quality=True, minratio=TETGEN_RADIUS_EDGE, maxvolume=volume, fixedvolume=volume > 0, quiet=True
         )
     except RuntimeError as e:
         raise GelatinaError(

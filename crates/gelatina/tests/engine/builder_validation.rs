@@ -117,3 +117,24 @@ fn tunables_are_checked_and_change_the_model() {
     assert_eq!(b.finalize().unwrap().collision.response.sweeps, 7);
     assert!(StepControl::default().validate().is_ok());
 }
+
+#[test]
+fn set_tet_materials_gives_each_tet_its_region_and_rejects_a_bad_assignment() {
+    let soft = torus_material();
+    let hard = gelatina::Material::liesenfeld_stolfi_from_young(1e6, 0.3, 2000.0).unwrap();
+    let mut b = builder();
+    // 12 tets: the first 6 soft, the last 6 hard.
+    let regions: Vec<u32> = (0..12).map(|t| u32::from(t >= 6)).collect();
+    let e = message(b.set_tet_materials(BodyId(0), vec![soft, hard], regions[..5].to_vec()).unwrap_err());
+    assert!(e.contains("5 per-tet materials given for 12 tets"), "{e}");
+    let e = message(b.set_tet_materials(BodyId(0), vec![soft], regions.clone()).unwrap_err());
+    assert!(e.contains("tet 6 takes material 1") && e.contains("only 1 materials"), "{e}");
+    let e = message(b.set_tet_materials(BodyId(0), vec![], regions.clone()).unwrap_err());
+    assert!(e.contains("at least one material"), "{e}");
+    b.set_tet_materials(BodyId(0), vec![soft, hard], regions.clone()).unwrap();
+    let model = b.finalize().unwrap();
+    let elastic = &model.elastic;
+    assert_eq!(elastic.materials.len(), 2);
+    let densities: Vec<f64> = elastic.tet_material.iter().map(|&m| elastic.materials[m as usize].density).collect();
+    assert_eq!(densities, regions.iter().map(|&r| if r == 0 { 1000.0 } else { 2000.0 }).collect::<Vec<_>>());
+}

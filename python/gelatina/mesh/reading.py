@@ -55,12 +55,16 @@ def read_surface(path: str | Path) -> TriangleSurface:
 
 
 def load(
-    path: str | Path, *, tetrahedralize: dict[str, Any] | bool | None = None, cache: str | Path | None = None
+    path: str | Path,
+    *,
+    tetrahedralize: dict[str, Any] | bool | None = None,
+    cache: str | Path | None = None,
+    prim: str | None = None,
 ) -> TetMesh:
     """Reads a tet mesh, or tetrahedralizes a surface mesh.
 
     A file with linear tetrahedra is read as it is (with its cell tags in ``cell_data``). A USD
-    stage gives its TetMesh prim (exactly one). A triangle surface (OBJ, STL, PLY, …) needs
+    stage gives its TetMesh prim: the one at path ``prim``, or the only one. A triangle surface (OBJ, STL, PLY, …) needs
     ``tetrahedralize``: True for the defaults or a dict of :func:`gelatina.mesh.tetrahedralize`'s
     options (``edge_length``, ``max_volume``, ``epsilon``, ``backend``); the surface is checked
     and repaired first, and becomes the mesh's ``source_surface`` (a body's render surface).
@@ -73,13 +77,20 @@ def load(
         if not p.is_file():
             raise GelatinaError(f"{p}: no such mesh file")
         meshes = read_usd_tet_meshes(p)
+        if prim is not None:
+            if prim not in meshes:
+                found = ", ".join(meshes) or "none"
+                raise GelatinaError(f"{p}: has no TetMesh prim at {prim}; its TetMesh prims are {found}")
+            return meshes[prim]
         if len(meshes) != 1:
             found = ", ".join(meshes) or "none"
             raise GelatinaError(
-                f"{p}: holds {len(meshes)} TetMesh prims ({found}); load one stage per body, "
-                "or read them all with gelatina.mesh.read_usd_tet_meshes"
+                f'{p}: holds {len(meshes)} TetMesh prims ({found}); choose one with prim="/path" '
+                "(in a scene file, mesh = { file = ..., prim = ... })"
             )
         return next(iter(meshes.values()))
+    if prim is not None:
+        raise GelatinaError(f"{p}: prim applies to USD stages (.usd, .usda, .usdc, .usdz)")
     m = read_mesh_file(p)
     if any(c.type in TET_CELL_TYPES for c in m.cells):
         if tetrahedralize:
