@@ -25,6 +25,8 @@ CANDIDATE_TETS = 32
 #: A render vertex counts as inside a tet when its smallest barycentric coordinate is above
 #: minus this.
 INSIDE_TOLERANCE = 1e-9
+#: Render vertices embedded per batch (bounds the scratch: 32 candidates × 3×3 inverses each).
+BATCH_VERTICES = 8192
 #: Weights within this of 0 are set to 0 (and the largest made to sum to one), so a render
 #: vertex on a tet vertex, edge or face follows exactly those.
 SNAP = 1e-12
@@ -99,13 +101,19 @@ def embed(mesh: TetMesh, surface: TriangleSurface | tuple[ArrayLike, ArrayLike])
     edges = np.stack([x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], x[:, 3] - x[:, 0]], axis=2)  # columns
     inverse = np.linalg.inv(edges)
     k = min(CANDIDATE_TETS, mesh.tet_count)
-    _, near = cKDTree(x.mean(axis=1)).query(p, k=k)
-    near = np.asarray(near).reshape(len(p), k)
-    bary = _barycentric(inverse[near], x[near, 0], p[:, None, :])  # (r, k, 4)
-    best = np.argmax(bary.min(axis=2), axis=1)
+    tree = cKDTree(x.mean(axis=1))
+    tets = np.empty(len(p), dtype=np.int64)
+    weights = np.empty((len(p), 4))
+    for start in range(0, len(p), BATCH_VERTICES):
+        q = p[start : start + BATCH_VERTICES]
+        _, near = tree.query(q, k=k)
+        near = np.asarray(near).reshape(len(q), k)
+        bary = _barycentric(inverse[near], x[near, 0], q[:, None, :])  # (batch, k, 4)
+        best = np.argmax(bary.min(axis=2), axis=1)
+        rows = np.arange(len(q))
+        tets[start : start + len(q)] = near[rows, best]
+        weights[start : start + len(q)] = bary[rows, best]
     rows = np.arange(len(p))
-    tets = near[rows, best]
-    weights = bary[rows, best]
     outside = weights.min(axis=1) < -INSIDE_TOLERANCE
     # Distance of an outside vertex from its tet, bounded by the barycentric excess times the
     # tet's size (exact enough for a report).
