@@ -9,8 +9,8 @@ positions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,6 +24,8 @@ if TYPE_CHECKING:
     from gelatina.scene import Scene
 
 __all__ = ["Colliders", "RenderSurfaces", "TetMaterials"]
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -114,30 +116,11 @@ class RenderSurfaces:
         return np.moveaxis(np.asarray(m @ flat).reshape(-1, frames, 3), 1, 0)
 
     def write(self, group: h5py.Group) -> None:
-        for name in (
-            "vertices",
-            "weights",
-            "faces",
-            "body_vertex_start",
-            "body_vertex_count",
-            "body_face_start",
-            "body_face_count",
-            "embedded",
-        ):
-            group[name] = getattr(self, name)
+        _write_fields(self, group)
 
     @classmethod
     def read(cls, group: h5py.Group) -> RenderSurfaces:
-        return cls(
-            group["vertices"][()].astype(np.int64),
-            group["weights"][()],
-            group["faces"][()].astype(np.int64),
-            group["body_vertex_start"][()].astype(np.int64),
-            group["body_vertex_count"][()].astype(np.int64),
-            group["body_face_start"][()].astype(np.int64),
-            group["body_face_count"][()].astype(np.int64),
-            group["embedded"][()].astype(np.bool_),
-        )
+        return _read_fields(cls, group)
 
 
 @dataclass(frozen=True)
@@ -199,14 +182,24 @@ class Colliders:
         )
 
     def write(self, group: h5py.Group) -> None:
-        for name in ("plane_points", "plane_normals", "obstacle_vertices", "obstacle_faces", "obstacle_face_start"):
-            group[name] = getattr(self, name)
+        _write_fields(self, group)
 
     @classmethod
     def read(cls, group: h5py.Group) -> Colliders:
-        return cls(
-            *(
-                group[n][()]
-                for n in ("plane_points", "plane_normals", "obstacle_vertices", "obstacle_faces", "obstacle_face_start")
-            )
-        )
+        return _read_fields(cls, group)
+
+
+def _write_fields(value: Any, group: h5py.Group) -> None:
+    """Each array field of a dataclass as a dataset of its name."""
+    for f in fields(value):
+        group[f.name] = getattr(value, f.name)
+
+
+def _read_fields(cls: type[T], group: h5py.Group) -> T:
+    """The dataclass back from its datasets, indices as int64 (HDF5 keeps the type; older
+    writers may have used another integer width)."""
+    values = {}
+    for f in fields(cls):  # type: ignore[arg-type]
+        a = group[f.name][()]
+        values[f.name] = a.astype(np.int64) if np.issubdtype(a.dtype, np.integer) else a
+    return cls(**values)
