@@ -143,7 +143,8 @@ def test_flipped_faces_are_repaired_and_reported() -> None:
     s = sphere()
     faces = s.faces.copy()
     faces[:7] = faces[:7, ::-1]
-    mesh = gel.mesh.tetrahedralize(s.vertices, faces, edge_length=0.05)
+    with pytest.warns(gel.mesh.SurfaceWarning, match="reversed the winding of 7 faces"):
+        mesh = gel.mesh.tetrahedralize(s.vertices, faces, edge_length=0.05)
     assert mesh.surface_report is not None
     assert mesh.surface_report.flipped_faces == 7
     assert "reversed the winding of 7 faces" in str(mesh.surface_report)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -320,7 +321,7 @@ def _mesh(args: argparse.Namespace) -> int:
     import meshio
 
     from gelatina.material import Material
-    from gelatina.mesh import load, quality
+    from gelatina.mesh import SurfaceWarning, load, quality
     from gelatina.mesh.reading import read_surface
     from gelatina.mesh.tet_mesh import TET_CELL_TYPES
 
@@ -337,7 +338,10 @@ def _mesh(args: argparse.Namespace) -> int:
             f"tetrahedralizing with {args.backend} …",
             flush=True,
         )
-        mesh = load(args.input, tetrahedralize={**options, "backend": args.backend})
+        with warnings.catch_warnings():
+            # The report printed below says the same.
+            warnings.simplefilter("ignore", SurfaceWarning)
+            mesh = load(args.input, tetrahedralize={**options, "backend": args.backend})
         if mesh.surface_report is not None:
             print(mesh.surface_report)
     if args.output is not None:
@@ -457,9 +461,15 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _show_warning(message: Warning | str, category: type[Warning], *_: Any, **__: Any) -> None:
+    print(f"gelatina: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``gelatina`` command; returns the exit code."""
     args = _parser().parse_args(argv)
+    # Warnings are one line on standard error, like errors (no source line of the package).
+    warnings.showwarning = _show_warning
     handlers = {
         "run": _run,
         "info": _info,

@@ -9,7 +9,7 @@ from gelatina.mesh.quality import MeshQuality, quality
 from gelatina.mesh.reading import load, read_surface
 from gelatina.mesh.surface_check import SurfaceError, SurfaceReport, repair_surface
 from gelatina.mesh.tet_mesh import Surface, TetMesh, TriangleSurface, box, glue, merge, single_tet, torus
-from gelatina.mesh.tetrahedralize import tetrahedralize
+from gelatina.mesh.tetrahedralize import SurfaceWarning, tetrahedralize
 from gelatina.mesh.usd import read_usd_tet_meshes
 
 __all__ = [
@@ -18,6 +18,7 @@ __all__ = [
     "Surface",
     "SurfaceError",
     "SurfaceReport",
+    "SurfaceWarning",
     "TetMesh",
     "TriangleSurface",
     "box",

@@ -128,7 +128,12 @@ def _tetrahedralize(
 ) -> TetMesh:
     try:
         return tetrahedralize(
-            points, triangles, edge_length=options.edge_length, epsilon=options.epsilon, backend=options.backend
+            points,
+            triangles,
+            edge_length=options.edge_length,
+            epsilon=options.epsilon,
+            backend=options.backend,
+            label=str(path),
         )
     except GelatinaError as e:
         raise type(e)(f"{path}: {e}") from None

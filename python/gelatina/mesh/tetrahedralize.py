@@ -17,6 +17,7 @@ import importlib.util
 import math
 import os
 import tempfile
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -30,7 +31,19 @@ from gelatina.errors import GelatinaError
 from gelatina.mesh.surface_check import repair_surface
 from gelatina.mesh.tet_mesh import TetMesh
 
-__all__ = ["BACKENDS", "DEFAULT_EDGE_FRACTION", "DEFAULT_EPSILON", "TetrahedralizeOptions", "tetrahedralize"]
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_EDGE_FRACTION",
+    "DEFAULT_EPSILON",
+    "SurfaceWarning",
+    "TetrahedralizeOptions",
+    "tetrahedralize",
+]
+
+
+class SurfaceWarning(UserWarning):
+    """A surface was repaired before tetrahedralizing, or has something worth knowing."""
+
 
 #: The tetrahedralizers: name → (Python package, licence, extra that installs it).
 BACKENDS = {
@@ -213,6 +226,7 @@ def tetrahedralize(
     *,
     backend: str = "ftetwild",
     threads: int = 0,
+    label: str = "surface",
 ) -> TetMesh:
     """A tet mesh of the inside of a closed triangle surface: ``vertices`` (n, 3) [m], ``faces``
     (f, 3) vertex indices.
@@ -222,6 +236,8 @@ def tetrahedralize(
     ``epsilon`` is fTetWild's envelope, the largest distance of the result's boundary from the
     input as a fraction of the bounding-box diagonal (default 1e-3). ``backend`` is "ftetwild" or
     "tetgen" (AGPL-3.0, opt-in); ``threads`` = 0 uses every core (fTetWild only).
+    What the repair did and what it warns about is also issued as one :class:`SurfaceWarning`
+    starting with ``label``.
 
     The surface is checked and repaired first; the result's ``surface_report`` says what was
     done and ``source_surface`` is the repaired surface. fTetWild does not give the same mesh on
@@ -239,4 +255,8 @@ def tetrahedralize(
         )
     mesh = TetMesh(nodes, tets, drop_unreferenced=True, source_surface=surface)
     mesh.surface_report = report
+    notes = report.repairs + report.warnings
+    if notes:
+        # Said once, where the user sees it; the full report stays on the mesh.
+        warnings.warn(f"{label}: {'; '.join(notes)}", SurfaceWarning, stacklevel=2)
     return mesh
