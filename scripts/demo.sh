@@ -4,4 +4,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 mkdir -p out
-.venv/bin/gelatina run examples/torus.toml -o out/torus.h5
+.venv/bin/gelatina run examples/torus.toml -o out/torus.h5 --overwrite

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from gelatina.errors import GelatinaError
+from gelatina.interruption import RunInterrupted
 from gelatina.vocabulary import INTEGRATOR_CHOICES, LINEAR_SOLVERS
 
 __all__ = ["main"]
@@ -66,6 +67,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--static", action="store_true", default=None, help="solve for the static equilibrium (one frame)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--overwrite", action="store_true", default=None, help="replace an existing recording")
 
     info = sub.add_parser(
         "info",
@@ -169,6 +171,7 @@ def _run(args: argparse.Namespace) -> int:
         newton_max_iterations=args.newton_max_iterations,
         linear_solver=args.linear_solver,
         static=args.static,
+        overwrite=args.overwrite,
     )
     output = args.output or Path(settings.output or args.scene.with_suffix(".h5"))
     settings = settings.replace(output=str(output))
@@ -487,6 +490,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:
         print(f"gelatina: error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), file=sys.stderr)
         return EXIT_USER_ERROR
+    except RunInterrupted as e:
+        print(f"gelatina: interrupted by {e}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except KeyboardInterrupt:
         if args.command == "run":
             print("gelatina: interrupted; the frames written so far are kept", file=sys.stderr)

@@ -29,7 +29,9 @@ forces in N):
   impact impulses since the frame before [N·s]
 - ``/energy/{kinetic,elastic,gravitational,dissipated,drag_dissipated,external_work,prescribed_work,
   constraint_work,contact_dissipated,barrier_energy,numerical_dissipated,total}`` (F,)
-- ``/status`` (1,): 0 while running, 1 when the run finished; ``/summary`` attributes once it finished.
+- ``/status`` (1,): 0 while running (or its writer was killed or failed), 1 when the run finished,
+  2 when SIGINT/SIGTERM stopped it after a whole frame; ``/summary`` attributes once it finished
+  or was interrupted.
 
 The file is written in HDF5's single-writer/multiple-reader mode and flushed after every frame, so
 ``/frames/time`` always holds only frames whose data is complete. A frame counts once its time is
@@ -54,6 +56,7 @@ from numpy.typing import NDArray
 from gelatina import _core
 from gelatina.errors import RecordingError
 from gelatina.model import BodyInfo
+from gelatina.output_lock import OutputLock
 from gelatina.scene_geometry import Colliders, RenderSurfaces, TetMaterials
 
 #: Per-frame series a writer's caller may leave out, with the value stored then.
@@ -182,6 +185,7 @@ class Recording:
         render: RenderSurfaces | None = None,
         materials: TetMaterials | None = None,
         colliders: Colliders | None = None,
+        status: str | None = None,
     ) -> None:
         self.path = path
         self.attrs = attrs
@@ -223,6 +227,9 @@ class Recording:
         )
         self.stats = stats
         self.complete = complete
+        #: "complete", "interrupted" (stopped by SIGINT/SIGTERM after a whole frame) or
+        #: "incomplete" (being written, or its writer was killed or failed).
+        self.status = status or ("complete" if complete else "incomplete")
         #: Every body's render surface (its own, or its simulation surface).
         self.render = render or RenderSurfaces.of_simulation_surfaces(rest_positions, tets, bodies)
         self.materials = materials or TetMaterials(
@@ -310,6 +317,10 @@ class Recording:
         state = "complete" if self.complete else "incomplete"
         return f"Recording({self.frame_count} frames, {self.rest_positions.shape[0]} vertices, {state}{where})"
 
+
+#: Values of ``/status``: being written (or the writer was killed), finished, stopped by a signal.
+STATUS_RUNNING, STATUS_COMPLETE, STATUS_INTERRUPTED = 0, 1, 2
+STATUS_NAMES = {STATUS_RUNNING: "incomplete", STATUS_COMPLETE: "complete", STATUS_INTERRUPTED: "interrupted"}
 
 #: HDF5 file signature, at offset 0 of the files gelatina writes.
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -417,7 +428,8 @@ def load(path: str | Path) -> Recording:
                 frame_step_size=frames["step_size"][:count],
                 frame_inverted_tets=frames["inverted_tets"][:count] if "inverted_tets" in frames else None,
                 stats=summary,
-                complete=status == 1 and bool(summary),
+                complete=status == STATUS_COMPLETE and bool(summary),
+                status=STATUS_NAMES.get(status, "incomplete"),
                 render=RenderSurfaces.read(f["render"]) if "render" in f else None,
                 materials=(
                     TetMaterials(
@@ -474,13 +486,25 @@ class RecordingWriter:
         render: RenderSurfaces | None = None,
         materials: TetMaterials | None = None,
         colliders: Colliders | None = None,
+        overwrite: bool = True,
     ) -> None:
         self.path = path
         path.parent.mkdir(parents=True, exist_ok=True)
+        # The lock first: a file another run is writing is refused as such, not as existing.
+        self.lock = OutputLock(path)
+        self.lock.acquire()
+        if path.exists() and not overwrite:
+            self.lock.release()
+            raise RecordingError(
+                f"{path} exists: pass --overwrite (overwrite=True in Python) to replace it, or choose another output"
+            )
         try:
             self.file = h5py.File(path, "w", libver="latest")
         except OSError as e:
+            self.lock.release()
             raise RecordingError(f"{path}: cannot create the recording file ({e})") from e
+        stat = path.stat()
+        self._identity = (stat.st_dev, stat.st_ino)
         f = self.file
         f.attrs["format"] = FORMAT
         f.attrs["format_version"] = FORMAT_VERSION
@@ -557,8 +581,34 @@ class RecordingWriter:
         self.frame_count = 0
 
     def append(self, values: dict[str, Any]) -> None:
-        """Appends one frame: keys are the series names ('frames/positions', 'energy/kinetic', …)."""
+        """Appends one frame: keys are the series names ('frames/positions', 'energy/kinetic', …).
+
+        A write that fails (a full disk, a quota, an I/O error) or a file that vanished (its
+        folder removed) stops the run with :class:`RecordingError`; the file keeps the frames
+        before."""
         k = self.frame_count
+        try:
+            stat = self.path.stat()
+        except FileNotFoundError:
+            stat = None
+        if stat is None or (stat.st_dev, stat.st_ino) != self._identity:
+            self.abort()
+            raise RecordingError(
+                f"{self.path} was removed or replaced while the run was writing it (was its folder deleted?); "
+                f"the run stops after {k} frames"
+            )
+        try:
+            self._write(k, values)
+        except (OSError, RuntimeError, ValueError) as e:
+            self._cut_to(k)
+            self.abort()
+            raise RecordingError(
+                f"{self.path}: writing frame {k} failed ({e}); the run stops, and the file keeps the {k} frames "
+                "before it (free some space or write elsewhere)"
+            ) from None
+        self.frame_count += 1
+
+    def _write(self, k: int, values: dict[str, Any]) -> None:
         for name, ds in self._series.items():
             if name == "frames/time":
                 continue
@@ -578,18 +628,37 @@ class RecordingWriter:
         t.resize(k + 1, axis=0)
         t[k] = values["frames/time"]
         self.file.flush()
-        self.frame_count += 1
 
-    def finish(self, summary: dict[str, Any]) -> None:
-        """Marks the run complete and stores its summary."""
-        self.file["status"][0] = 1
+    def _cut_to(self, k: int) -> None:
+        """After a failed write, every series back to its first k frames (best effort: the disk
+        may refuse this too; readers then still count only frames whose time was written)."""
+        try:
+            for ds in self._series.values():
+                if ds.shape[0] > k:
+                    ds.resize(k, axis=0)
+            for end, _, _ in self._ragged.values():
+                if end.shape[0] > k:
+                    end.resize(k, axis=0)
+            self.file.flush()
+        except (OSError, RuntimeError, ValueError):
+            pass
+
+    def finish(self, summary: dict[str, Any], *, status: int = STATUS_COMPLETE) -> None:
+        """Marks the run complete (or `STATUS_INTERRUPTED`) and stores its summary."""
+        self.file["status"][0] = status
         self.file.close()
         with h5py.File(self.path, "r+") as f:
             s = f.create_group("summary")
             for k, v in summary.items():
                 s.attrs[k] = json.dumps(v) if isinstance(v, dict | list) else v
+        self.lock.release()
 
     def abort(self) -> None:
         """Closes the file after an error, keeping the frames written."""
-        if self.file.id.valid:
-            self.file.close()
+        try:
+            if self.file.id.valid:
+                self.file.close()
+        except (OSError, RuntimeError):
+            pass  # a full disk can refuse the close's own writes; the flushed frames stay
+        finally:
+            self.lock.release()

@@ -905,6 +905,7 @@ class Scene:
         max_step: float | None = None,
         fixed_step: float | None = None,
         output: str | Path | None = None,
+        overwrite: bool | None = None,
         store_velocities: bool | None = None,
         store_energy_density: bool | None = None,
         newton_tolerance: float | None = None,
@@ -919,9 +920,12 @@ class Scene:
         scene's :attr:`settings`, that is a scene file's [simulation] table or the engine's
         defaults), with each keyword given here replacing that field. With an ``output``, the
         recording is written frame by frame to that HDF5 file (a killed run keeps every frame
-        written so far). ``store_velocities`` and ``store_energy_density`` (per-tet strain energy
-        density, float32) add those series. The implicit integrators (``implicit-euler``,
-        ``bdf2``, ``tr-bdf2``) take ``newton_tolerance``, ``newton_max_iterations`` and
+        written so far); an existing file there is refused unless ``overwrite=True``, and so is a
+        file another run is writing. Ctrl-C or SIGTERM stops the run after the frame in progress
+        (the file closed, marked interrupted) with :class:`gelatina.interruption.RunInterrupted`,
+        a ``KeyboardInterrupt``; a second one stops at once. ``store_velocities`` and
+        ``store_energy_density`` (per-tet strain energy density, float32) add those series. The
+        implicit integrators (``implicit-euler``, ``bdf2``, ``tr-bdf2``) take ``newton_tolerance``, ``newton_max_iterations`` and
         ``linear_solver``; ``static=True`` solves for the equilibrium instead (see
         :meth:`solve_static`)."""
         from gelatina.simulate import run
@@ -936,6 +940,7 @@ class Scene:
             max_step=max_step,
             fixed_step=fixed_step,
             output=None if output is None else str(output),
+            overwrite=overwrite,
             store_velocities=store_velocities,
             store_energy_density=store_energy_density,
             newton_tolerance=newton_tolerance,
@@ -949,6 +954,7 @@ class Scene:
         self,
         *,
         output: str | Path | None = None,
+        overwrite: bool | None = None,
         newton_tolerance: float | None = None,
         newton_max_iterations: int | None = None,
         linear_solver: str | None = None,
@@ -966,6 +972,7 @@ class Scene:
         base = settings if settings is not None else self.settings
         run_settings = base.replace(
             output=None if output is None else str(output),
+            overwrite=overwrite,
             newton_tolerance=newton_tolerance,
             newton_max_iterations=newton_max_iterations,
             linear_solver=linear_solver,

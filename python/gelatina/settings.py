@@ -149,6 +149,8 @@ class RunSettings:
     static: bool = False
     #: Where the recording is written (None: kept in memory).
     output: str | None = None
+    #: Whether an existing recording at ``output`` may be replaced (otherwise the run is refused).
+    overwrite: bool = False
     #: Whether frames store vertex velocities.
     store_velocities: bool = _D["store_velocities"]
     #: Whether frames store each tet's strain energy density (float32).

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -11,7 +12,16 @@ import numpy as np
 
 from gelatina import _core
 from gelatina.errors import GelatinaError
-from gelatina.recording import ENERGY_KEYS, EnergyAudit, Recording, RecordingWriter, load
+from gelatina.interruption import RunInterrupted, interruptible
+from gelatina.recording import (
+    ENERGY_KEYS,
+    STATUS_COMPLETE,
+    STATUS_INTERRUPTED,
+    EnergyAudit,
+    Recording,
+    RecordingWriter,
+    load,
+)
 from gelatina.scene_geometry import Colliders, RenderSurfaces, TetMaterials
 
 if TYPE_CHECKING:
@@ -64,16 +74,24 @@ def run(scene: Scene, model: Model, settings: RunSettings, *, progress: Progress
     sim.set_stop_time(float(times[-1]))
     rec = _Recorder(scene, model, settings, float(times[-1]))
     try:
-        for k, t in enumerate(times):
-            sim.advance_to(float(t))
-            stats = sim.stats()
-            rec.append(sim, float(t), stats)
-            if progress is not None:
-                progress(k, len(times), float(t), stats)
+        with interruptible() as stop:
+            for k, t in enumerate(times):
+                stop.call(partial(sim.advance_to, float(t)))
+                stats = sim.stats()
+                rec.append(sim, float(t), stats)
+                if progress is not None:
+                    progress(k, len(times), float(t), stats)
+                if stop.requested:
+                    break
     except BaseException:
         rec.abort()
         raise
     summary = _summary(sim.stats(), rec.series, wall=rec.wall(), events=len(model._core.event_times))
+    if stop.requested:
+        # Stopped by a signal after a whole frame: the file is closed, marked interrupted.
+        frames = len(rec.series["frames/inverted_tets"])
+        rec.finish(summary | {"interrupted": stop.signal_name}, status=STATUS_INTERRUPTED)
+        raise RunInterrupted(str(stop.signal_name), frames, float(times[frames - 1]), settings.output)
     return rec.finish(summary)
 
 
@@ -149,6 +167,7 @@ class _Recorder:
                 render=self.render,
                 materials=self.materials,
                 colliders=self.colliders,
+                overwrite=settings.overwrite,
             )
         self.series: dict[str, list[Any]] = {}
         self.start = time.perf_counter()
@@ -196,9 +215,9 @@ class _Recorder:
         if self.writer is not None:
             self.writer.abort()
 
-    def finish(self, summary: dict[str, Any]) -> Recording:
+    def finish(self, summary: dict[str, Any], *, status: int = STATUS_COMPLETE) -> Recording:
         if self.writer is not None:
-            self.writer.finish(summary)
+            self.writer.finish(summary, status=status)
             return load(self.output)  # type: ignore[arg-type]
         model, settings, series = self.model, self.settings, self.series
         count = len(series["frames/time"])
