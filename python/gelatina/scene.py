@@ -925,8 +925,8 @@ class Scene:
         (the file closed, marked interrupted) with :class:`gelatina.interruption.RunInterrupted`,
         a ``KeyboardInterrupt``; a second one stops at once. ``store_velocities`` and
         ``store_energy_density`` (per-tet strain energy density, float32) add those series. The
-        implicit integrators (``implicit-euler``, ``bdf2``, ``tr-bdf2``) take ``newton_tolerance``, ``newton_max_iterations`` and
-        ``linear_solver``; ``static=True`` solves for the equilibrium instead (see
+        implicit integrators (``implicit-euler``, ``bdf2``, ``tr-bdf2``) take ``newton_tolerance``,
+        ``newton_max_iterations`` and ``linear_solver``; ``static=True`` solves for the equilibrium instead (see
         :meth:`solve_static`)."""
         from gelatina.simulate import run
 
