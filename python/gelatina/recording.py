@@ -45,6 +45,7 @@ material per body and no colliders.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -54,6 +55,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gelatina import _core
+
+try:
+    import resource
+except ImportError:  # pragma: no cover - not on Unix: no file-size limit to heed
+    resource = None  # type: ignore[assignment]
 from gelatina.errors import RecordingError
 from gelatina.model import BodyInfo
 from gelatina.output_lock import OutputLock
@@ -318,6 +324,9 @@ class Recording:
         return f"Recording({self.frame_count} frames, {self.rest_positions.shape[0]} vertices, {state}{where})"
 
 
+#: Room kept free beside a recording's next two frames for HDF5's metadata and closing [bytes].
+SPACE_MARGIN_BYTES = 1 << 20
+
 #: Values of ``/status``: being written (or the writer was killed), finished, stopped by a signal.
 STATUS_RUNNING, STATUS_COMPLETE, STATUS_INTERRUPTED = 0, 1, 2
 STATUS_NAMES = {STATUS_RUNNING: "incomplete", STATUS_COMPLETE: "complete", STATUS_INTERRUPTED: "interrupted"}
@@ -505,6 +514,8 @@ class RecordingWriter:
             raise RecordingError(f"{path}: cannot create the recording file ({e})") from e
         stat = path.stat()
         self._identity = (stat.st_dev, stat.st_ino)
+        self._size_before = stat.st_size
+        self._frame_bytes = 0.0
         f = self.file
         f.attrs["format"] = FORMAT
         f.attrs["format_version"] = FORMAT_VERSION
@@ -597,6 +608,7 @@ class RecordingWriter:
                 f"{self.path} was removed or replaced while the run was writing it (was its folder deleted?); "
                 f"the run stops after {k} frames"
             )
+        self._check_space(k)
         try:
             self._write(k, values)
         except (OSError, RuntimeError, ValueError) as e:
@@ -607,6 +619,29 @@ class RecordingWriter:
                 "before it (free some space or write elsewhere)"
             ) from None
         self.frame_count += 1
+
+    def _check_space(self, k: int) -> None:
+        """Stops the run while the file can still be closed whole when the space left for it (on
+        its disk, and under the process's file-size limit) would not hold two more frames: a
+        write that fails half-way can leave HDF5's metadata pointing past the end of the file."""
+        size = self.path.stat().st_size
+        if k >= 1:
+            self._frame_bytes = max(self._frame_bytes, (size - self._size_before) / max(k, 1))
+        else:
+            self._size_before = size
+        disk = os.statvfs(self.path.parent)
+        left = disk.f_bavail * disk.f_frsize
+        soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE) if resource is not None else (-1, -1)
+        if soft != getattr(resource, "RLIM_INFINITY", -1) and soft >= 0:
+            left = min(left, soft - size)
+        needed = 2 * self._frame_bytes + SPACE_MARGIN_BYTES
+        if k >= 1 and left < needed:
+            self.abort()
+            raise RecordingError(
+                f"{self.path}: only {left / 1e6:.3g} MB left for the recording (a frame takes about "
+                f"{self._frame_bytes / 1e3:.3g} kB): the run stops after {k} frames, which the file keeps "
+                "(free some space or write elsewhere)"
+            )
 
     def _write(self, k: int, values: dict[str, Any]) -> None:
         for name, ds in self._series.items():
