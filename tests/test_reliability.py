@@ -4,6 +4,7 @@ output folder, an existing or busy output file, a reader while the run writes, d
 from __future__ import annotations
 
 import os
+import re
 import resource
 import signal
 import subprocess
@@ -221,3 +222,36 @@ def test_an_existing_recording_needs_overwrite_and_a_busy_one_is_refused(tmp_pat
         text=True,
     )
     assert again.returncode == 0, again.stderr
+
+
+def test_a_diverging_run_stops_naming_the_time_step_vertex_and_what_to_try() -> None:
+    scene = gel.Scene(gravity=(0, 0, 0))
+    scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2), cells=(2, 2, 2)), gel.Material(young=1e5, poisson=0.3))
+
+    def forces(t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        f = np.zeros_like(x)
+        if t > 0.05:
+            f[7] = np.nan  # a load that goes bad at 0.05 s
+        return f
+
+    scene.add_force_callback(forces)
+    with pytest.raises(gel.GelatinaError) as info:
+        scene.simulate(duration=0.2, fps=30, integrator="rkf45")
+    message = str(info.value)
+    print(message)
+    assert re.search(r"the integration stopped at t = 0\.0(49999|5)", message)
+    assert re.search(r"step \d+ failed \d+ times and its size fell to", message)
+    assert "non-finite force [NaN, NaN, NaN] on vertex 7" in message
+    # A fixed step too large for the mesh: the step, the tet, and the remedy.
+    fast = gel.Scene(gravity=(0, 0, 0))
+    fast.add_body(
+        gel.mesh.box(size=(0.2, 0.2, 0.2), cells=(2, 2, 2)),
+        gel.Material(young=1e5, poisson=0.3),
+        velocity=(0, 0, 0),
+        angular_velocity=(0, 0, 0),
+    )
+    fast.add_force(fast.bodies[0], [0], (0.0, 0.0, -5e3))
+    with pytest.raises(
+        gel.GelatinaError, match=r"step \d+: a step of the fixed size inverts tet \d+.*try a smaller fixed_step"
+    ):
+        fast.simulate(duration=0.2, fps=30, integrator="rkf45", fixed_step=0.01)

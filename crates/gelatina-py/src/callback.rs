@@ -35,10 +35,13 @@ impl ForceCallback for PyForceCallback {
                 let shape: Vec<String> = a.shape().iter().map(|d| d.to_string()).collect();
                 return Err(GelatinaError::new_err(format!("the force callback returned shape ({}); expected ({n}, 3)", shape.join(", "))));
             }
-            for (o, row) in out.iter_mut().zip(a.rows()) {
+            for (vertex, (o, row)) in out.iter_mut().zip(a.rows()).enumerate() {
                 *o = Vec3::new(row[0], row[1], row[2]);
                 if !(o.x.is_finite() && o.y.is_finite() && o.z.is_finite()) {
-                    return Err(GelatinaError::new_err(format!("the force callback returned a non-finite force at t = {t}")));
+                    return Err(GelatinaError::new_err(format!(
+                        "the force callback returned a non-finite force {:?} on vertex {vertex} at t = {t} s",
+                        [o.x, o.y, o.z]
+                    )));
                 }
             }
             Ok(())

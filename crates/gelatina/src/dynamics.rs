@@ -174,8 +174,9 @@ fn accelerate(
     }
     let finite =
         |p: &Powers| [p.viscous_dissipation, p.drag, p.external, p.prescribed, p.constraint, p.contact].iter().all(|c| c.is_finite());
-    if !finite(&powers) || a.iter().any(|ai| !(ai.x.is_finite() && ai.y.is_finite() && ai.z.is_finite())) {
-        return Err(StageFailure::NonFinite);
+    let bad_vertex = a.iter().position(|ai| !(ai.x.is_finite() && ai.y.is_finite() && ai.z.is_finite()));
+    if bad_vertex.is_some() || !finite(&powers) {
+        return Err(StageFailure::NonFinite { vertex: bad_vertex });
     }
     Ok(powers)
 }

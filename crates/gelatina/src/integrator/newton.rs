@@ -179,7 +179,7 @@ pub fn minimize(
         let decrease: f64 = -ws.gradient.iter().zip(&ws.direction).map(|(g, d)| g * d).sum::<f64>();
         if !decrease.is_finite() {
             if fresh {
-                return Err(StageFailure::NonFinite);
+                return Err(StageFailure::NonFinite { vertex: None });
             }
             refresh = true;
             continue;

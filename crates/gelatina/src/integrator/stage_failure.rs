@@ -8,8 +8,11 @@ pub enum StageFailure {
         /// The tet.
         tet: usize,
     },
-    /// A force or acceleration is NaN or infinite.
-    NonFinite,
+    /// A force or acceleration is NaN or infinite (at the first such vertex, where known).
+    NonFinite {
+        /// The vertex.
+        vertex: Option<usize>,
+    },
     /// A user force callback failed (it keeps the details).
     Callback,
     /// The hard constraints became singular (for instance a distance constraint of length zero).

@@ -301,6 +301,9 @@ impl Simulator {
         }
         let fixed = self.tol.fixed_step.is_some();
         let mut after_rejection = false;
+        // Why the attempts of this step failed, for the report should the step size collapse.
+        let mut last_failure: Option<StageFailure> = None;
+        let mut failed_attempts = 0_u32;
         // Steps end on the stop time and on every event.
         let barrier = self.model.event_times.get(self.next_event).map_or(self.stop_time, |&e| e.min(self.stop_time));
         self.system.t_ref = self.t;
@@ -315,11 +318,7 @@ impl Simulator {
             if h < MIN_STEP_RELATIVE * self.t.abs().max(1.0) {
                 return Err(GelatinaError::IntegrationFailed {
                     time: self.t,
-                    reason: if self.kind.is_implicit() {
-                        format!("the step size fell to {h:e} s; Newton keeps failing (tets inverting, or too few iterations)")
-                    } else {
-                        format!("the step size fell to {h:e} s; the scene may be too stiff for an explicit method or tets keep inverting")
-                    },
+                    reason: diverged(self.kind, self.stats.steps + 1, h, failed_attempts, last_failure),
                 });
             }
             let outcome = match &mut self.stepper {
@@ -366,6 +365,7 @@ impl Simulator {
                     return Ok(());
                 }
                 StepOutcome::Rejected { error_norm } => {
+                    failed_attempts += 1;
                     self.stats.rejected_error += 1;
                     after_rejection = true;
                     self.h = self.controller.after_reject(h, error_norm);
@@ -374,9 +374,16 @@ impl Simulator {
                     if fixed {
                         return Err(GelatinaError::IntegrationFailed {
                             time: self.t,
-                            reason: describe(failure, "a step of the fixed size"),
+                            reason: format!(
+                                "step {}: {}; {}",
+                                self.stats.steps + 1,
+                                describe(failure, "a step of the fixed size"),
+                                remedy(self.kind, Some(failure), true)
+                            ),
                         });
                     }
+                    failed_attempts += 1;
+                    last_failure = Some(failure);
                     self.stats.rejected_stage += 1;
                     after_rejection = true;
                     self.h = self.controller.after_stage_failure(h);
@@ -704,10 +711,45 @@ fn check_implicit_support(model: &Model, kind: IntegratorKind, tol: &Tolerances,
     Ok(())
 }
 
+/// Why a run stopped when its step size collapsed: which step, after how many failed attempts,
+/// the last failure (naming the tet or vertex), and what to try.
+fn diverged(kind: IntegratorKind, step: u64, h: f64, attempts: u32, last: Option<StageFailure>) -> String {
+    let why = match last {
+        Some(failure) => describe(failure, "the last attempt"),
+        None => "the error estimate kept rejecting it".to_owned(),
+    };
+    format!("step {step} failed {attempts} times and its size fell to {h:e} s; {why}; {}", remedy(kind, last, false))
+}
+
+/// What to try after a failure, for the integrator and the kind of failure.
+fn remedy(kind: IntegratorKind, failure: Option<StageFailure>, fixed: bool) -> String {
+    let step = if fixed { "a smaller fixed_step" } else { "a smaller max_step" };
+    match failure {
+        Some(StageFailure::Inverted { .. }) | Some(StageFailure::Penetrated { .. }) => format!(
+            "try {step}, a material with a volume barrier (neo-hookean, liesenfeld-stolfi), or a finer mesh without \
+             slivers (gelatina mesh --report)"
+        ),
+        Some(StageFailure::NonFinite { .. }) => {
+            "check the loads and force callbacks acting there (a NaN or infinite force), and that no tet is degenerate".into()
+        }
+        Some(StageFailure::Callback) => "the force callback's own error is the cause (see it above)".into(),
+        Some(StageFailure::SingularConstraints) => "check for constraints that conflict or repeat each other".into(),
+        Some(StageFailure::NotConverged { .. }) | Some(StageFailure::LinearSolve) => {
+            format!("try {step}, more newton_max_iterations, or a finer mesh without slivers")
+        }
+        None if kind.is_implicit() => format!("try {step} or a looser rtol"),
+        None => format!(
+            "the scene is likely too stiff for an explicit method at this accuracy: try integrator = \"tr-bdf2\" or \
+             \"implicit-euler\", {step}, or a mesh without slivers"
+        ),
+    }
+}
+
 fn describe(failure: StageFailure, what: &str) -> String {
     match failure {
         StageFailure::Inverted { tet } => format!("{what} inverts tet {tet} (its volume reached zero)"),
-        StageFailure::NonFinite => format!("{what} produces a non-finite force or acceleration"),
+        StageFailure::NonFinite { vertex: Some(v) } => format!("{what} gives vertex {v} a non-finite force or acceleration"),
+        StageFailure::NonFinite { vertex: None } => format!("{what} produces a non-finite force or acceleration"),
         StageFailure::Callback => format!("a force callback failed while evaluating {what}"),
         StageFailure::SingularConstraints => {
             format!("the constraints became singular in {what} (a distance constraint's vertices met, or constraints became dependent)")

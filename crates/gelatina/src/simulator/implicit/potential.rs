@@ -937,7 +937,7 @@ impl StagePotential<'_> {
         }
         ws.friction_power = friction_power;
         if !phi.is_finite() {
-            return Err(StageFailure::NonFinite);
+            return Err(StageFailure::NonFinite { vertex: None });
         }
         // The other terms (inertia, elastic, dissipation, barrier) are non-negative.
         ws.magnitude = magnitude + (phi + linear).abs();
