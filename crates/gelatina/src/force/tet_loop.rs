@@ -113,8 +113,12 @@ pub fn tet_forces(elastic: &ElasticTets, x: &[Vec3], v: &[Vec3], force: &mut [Ve
     let shared = SharedForces(force.as_mut_ptr());
     let mut summary = LoopSummary::default();
     for c in 0..coloring.color_count() {
+        // One block per leaf (`with_max_len(1)`): rayon then splits at midpoints down to single
+        // blocks whatever the number of threads or who steals what, so the sums below add in
+        // one fixed tree and the result is the same bit for bit (docs/ARCHITECTURE.md).
         let part = (coloring.color_start[c]..coloring.color_start[c + 1])
             .into_par_iter()
+            .with_max_len(1)
             .map(|b| {
                 let out = shared;
                 accumulate(coloring.block(b), materials, x, v, |i, f| {
@@ -154,6 +158,7 @@ pub fn elastic_energy(elastic: &ElasticTets, x: &[Vec3]) -> f64 {
     if tets.len() < PARALLEL_MIN_TETS {
         tets.iter().map(energy).sum()
     } else {
-        tets.par_iter().with_min_len(TETS_PER_TASK).map(energy).sum()
+        // Fixed chunks, one per leaf: the same sum tree whatever the number of threads.
+        tets.par_chunks(TETS_PER_TASK).with_max_len(1).map(|chunk| chunk.iter().map(energy).sum::<f64>()).sum()
     }
 }

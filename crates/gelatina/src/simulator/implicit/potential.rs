@@ -1181,8 +1181,10 @@ fn tet_loop(
         let shared = Shared { force: force.as_mut_ptr(), blocks: blocks.as_mut().map(|b| b.shared()) };
         let mut total = Ok(TetSums::default());
         for c in 0..coloring.color_count() {
+            // One block per leaf: a fixed reduction tree, deterministic for any thread count.
             let part = (coloring.color_start[c]..coloring.color_start[c + 1])
                 .into_par_iter()
+                .with_max_len(1)
                 .map(|b| {
                     let mut sink = shared;
                     let range = coloring.block_start[b]..coloring.block_start[b + 1];
