@@ -11,6 +11,7 @@ mod conservation;
 mod constraints;
 mod contact;
 mod elastic_forces;
+mod fuzz;
 mod implicit;
 mod integrator_order;
 mod inversion_rejection;

@@ -76,7 +76,9 @@ pub fn ccd_counted(kind: PairKind, start: &[Vec3; 4], end: &[Vec3; 4], options: 
     let mut t = 0.0;
     let mut d = distance_sq(kind, start).sqrt();
     for evaluations in 1..=MAX_ITERATIONS {
-        if d <= 2.0 * delta {
+        // A distance that overflowed (coordinates near 1e154 and beyond square to infinity) is
+        // no answer: conservatively a hit where it happened (found by the property tests).
+        if d <= 2.0 * delta || !d.is_finite() {
             return (Some(t), evaluations);
         }
         // The gap cannot close to δ within (d − δ)/l_p: past the step's end, no hit.
@@ -95,6 +97,17 @@ mod tests {
 
     fn v(x: f64, y: f64, z: f64) -> Vec3 {
         Vec3::new(x, y, z)
+    }
+
+    /// Found by the property tests (tests/engine/fuzz.rs): coordinates of 1e300 square to
+    /// infinity and the distance to NaN, which used to come back as a time of impact of NaN.
+    #[test]
+    fn an_overflowing_distance_is_a_conservative_hit_not_nan() {
+        let far = v(1e300, 0.0, 0.0);
+        let x = [v(0.0, 0.0, 0.0), v(0.0, 0.0, 0.0), far, far];
+        for kind in [PairKind::VertexFace, PairKind::EdgeEdge] {
+            assert_eq!(ccd(kind, &x, &x, &CcdOptions::default()), Some(0.0));
+        }
     }
 
     #[test]
