@@ -9,7 +9,6 @@ import sys
 from pathlib import Path
 
 import h5py
-import numpy as np
 import pytest
 
 #: A box above the engine's parallel threshold (4,096 tets): 16 × 8 × 8 cubes of 6 tets.

@@ -41,7 +41,10 @@ BENCHMARK_KINDS = ("vertex-face", "edge-edge")
 
 
 def _queries(q: ArrayLike) -> NDArray[np.float64]:
-    a = np.ascontiguousarray(q, dtype=np.float64)
+    try:
+        a = np.ascontiguousarray(q, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise GelatinaError(f"queries must be a (k, 8, 3) array of numbers [m]; got {type(q).__name__}") from None
     if a.ndim == 2:
         a = a[None]
     if a.ndim != 3 or a.shape[1:] != (8, 3):

@@ -61,6 +61,7 @@ try:
 except ImportError:  # pragma: no cover - not on Unix: no file-size limit to heed
     resource = None  # type: ignore[assignment]
 from gelatina.errors import RecordingError
+from gelatina.hdf5_check import check_superblock
 from gelatina.model import BodyInfo
 from gelatina.output_lock import OutputLock
 from gelatina.scene_geometry import Colliders, RenderSurfaces, TetMaterials
@@ -331,35 +332,13 @@ SPACE_MARGIN_BYTES = 1 << 20
 STATUS_RUNNING, STATUS_COMPLETE, STATUS_INTERRUPTED = 0, 1, 2
 STATUS_NAMES = {STATUS_RUNNING: "incomplete", STATUS_COMPLETE: "complete", STATUS_INTERRUPTED: "interrupted"}
 
-#: HDF5 file signature, at offset 0 of the files gelatina writes.
-HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
-
-
-def _check_not_truncated(path: Path) -> None:
-    """Compares the end-of-file address in the HDF5 superblock (versions 2 and 3, which gelatina
-    writes) with the file's size: HDF5 itself can loop forever on a cut file."""
-    with path.open("rb") as f:
-        head = f.read(48)
-    if not head.startswith(HDF5_SIGNATURE) or len(head) < 12 or head[8] not in (2, 3):
-        return
-    offset_size = head[9]
-    eof_at = 12 + 2 * offset_size
-    if offset_size not in (4, 8) or len(head) < eof_at + offset_size:
-        raise RecordingError(f"{path}: the recording is truncated or damaged (incomplete HDF5 superblock)")
-    end = int.from_bytes(head[eof_at : eof_at + offset_size], "little")
-    size = path.stat().st_size
-    if size < end:
-        raise RecordingError(
-            f"{path}: the recording is truncated or damaged ({size} bytes of the {end} it should hold)"
-        )
-
 
 def _open_for_reading(path: Path) -> h5py.File:
     if not path.exists():
         raise RecordingError(f"{path}: no such recording file")
     if not h5py.is_hdf5(path):
         raise RecordingError(f"{path}: not a gelatina recording (not an HDF5 file)")
-    _check_not_truncated(path)
+    check_superblock(path)
     try:
         return h5py.File(path, "r")
     except (OSError, RuntimeError):
@@ -451,6 +430,10 @@ def load(path: str | Path) -> Recording:
             )
         except KeyError as e:
             raise RecordingError(f"{p}: the recording is truncated or damaged: missing {e}") from e
+        except (OSError, RuntimeError, ValueError, TypeError, IndexError) as e:
+            # HDF5's checksums catch damaged metadata (h5py raises OSError or RuntimeError); a
+            # damaged value can break the layout's shapes and types.
+            raise RecordingError(f"{p}: the recording is damaged and cannot be read ({e})") from None
 
 
 def _read_ragged(

@@ -680,7 +680,7 @@ def _mesh(ctx: _Context, raw: Any, where: str, scene_path: Path) -> TetMesh:
             )
             return mesh.scaled(opts["scale"]) if "scale" in opts else mesh
         kind = raw.get("primitive")
-        if kind not in MESH_KEYS:
+        if not isinstance(kind, str) or kind not in MESH_KEYS:
             raise ctx.error(
                 f"{where}.primitive",
                 f'must be one of {", ".join(map(repr, MESH_KEYS))}, or give file = "..."; got {kind!r}',

@@ -75,15 +75,27 @@ class TetMesh:
         tag_names: dict[int, str] | None = None,
         source_surface: TriangleSurface | None = None,
     ) -> None:
-        v = np.ascontiguousarray(vertices, dtype=np.float64)
-        t_in = np.asarray(tets)
+        try:
+            v = np.ascontiguousarray(vertices, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            raise GelatinaError(f"vertices must be an (n, 3) array of numbers [m]; got {_shown(vertices)}") from None
+        try:
+            t_in = np.asarray(tets)
+            numeric = np.issubdtype(t_in.dtype, np.number) or np.issubdtype(t_in.dtype, np.bool_)
+        except (TypeError, ValueError, OverflowError):
+            numeric = False
+        if not numeric:
+            raise GelatinaError(f"tets must be a (k, 4) array of vertex indices; got {_shown(tets)}")
         if (
             t_in.size
             and not np.issubdtype(t_in.dtype, np.integer)
             and (not np.all(np.isfinite(t_in)) or np.any(t_in != np.round(t_in)))
         ):
             raise GelatinaError("tets must hold integer vertex indices")
-        t = np.ascontiguousarray(t_in, dtype=np.int64)
+        try:
+            t = np.ascontiguousarray(t_in, dtype=np.int64)
+        except (TypeError, ValueError, OverflowError):
+            raise GelatinaError("tets must hold vertex indices below 2⁶³") from None
         if v.ndim != 2 or v.shape[1] != 3:
             raise GelatinaError(f"vertices must have shape (n, 3); got {v.shape}")
         if t.ndim != 2 or t.shape[1] != 4:
@@ -209,6 +221,12 @@ def glue(mesh: TetMesh, tolerance: float = 1e-9) -> tuple[TetMesh, NDArray[np.in
     """Welds vertices closer than `tolerance` [m]; returns the mesh and the old→new vertex map."""
     v, t, index_map = _core.glue_mesh(mesh.vertices, mesh.tets, tolerance)
     return TetMesh._trusted(v, t), index_map
+
+
+def _shown(value: object) -> str:
+    """A short description of a bad argument for a message."""
+    text = repr(value)
+    return text if len(text) <= 60 else f"{type(value).__name__} {text[:57]}…"
 
 
 #: Cell types meshio reports for linear tetrahedra.

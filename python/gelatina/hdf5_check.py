@@ -1,0 +1,110 @@
+"""Checks of an HDF5 file's superblock before HDF5 opens it.
+
+HDF5 can wait forever on a file cut inside its superblock or with damaged superblock fields
+(found by `tests/test_fuzz.py`); metadata further in carries checksums that HDF5 verifies
+itself. gelatina writes superblock version 3 (``libver="latest"``): its fields are checked
+here against the file's size and against its own checksum (Bob Jenkins' lookup3, as HDF5
+computes it), so a cut or damaged file is reported instead of opened.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from gelatina.errors import RecordingError
+
+__all__ = ["HDF5_SIGNATURE", "check_superblock", "lookup3"]
+
+#: HDF5 file signature, at offset 0 of the files gelatina writes.
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+#: Superblock versions with checksums (what ``libver="latest"`` writes).
+CHECKSUMMED_VERSIONS = (2, 3)
+MASK = 0xFFFFFFFF
+
+
+def _rot(x: int, k: int) -> int:
+    return ((x << k) | (x >> (32 - k))) & MASK
+
+
+def lookup3(data: bytes, initval: int = 0) -> int:
+    """Bob Jenkins' lookup3 ``hashlittle`` of `data` (HDF5's metadata checksum)."""
+    length = len(data)
+    a = b = c = (0xDEADBEEF + length + initval) & MASK
+    i = 0
+    while length > 12:
+        a = (a + int.from_bytes(data[i : i + 4], "little")) & MASK
+        b = (b + int.from_bytes(data[i + 4 : i + 8], "little")) & MASK
+        c = (c + int.from_bytes(data[i + 8 : i + 12], "little")) & MASK
+        a = (a - c) & MASK
+        a ^= _rot(c, 4)
+        c = (c + b) & MASK
+        b = (b - a) & MASK
+        b ^= _rot(a, 6)
+        a = (a + c) & MASK
+        c = (c - b) & MASK
+        c ^= _rot(b, 8)
+        b = (b + a) & MASK
+        a = (a - c) & MASK
+        a ^= _rot(c, 16)
+        c = (c + b) & MASK
+        b = (b - a) & MASK
+        b ^= _rot(a, 19)
+        a = (a + c) & MASK
+        c = (c - b) & MASK
+        c ^= _rot(b, 4)
+        b = (b + a) & MASK
+        length -= 12
+        i += 12
+    if length == 0:
+        return c
+    tail = data[i : i + length] + bytes(12 - length)
+    a = (a + int.from_bytes(tail[0:4], "little")) & MASK
+    b = (b + int.from_bytes(tail[4:8], "little")) & MASK
+    c = (c + int.from_bytes(tail[8:12], "little")) & MASK
+    # lookup3's final mix.
+    c ^= b
+    c = (c - _rot(b, 14)) & MASK
+    a ^= c
+    a = (a - _rot(c, 11)) & MASK
+    b ^= a
+    b = (b - _rot(a, 25)) & MASK
+    c ^= b
+    c = (c - _rot(b, 16)) & MASK
+    a ^= c
+    a = (a - _rot(c, 4)) & MASK
+    b ^= a
+    b = (b - _rot(a, 14)) & MASK
+    c ^= b
+    c = (c - _rot(b, 24)) & MASK
+    return c
+
+
+def check_superblock(path: Path) -> None:
+    """Raises :class:`RecordingError` for a file whose superblock is cut, damaged, of a version
+    gelatina does not write, or whose end-of-file address lies past its size."""
+    with path.open("rb") as f:
+        head = f.read(64)
+    if not head.startswith(HDF5_SIGNATURE):
+        return  # not HDF5 at all: the caller says so
+    damaged = f"{path}: the recording is truncated or damaged"
+    if len(head) < 12:
+        raise RecordingError(f"{damaged} (incomplete HDF5 superblock)")
+    version, offset_size = head[8], head[9]
+    if version not in CHECKSUMMED_VERSIONS:
+        raise RecordingError(
+            f"{path}: not a recording gelatina wrote, or damaged (HDF5 superblock version {version}; gelatina "
+            "writes version 3)"
+        )
+    if offset_size not in (4, 8):
+        raise RecordingError(f"{damaged} (superblock offset size {offset_size})")
+    # Signature, 4 one-byte fields, base, extension, end-of-file and root addresses, checksum.
+    end = 12 + 4 * offset_size
+    if len(head) < end + 4:
+        raise RecordingError(f"{damaged} (incomplete HDF5 superblock)")
+    if lookup3(head[:end]) != int.from_bytes(head[end : end + 4], "little"):
+        raise RecordingError(f"{damaged} (the HDF5 superblock's checksum does not match)")
+    eof_at = 12 + 2 * offset_size
+    eof = int.from_bytes(head[eof_at : eof_at + offset_size], "little")
+    size = path.stat().st_size
+    if size < eof:
+        raise RecordingError(f"{damaged} ({size} bytes of the {eof} it should hold)")
