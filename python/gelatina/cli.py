@@ -147,6 +147,9 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=int, default=5, help="runs per figure (median reported)")
     bench.add_argument("--implicit", action="store_true", help="only the implicit methods' benchmarks")
     bench.add_argument(
+        "--soak", type=int, metavar="STEPS", help="a long run of the benchmark torus, resident memory sampled per frame"
+    )
+    bench.add_argument(
         "--contact", action="store_true", help="only the contact benchmarks (cube stack, bunny with self-contact)"
     )
     return p
@@ -453,6 +456,13 @@ def _plot(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from gelatina.bench import run_benchmarks
 
+    if args.soak:
+        from rich.console import Console
+
+        from gelatina.bench_soak import soak
+
+        soak(args.soak, Console(width=200))
+        return 0
     if args.contact:
         from rich.console import Console
 
