@@ -16,7 +16,7 @@ fn coordinate() -> impl Strategy<Value = f64> {
     prop_oneof![
         6 => -2.0..2.0f64,
         1 => prop_oneof![Just(0.0), Just(1.0), Just(-1.0), Just(1e-300), Just(1e300), Just(-1e300)],
-        1 => (-1e12..1e12f64),
+        1 => -1e12..1e12f64,
         1 => prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY)],
     ]
 }
