@@ -19,6 +19,8 @@ __all__ = ["HDF5_SIGNATURE", "check_superblock", "lookup3"]
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 #: Superblock versions with checksums (what ``libver="latest"`` writes).
 CHECKSUMMED_VERSIONS = (2, 3)
+#: The older versions other writers use by default (h5py without ``libver``).
+OLD_VERSIONS = (0, 1)
 MASK = 0xFFFFFFFF
 
 
@@ -79,9 +81,31 @@ def lookup3(data: bytes, initval: int = 0) -> int:
     return c
 
 
+def _check_old_superblock(path: Path, head: bytes, version: int) -> None:
+    """Superblock versions 0 and 1 (other HDF5 writers' default; no checksum): its length and
+    end-of-file address against the file's size."""
+    damaged = f"{path}: the recording is truncated or damaged"
+    if len(head) < 16 or head[13] not in (4, 8):
+        raise RecordingError(f"{damaged} (incomplete HDF5 superblock)")
+    offset_size = head[13]
+    # Fixed fields (24 bytes; version 1 adds 4), four addresses, the root group's entry.
+    start = 24 if version == 0 else 28
+    length = start + 4 * offset_size + 2 * offset_size + 24
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        block = f.read(length)
+    if len(block) < length:
+        raise RecordingError(f"{damaged} (incomplete HDF5 superblock)")
+    eof_at = start + 2 * offset_size
+    eof = int.from_bytes(block[eof_at : eof_at + offset_size], "little")
+    if size < eof:
+        raise RecordingError(f"{damaged} ({size} bytes of the {eof} it should hold)")
+
+
 def check_superblock(path: Path) -> None:
-    """Raises :class:`RecordingError` for a file whose superblock is cut, damaged, of a version
-    gelatina does not write, or whose end-of-file address lies past its size."""
+    """Raises :class:`RecordingError` for a file whose superblock is cut or damaged, or whose
+    end-of-file address lies past its size. Files of other writers (superblock versions 0 and
+    1, without a checksum) get the length checks only."""
     with path.open("rb") as f:
         head = f.read(64)
     if not head.startswith(HDF5_SIGNATURE):
@@ -89,12 +113,13 @@ def check_superblock(path: Path) -> None:
     damaged = f"{path}: the recording is truncated or damaged"
     if len(head) < 12:
         raise RecordingError(f"{damaged} (incomplete HDF5 superblock)")
-    version, offset_size = head[8], head[9]
+    version = head[8]
+    if version in OLD_VERSIONS:
+        _check_old_superblock(path, head, version)
+        return
     if version not in CHECKSUMMED_VERSIONS:
-        raise RecordingError(
-            f"{path}: not a recording gelatina wrote, or damaged (HDF5 superblock version {version}; gelatina "
-            "writes version 3)"
-        )
+        raise RecordingError(f"{damaged} (unknown HDF5 superblock version {version})")
+    offset_size = head[9]
     if offset_size not in (4, 8):
         raise RecordingError(f"{damaged} (superblock offset size {offset_size})")
     # Signature, 4 one-byte fields, base, extension, end-of-file and root addresses, checksum.
