@@ -155,6 +155,15 @@ def click(page: Page, selector: str, label: str) -> bool:
     )
 
 
+def show_energy_colours(page: Page) -> None:
+    """Ticks "Colour by strain energy" and waits for its legend."""
+    assert click(page, "label", "Colour by strain energy"), "no strain-energy checkbox"
+    deadline = time.monotonic() + 30
+    while "strain energy density:" not in page.text():
+        assert time.monotonic() < deadline, "the colour legend never appeared"
+        time.sleep(0.2)
+
+
 def test_page_shows_the_torus_and_play_advances_the_frame(browser: Callable[[str], Page], tmp_path: Path) -> None:
     out = tmp_path / "rec.h5"
     hanging_torus_scene().simulate(duration=1.0, fps=30, output=out)
@@ -172,11 +181,7 @@ def test_page_shows_the_torus_and_play_advances_the_frame(browser: Callable[[str
         print(f"torus pixel fraction {red_enough.mean():.4f}")
         assert red_enough.mean() > 0.005, f"torus not visible (fraction {red_enough.mean():.4f})"
         # Colour by strain energy: the body turns grey and the ramp's colours appear on it.
-        assert click(page, "label", "Colour by strain energy"), "no strain-energy checkbox"
-        deadline = time.monotonic() + 30
-        while "strain energy density:" not in page.text():
-            assert time.monotonic() < deadline, "the colour legend never appeared"
-            time.sleep(0.2)
+        show_energy_colours(page)
         time.sleep(1.0)
         image = page.screenshot()[..., :3].astype(int)
         # Ramp colours: blue-purple to green to yellow, with green or blue above red.
@@ -222,11 +227,7 @@ def test_the_floor_and_an_obstacle_are_drawn_and_the_camera_frames_the_scene(
         assert body > 0.002, f"the body is not in view (fraction {body:.4f})"
         assert cool.mean() > 0.01, f"the obstacle is not drawn (fraction {cool.mean():.3f})"
         # The energy colouring works on the render surface too.
-        assert click(page, "label", "Colour by strain energy"), "no strain-energy checkbox"
-        deadline = time.monotonic() + 30
-        while "strain energy density:" not in page.text():
-            assert time.monotonic() < deadline, "the colour legend never appeared"
-            time.sleep(0.2)
+        show_energy_colours(page)
 
 
 #: The playback-rate check: a recording of at least this many tets…

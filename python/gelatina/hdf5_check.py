@@ -28,6 +28,27 @@ def _rot(x: int, k: int) -> int:
     return ((x << k) | (x >> (32 - k))) & MASK
 
 
+def _mix(a: int, b: int, c: int) -> tuple[int, int, int]:
+    """lookup3's mix of three 32-bit words: (shift of x, rotation) applied in turn to a, b, c."""
+    for rot_a, rot_b, rot_c in ((4, 6, 8), (16, 19, 4)):
+        a = (a - c) & MASK ^ _rot(c, rot_a)
+        c = (c + b) & MASK
+        b = (b - a) & MASK ^ _rot(a, rot_b)
+        a = (a + c) & MASK
+        c = (c - b) & MASK ^ _rot(b, rot_c)
+        b = (b + a) & MASK
+    return a, b, c
+
+
+def _final(a: int, b: int, c: int) -> int:
+    """lookup3's final mix; the hash is c."""
+    for rot_c, rot_a, rot_b in ((14, 11, 25), (16, 4, 14)):
+        c = ((c ^ b) - _rot(b, rot_c)) & MASK
+        a = ((a ^ c) - _rot(c, rot_a)) & MASK
+        b = ((b ^ a) - _rot(a, rot_b)) & MASK
+    return ((c ^ b) - _rot(b, 24)) & MASK
+
+
 def lookup3(data: bytes, initval: int = 0) -> int:
     """Bob Jenkins' lookup3 ``hashlittle`` of `data` (HDF5's metadata checksum)."""
     length = len(data)
@@ -37,24 +58,7 @@ def lookup3(data: bytes, initval: int = 0) -> int:
         a = (a + int.from_bytes(data[i : i + 4], "little")) & MASK
         b = (b + int.from_bytes(data[i + 4 : i + 8], "little")) & MASK
         c = (c + int.from_bytes(data[i + 8 : i + 12], "little")) & MASK
-        a = (a - c) & MASK
-        a ^= _rot(c, 4)
-        c = (c + b) & MASK
-        b = (b - a) & MASK
-        b ^= _rot(a, 6)
-        a = (a + c) & MASK
-        c = (c - b) & MASK
-        c ^= _rot(b, 8)
-        b = (b + a) & MASK
-        a = (a - c) & MASK
-        a ^= _rot(c, 16)
-        c = (c + b) & MASK
-        b = (b - a) & MASK
-        b ^= _rot(a, 19)
-        a = (a + c) & MASK
-        c = (c - b) & MASK
-        c ^= _rot(b, 4)
-        b = (b + a) & MASK
+        a, b, c = _mix(a, b, c)
         length -= 12
         i += 12
     if length == 0:
@@ -63,22 +67,7 @@ def lookup3(data: bytes, initval: int = 0) -> int:
     a = (a + int.from_bytes(tail[0:4], "little")) & MASK
     b = (b + int.from_bytes(tail[4:8], "little")) & MASK
     c = (c + int.from_bytes(tail[8:12], "little")) & MASK
-    # lookup3's final mix.
-    c ^= b
-    c = (c - _rot(b, 14)) & MASK
-    a ^= c
-    a = (a - _rot(c, 11)) & MASK
-    b ^= a
-    b = (b - _rot(a, 25)) & MASK
-    c ^= b
-    c = (c - _rot(b, 16)) & MASK
-    a ^= c
-    a = (a - _rot(c, 4)) & MASK
-    b ^= a
-    b = (b - _rot(a, 14)) & MASK
-    c ^= b
-    c = (c - _rot(b, 24)) & MASK
-    return c
+    return _final(a, b, c)
 
 
 def _check_old_superblock(path: Path, head: bytes, version: int) -> None:
