@@ -130,33 +130,44 @@ def test_a_full_disk_stops_the_run_with_the_frames_written(tmp_path: Path) -> No
     assert np.all(np.isfinite(rec.positions))
 
 
+@pytest.mark.parametrize(("which", "kept"), [(1, 9), (2, 10)], ids=["frame", "checkpoint"])
 def test_a_write_that_fails_anyway_stops_the_run_with_the_frames_before(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, which: int, kept: int
 ) -> None:
-    # An I/O error the space check cannot foresee, injected at the tenth frame's flush.
+    # An I/O error the space check cannot foresee, injected at the tenth frame's flush (which =
+    # 1) or at the flush of its checkpoint after it (which = 2); then the run resumes.
     import h5py
 
     real_flush = h5py.File.flush
     calls = {"n": 0}
 
     def failing_flush(self: h5py.File) -> None:
-        calls["n"] += 1
-        if calls["n"] == 10:
-            raise OSError(5, "Input/output error")
+        if self["frames/time"].shape[0] == 10:
+            calls["n"] += 1
+            if calls["n"] == which:
+                raise OSError(5, "Input/output error")
         real_flush(self)
 
     monkeypatch.setattr(h5py.File, "flush", failing_flush)
+    # Every frame checkpointed, however small its share of the time.
+    monkeypatch.setattr("gelatina.simulate.CHECKPOINT_MAX_OVERHEAD", float("inf"))
     scene = gel.Scene()
     scene.add_body(gel.mesh.box(size=(0.2, 0.2, 0.2)), gel.Material(young=1e5, poisson=0.3))
     out = tmp_path / "io.h5"
+    what = "frame 9" if which == 1 else "the checkpoint of frame 9"
     with pytest.raises(
-        gel.RecordingError, match=r"writing frame 9 failed \(\[Errno 5\] Input/output error\).*keeps the 9 frames"
+        gel.RecordingError, match=rf"writing {what} failed \(\[Errno 5\] Input/output error\).*keeps .*{kept} frames"
     ):
         scene.simulate(duration=1.0, fps=30, output=out)
     monkeypatch.setattr(h5py.File, "flush", real_flush)
     rec = gel.load(out)
-    assert rec.frame_count == 9 and rec.status == "incomplete"
-    np.testing.assert_allclose(rec.times, np.arange(9) / 30)
+    assert rec.frame_count == kept and rec.status == "incomplete"
+    np.testing.assert_allclose(rec.times, np.arange(kept) / 30)
+    # The file goes on from its last whole checkpoint to the run's end.
+    whole = scene.simulate(duration=1.0, fps=30, output=tmp_path / "whole.h5")
+    resumed = scene.simulate(duration=1.0, fps=30, resume=out)
+    assert resumed.complete and resumed.stats["resumed_after_frame"] <= kept - 1
+    np.testing.assert_array_equal(resumed.positions, whole.positions)
 
 
 def test_a_vanished_output_folder_stops_the_run(tmp_path: Path) -> None:

@@ -68,6 +68,15 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--static", action="store_true", default=None, help="solve for the static equilibrium (one frame)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--overwrite", action="store_true", default=None, help="replace an existing recording")
+    run.add_argument(
+        "--resume",
+        nargs="?",
+        const=True,
+        type=Path,
+        metavar="RECORDING",
+        help="go on with a killed or interrupted run from its last checkpoint (the output, or RECORDING); "
+        "a complete recording is left as it is, a missing one started",
+    )
 
     info = sub.add_parser(
         "info",
@@ -147,7 +156,11 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=int, default=5, help="runs per figure (median reported)")
     bench.add_argument("--implicit", action="store_true", help="only the implicit methods' benchmarks")
     bench.add_argument(
-        "--soak", type=int, metavar="STEPS", help="a long run of the benchmark torus, resident memory sampled per frame"
+        "--soak", type=int, metavar="STEPS", help="a long run (the benchmark torus), resident memory sampled per frame"
+    )
+    bench.add_argument("--soak-wall", type=float, metavar="SECONDS", help="a soak that runs this long (wall time)")
+    bench.add_argument(
+        "--soak-scene", type=Path, metavar="SCENE", help="the scene file a soak runs (default: the torus)"
     )
     bench.add_argument(
         "--contact", action="store_true", help="only the contact benchmarks (cube stack, bunny with self-contact)"
@@ -176,7 +189,14 @@ def _run(args: argparse.Namespace) -> int:
         static=args.static,
         overwrite=args.overwrite,
     )
-    output = args.output or Path(settings.output or args.scene.with_suffix(".h5"))
+    if isinstance(args.resume, Path) and args.output is not None and args.output != args.resume:
+        raise GelatinaError(f"--resume {args.resume} and -o {args.output} differ: a resumed run goes on in its file")
+    output = (
+        args.resume
+        if isinstance(args.resume, Path)
+        else args.output or Path(settings.output or args.scene.with_suffix(".h5"))
+    )
+    args._output = output
     settings = settings.replace(output=str(output))
     model = scene.build()
     settings = settings.resolved(model)
@@ -193,8 +213,9 @@ def _run(args: argparse.Namespace) -> int:
             + f" for {settings.duration:g} s at {settings.fps:g} fps"
         )
     )
+    resume = output if args.resume else None
     if settings.static:
-        rec = scene.simulate(settings=settings, model=model)
+        rec = scene.simulate(settings=settings, model=model, resume=resume)
         st = rec.stats
         console.print(
             f"[green]done[/]: equilibrium in {st['newton_iterations']} Newton iterations over {st['load_steps']} load "
@@ -203,9 +224,19 @@ def _run(args: argparse.Namespace) -> int:
         )
         _tell_where(console, output)
         return 0
+    if resume is not None and output.exists():
+        from gelatina.recording import STATUS_COMPLETE, recording_status
+
+        if recording_status(output) == STATUS_COMPLETE:
+            console.print(f"{output} is complete: nothing to resume")
+            _tell_where(console, output)
+            return 0
+        console.print(f"resuming {output}")
     with RunProgress(console, float(settings.duration), enabled=not args.quiet) as progress:
-        rec = scene.simulate(settings=settings, progress=progress, model=model)
+        rec = scene.simulate(settings=settings, progress=progress, model=model, resume=resume)
     st = rec.stats
+    if "resumed_after_frame" in st:
+        console.print(f"resumed after frame {st['resumed_after_frame']} of {output}")
     work = (
         f"{st['newton_iterations']} Newton iterations ({st['linear_solver']}, {st['factorizations']} factorizations)"
         if st.get("newton_iterations")
@@ -239,7 +270,7 @@ def _info(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from gelatina.recording import load
+    from gelatina.recording import load, resume_frame
 
     if args.recording.is_file() and not h5py.is_hdf5(args.recording) and _is_mesh_path(args.recording):
         return _mesh_info(args.recording)
@@ -248,7 +279,19 @@ def _info(args: argparse.Namespace) -> int:
     t = Table(title=str(args.recording), show_header=False)
     a = rec.attrs
     t.add_row("gelatina", f"{a.get('gelatina_version')} (format {a.get('format_version')})")
-    t.add_row("state", "complete" if rec.complete else "incomplete (the run was interrupted)")
+    if rec.complete:
+        t.add_row("state", "complete")
+    else:
+        how = "stopped by a signal" if rec.status == "interrupted" else "killed, failed or still running"
+        after = resume_frame(args.recording)
+        # A file still being written may have checkpointed frames written after it was read.
+        at = f" (t = {rec.times[after]:g} s)" if after is not None and after < rec.frame_count else ""
+        goes_on = (
+            f"; resumable after frame {after}{at}: gelatina run SCENE --resume {args.recording}"
+            if after is not None
+            else "; no checkpoint: --resume starts it again"
+        )
+        t.add_row("state", f"incomplete ({how}){goes_on}")
     t.add_row(
         "mesh",
         f"{rec.rest_positions.shape[0]} vertices, {rec.tets.shape[0]} tets, {rec.surface_faces.shape[0]} surface faces",
@@ -456,12 +499,12 @@ def _plot(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from gelatina.bench import run_benchmarks
 
-    if args.soak:
+    if args.soak or args.soak_wall:
         from rich.console import Console
 
         from gelatina.bench_soak import soak
 
-        soak(args.soak, Console(width=200))
+        soak(args.soak, Console(width=200), wall=args.soak_wall, scene_path=args.soak_scene)
         return 0
     if args.contact:
         from rich.console import Console
@@ -501,11 +544,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"gelatina: error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), file=sys.stderr)
         return EXIT_USER_ERROR
     except RunInterrupted as e:
-        print(f"gelatina: interrupted by {e}", file=sys.stderr)
+        print(
+            f"gelatina: interrupted by {e.signal_name}: the run stopped after {e.frames} frames (t = {e.time:g} s)",
+            file=sys.stderr,
+        )
+        if args.command == "run" and e.output:
+            print(
+                f"{e.output} holds them, marked interrupted; go on with: gelatina run {args.scene} --resume {e.output}",
+                file=sys.stderr,
+            )
         return EXIT_INTERRUPTED
     except KeyboardInterrupt:
         if args.command == "run":
             print("gelatina: interrupted; the frames written so far are kept", file=sys.stderr)
+            if getattr(args, "_output", None) is not None:
+                print(f"go on with: gelatina run {args.scene} --resume {args._output}", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

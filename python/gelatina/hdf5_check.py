@@ -9,11 +9,12 @@ computes it), so a cut or damaged file is reported instead of opened.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from gelatina.errors import RecordingError
 
-__all__ = ["HDF5_SIGNATURE", "check_superblock", "lookup3"]
+__all__ = ["HDF5_SIGNATURE", "check_superblock", "clear_write_flags", "lookup3"]
 
 #: HDF5 file signature, at offset 0 of the files gelatina writes.
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -22,6 +23,9 @@ CHECKSUMMED_VERSIONS = (2, 3)
 #: The older versions other writers use by default (h5py without ``libver``).
 OLD_VERSIONS = (0, 1)
 MASK = 0xFFFFFFFF
+#: Offset of the superblock's file consistency flags (versions 2 and 3): set while a writer
+#: has the file open, left set by a writer that was killed.
+CONSISTENCY_FLAGS_AT = 11
 
 
 def _rot(x: int, k: int) -> int:
@@ -122,3 +126,27 @@ def check_superblock(path: Path) -> None:
     size = path.stat().st_size
     if size < eof:
         raise RecordingError(f"{damaged} ({size} bytes of the {eof} it should hold)")
+
+
+def clear_write_flags(path: Path) -> bool:
+    """Clears the superblock's file consistency flags that a killed writer leaves set (HDF5
+    then refuses to open the file for writing: "file is already open for write"), and writes
+    the superblock's checksum again: what HDF5's own ``h5clear -s`` does. The caller holds the
+    recording's lock (no writer has it open). Returns whether the flags were set."""
+    check_superblock(path)
+    with path.open("r+b") as f:
+        head = f.read(64)
+        if not head.startswith(HDF5_SIGNATURE) or head[8] not in CHECKSUMMED_VERSIONS:
+            return False
+        if head[CONSISTENCY_FLAGS_AT] == 0:
+            return False
+        end = 12 + 4 * head[9]
+        block = bytearray(head[:end])
+        block[CONSISTENCY_FLAGS_AT] = 0
+        f.seek(CONSISTENCY_FLAGS_AT)
+        f.write(b"\x00")
+        f.seek(end)
+        f.write(lookup3(bytes(block)).to_bytes(4, "little"))
+        f.flush()
+        os.fsync(f.fileno())
+    return True

@@ -34,7 +34,12 @@ class RunInterrupted(KeyboardInterrupt):
 
     def __init__(self, signal_name: str, frames: int, time: float, output: str | None) -> None:
         self.signal_name, self.frames, self.time, self.output = signal_name, frames, time, output
-        where = f"; {output} holds them, marked interrupted" if output else ""
+        where = (
+            f"; {output} holds them, marked interrupted: go on with Scene.simulate(..., resume={str(output)!r}) "
+            f"or gelatina run SCENE --resume {output}"
+            if output
+            else ""
+        )
         super().__init__(f"{signal_name}: the run stopped after {frames} frames (t = {time:g} s){where}")
 
 

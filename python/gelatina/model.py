@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse
@@ -42,9 +43,21 @@ class Model:
     Arrays use global vertex indices; ``x`` and ``v`` are (vertex_count, 3) in m and m/s.
     """
 
-    def __init__(self, core: _core.Model) -> None:
+    def __init__(self, core: _core.Model, spec: Any = None) -> None:
         self._core = core
+        #: The :class:`gelatina.specs.ModelSpec` it was built from (None when not known).
+        self.spec = spec
         self.bodies = [BodyInfo(*b) for b in core.bodies]
+
+    @property
+    def fingerprint(self) -> str | None:
+        """The SHA-256 (hex) of everything the model was built from (see
+        :mod:`gelatina.fingerprint`); None for a model built without a specification."""
+        if self.spec is None:
+            return None
+        from gelatina.fingerprint import fingerprint
+
+        return fingerprint(self.spec)
 
     @property
     def vertex_count(self) -> int:

@@ -4,7 +4,8 @@ Layout (format ``gelatina-recording`` version 3; all lengths in m, times in s, e
 forces in N):
 
 - attributes of ``/``: ``format``, ``format_version``, ``gelatina_version``, ``scene`` (TOML text or ""),
-  ``fps``, ``duration``, ``integrator``, ``rtol``, ``atol``, ``mass``, ``gravity``
+  ``fps``, ``duration``, ``integrator``, ``rtol``, ``atol``, ``mass``, ``gravity``,
+  ``scene_fingerprint``, ``settings_fingerprint``
 - ``/mesh/rest_positions`` (n,3), ``/mesh/tets`` (k,4), ``/mesh/surface_faces`` (f,3), ``/mesh/pinned`` (p,),
   ``/mesh/reaction_vertices`` (r,): the pinned vertices, then the prescribed ones
 - ``/constraints/name`` (c,), ``/constraints/vertex`` (c,): each constraint and the vertex its
@@ -29,6 +30,9 @@ forces in N):
   impact impulses since the frame before [N·s]
 - ``/energy/{kinetic,elastic,gravitational,dissipated,drag_dissipated,external_work,prescribed_work,
   constraint_work,contact_dissipated,barrier_energy,numerical_dissipated,total}`` (F,)
+- ``/resume/{words_0, words_1}`` (w,) uint64 and ``/resume/slots`` (2, 3): two engine
+  checkpoints and, per slot, its frame + 1 (0: empty), length and BLAKE2b-64 checksum; a resumed
+  run goes on from the newest whole one (docs/reliability.md); dropped when the run completes
 - ``/status`` (1,): 0 while running (or its writer was killed or failed), 1 when the run finished,
   2 when SIGINT/SIGTERM stopped it after a whole frame; ``/summary`` attributes once it finished
   or was interrupted.
@@ -44,6 +48,7 @@ material per body and no colliders.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -61,10 +66,23 @@ try:
 except ImportError:  # pragma: no cover - not on Unix: no file-size limit to heed
     resource = None  # type: ignore[assignment]
 from gelatina.errors import RecordingError
-from gelatina.hdf5_check import check_superblock
+from gelatina.hdf5_check import check_superblock, clear_write_flags
 from gelatina.model import BodyInfo
 from gelatina.output_lock import OutputLock
 from gelatina.scene_geometry import Colliders, RenderSurfaces, TetMaterials
+
+#: HDF5's chunk cache per dataset while writing [bytes]: room for the chunk each series is
+#: filling. HDF5's default (1 MB per dataset) keeps written chunks that nothing reads again, and
+#: filled over a long run it held about 30 MB across the recording's 30 datasets
+#: (docs/benchmarks.md, soak).
+WRITE_CHUNK_CACHE_BYTES = 1 << 16
+#: Checkpoint slots: each checkpoint goes into the slot not holding the newest, so a run killed
+#: while writing one keeps the other whole.
+CHECKPOINT_SLOTS = 2
+#: Words per chunk of a checkpoint slot's dataset.
+CHECKPOINT_CHUNK_WORDS = 1 << 14
+#: The run identity a resume compares, attribute by attribute, before the fingerprints.
+RESUME_SETTINGS = ("integrator", "rtol", "atol", "fixed_step", "fps", "duration")
 
 #: Per-frame series a writer's caller may leave out, with the value stored then.
 SERIES_DEFAULTS: dict[str, Any] = {"frames/inverted_tets": 0}
@@ -333,6 +351,110 @@ STATUS_RUNNING, STATUS_COMPLETE, STATUS_INTERRUPTED = 0, 1, 2
 STATUS_NAMES = {STATUS_RUNNING: "incomplete", STATUS_COMPLETE: "complete", STATUS_INTERRUPTED: "interrupted"}
 
 
+def recording_status(path: Path) -> int | None:
+    """The status of the recording at `path` (STATUS_RUNNING while written or after a kill,
+    STATUS_COMPLETE, STATUS_INTERRUPTED); None when it is not a readable recording."""
+    try:
+        with _open_for_reading(path) as f:
+            return int(f["status"][0])
+    except (RecordingError, OSError, KeyError):
+        return None
+
+
+def resume_frame(path: Path) -> int | None:
+    """The frame after which a resumed run of the recording at `path` would go on (its newest
+    whole checkpoint), read without changing the file; None when it has none."""
+    try:
+        with _open_for_reading(path) as f:
+            frame = _resume_point(f).frame
+    except (RecordingError, OSError, KeyError):
+        return None
+    return frame if frame >= 0 else None
+
+
+@dataclass(frozen=True)
+class ResumePoint:
+    """Where a resumed run goes on: after frame `frame` (−1: from the start), from the engine's
+    checkpoint `words` taken there (None from the start); `complete` for a finished run."""
+
+    frame: int
+    words: NDArray[np.uint64] | None
+    complete: bool = False
+
+
+def checkpoint_checksum(words: NDArray[np.uint64]) -> int:
+    """A 64-bit checksum of a checkpoint's words (BLAKE2b), so a slot overwritten half-way by a
+    killed run is told from a whole one."""
+    digest = hashlib.blake2b(np.ascontiguousarray(words, dtype="<u8").tobytes(), digest_size=8).digest()
+    return int.from_bytes(digest, "little")
+
+
+def _frame_count(f: h5py.File) -> int:
+    """Frames whose every series was written (the time is written last)."""
+    frames, energy = f["frames"], f["energy"]
+    lengths = [frames["time"].shape[0], frames["positions"].shape[0], frames["steps"].shape[0]]
+    lengths += [energy[k].shape[0] for k in ENERGY_KEYS if k in energy]
+    return int(min(lengths))
+
+
+def _resume_point(f: h5py.File) -> ResumePoint:
+    """The newest whole checkpoint of a frame the file holds (checked against its length and
+    checksum); from the start when there is none."""
+    frames = _frame_count(f)
+    best = ResumePoint(frame=-1, words=None)
+    resume = f.get("resume")
+    if resume is None:
+        return best
+    for s, (frame1, length, checksum) in enumerate(resume["slots"][()]):
+        frame = int(frame1) - 1
+        if not 0 <= frame < frames or frame <= best.frame:
+            continue
+        words = resume[f"words_{s}"][()]
+        if len(words) == int(length) and checkpoint_checksum(words) == int(checksum):
+            best = ResumePoint(frame=frame, words=words)
+    return best
+
+
+def _check_same_run(path: Path, f: h5py.File, expected: dict[str, Any]) -> None:
+    """Refuses (naming the difference) to resume a recording of another scene, other settings,
+    another format or another version of gelatina."""
+    cannot = f"{path}: cannot resume from this file"
+    if f.attrs.get("format") != FORMAT:
+        raise RecordingError(f"{cannot}: it is not a gelatina recording")
+    complete = "status" in f and int(f["status"][0]) == STATUS_COMPLETE
+    if int(f.attrs.get("format_version", 0)) != FORMAT_VERSION or ("resume" not in f and not complete):
+        raise RecordingError(
+            f"{cannot}: it is of recording format {f.attrs.get('format_version')}, without checkpoints "
+            f"(this gelatina writes format {FORMAT_VERSION}); start the run again with --overwrite"
+        )
+    written = _plain(f.attrs.get("gelatina_version"))
+    if written != _core.__version__:
+        raise RecordingError(
+            f"{cannot}: gelatina {written} wrote it and this is gelatina {_core.__version__} (a resumed run must "
+            "be computed by the same engine to equal the uninterrupted one); resume it with that version, or start "
+            "the run again with --overwrite"
+        )
+    for key in RESUME_SETTINGS:
+        old, new = _plain(f.attrs.get(key)), expected.get(key)
+        if old != new and not (isinstance(old, float) and isinstance(new, float) and np.isnan(old) and np.isnan(new)):
+            raise RecordingError(
+                f"{cannot}: it was run with {key} = {old}, and this run has {key} = {new}; resume with the settings "
+                "that wrote it, or start the run again with --overwrite"
+            )
+    for key, what in (
+        (
+            "settings_fingerprint",
+            "its run settings (max_step, Newton's settings, the stored series or the step control)",
+        ),
+        ("scene_fingerprint", "its scene (bodies, meshes, materials, loads, constraints or colliders)"),
+    ):
+        if _plain(f.attrs.get(key)) != expected.get(key):
+            raise RecordingError(
+                f"{cannot}: {what} differ from this run's; resume with the scene and settings that wrote it, or "
+                "start the run again with --overwrite"
+            )
+
+
 def _open_for_reading(path: Path) -> h5py.File:
     if not path.exists():
         raise RecordingError(f"{path}: no such recording file")
@@ -491,7 +613,7 @@ class RecordingWriter:
                 f"{path} exists: pass --overwrite (overwrite=True in Python) to replace it, or choose another output"
             )
         try:
-            self.file = h5py.File(path, "w", libver="latest")
+            self.file = h5py.File(path, "w", libver="latest", rdcc_nbytes=WRITE_CHUNK_CACHE_BYTES)
         except OSError as e:
             self.lock.release()
             raise RecordingError(f"{path}: cannot create the recording file ({e})") from e
@@ -570,9 +692,117 @@ class RecordingWriter:
             )
         # The time goes last in every frame: its length is the count of complete frames.
         series(frames, "time", (), np.float64)
+        resume = f.create_group("resume")
+        for s in range(CHECKPOINT_SLOTS):
+            resume.create_dataset(
+                f"words_{s}", shape=(0,), maxshape=(None,), chunks=(CHECKPOINT_CHUNK_WORDS,), dtype=np.uint64
+            )
+        # Per slot: the checkpointed frame + 1 (0: empty), its length in words, its checksum.
+        resume.create_dataset("slots", data=np.zeros((CHECKPOINT_SLOTS, 3), np.uint64))
         f.create_dataset("status", data=np.zeros(1, dtype=np.int8))
         f.swmr_mode = True
         self.frame_count = 0
+
+    @classmethod
+    def reopen(cls, path: Path, expected: dict[str, Any]) -> tuple[RecordingWriter | None, ResumePoint]:
+        """Opens a killed or interrupted run's recording to go on writing it: checks that it was
+        written by this version of gelatina for the same run (`expected`: the attributes a new
+        writer would store, with the scene's and settings' fingerprints) and finds its newest
+        whole checkpoint; :meth:`go_on` then cuts the frames after it (the resumed run writes
+        them again, the same). A complete recording is left as it is: (None, its point)."""
+        self = cls.__new__(cls)
+        self.path = path
+        self.lock = OutputLock(path)
+        self.lock.acquire()
+        if recording_status(path) == STATUS_COMPLETE:
+            # Read only: a complete recording is left byte for byte as it is.
+            try:
+                with _open_for_reading(path) as done:
+                    _check_same_run(path, done, expected)
+                    frames = _frame_count(done)
+            finally:
+                self.lock.release()
+            return None, ResumePoint(frame=frames - 1, words=None, complete=True)
+        try:
+            clear_write_flags(path)
+            f = h5py.File(path, "r+", libver="latest", rdcc_nbytes=WRITE_CHUNK_CACHE_BYTES)
+        except (OSError, RecordingError) as e:
+            self.lock.release()
+            raise RecordingError(
+                f"{path}: cannot resume from this file ({e}); start the run again with --overwrite"
+            ) from None
+        try:
+            _check_same_run(path, f, expected)
+            point = _resume_point(f)
+            self.file = f
+            self._bind()
+        except BaseException:
+            f.close()
+            self.lock.release()
+            raise
+        stat = path.stat()
+        self._identity = (stat.st_dev, stat.st_ino)
+        self._size_before = stat.st_size
+        self._frame_bytes = 0.0
+        self.frame_count = point.frame + 1
+        return self, point
+
+    def go_on(self) -> None:
+        """After the engine took the checkpoint (so that a refused one loses nothing): cuts the
+        frames after it, drops an interrupted run's summary, marks the file running again."""
+        f = self.file
+        self._cut_frames(self.frame_count)
+        if "summary" in f:
+            del f["summary"]  # an interrupted run's: the resumed run writes its own
+        f["status"][0] = STATUS_RUNNING
+        f.flush()
+        f.swmr_mode = True
+
+    def _bind(self) -> None:
+        """Finds the series of an existing file (as its writer created them)."""
+        f = self.file
+        self._series = {}
+        for group in ("frames", "energy"):
+            for name, ds in f[group].items():
+                if name != "time":
+                    self._series[f"{group}/{name}"] = ds
+        self._series["frames/time"] = f["frames/time"]
+        self._ragged = {}
+        for group, values in (("contacts", "force"), ("impulses", "impulse")):
+            g = f[group]
+            self._ragged[group] = (g["frame_end"], g["vertex"], g[values])
+
+    def _cut_frames(self, k: int) -> None:
+        """Every series, and the per-frame lists, back to their first k frames."""
+        for ds in self._series.values():
+            if ds.shape[0] > k:
+                ds.resize(k, axis=0)
+        for end, vertex, value in self._ragged.values():
+            rows = int(end[k - 1]) if k > 0 else 0
+            for ds in (end, vertex, value):
+                keep = k if ds is end else rows
+                if ds.shape[0] > keep:
+                    ds.resize(keep, axis=0)
+
+    def checkpoint(self, frame: int, words: NDArray[np.uint64]) -> None:
+        """Stores the engine's checkpoint taken after frame `frame` (appended already), in the
+        slot not holding the newest one; a failed write stops the run as a frame's does."""
+        resume = self.file["resume"]
+        try:
+            slots = resume["slots"][()]
+            newest = int(np.argmax(slots[:, 0]))
+            slot = (newest + 1) % CHECKPOINT_SLOTS if slots[newest, 0] else 0
+            ds = resume[f"words_{slot}"]
+            ds.resize(len(words), axis=0)
+            ds[:] = words
+            resume["slots"][slot] = np.array([frame + 1, len(words), checkpoint_checksum(words)], dtype=np.uint64)
+            self.file.flush()
+        except (OSError, RuntimeError, ValueError) as e:
+            self.abort()
+            raise RecordingError(
+                f"{self.path}: writing the checkpoint of frame {frame} failed ({e}); the run stops, and the file keeps "
+                f"its {self.frame_count} frames (free some space or write elsewhere)"
+            ) from None
 
     def append(self, values: dict[str, Any]) -> None:
         """Appends one frame: keys are the series names ('frames/positions', 'energy/kinetic', …).
@@ -662,10 +892,14 @@ class RecordingWriter:
             pass
 
     def finish(self, summary: dict[str, Any], *, status: int = STATUS_COMPLETE) -> None:
-        """Marks the run complete (or `STATUS_INTERRUPTED`) and stores its summary."""
+        """Marks the run complete (or `STATUS_INTERRUPTED`) and stores its summary; a complete
+        run's checkpoints are dropped (nothing resumes it, and the file is then the same bytes
+        whichever frames were checkpointed)."""
         self.file["status"][0] = status
         self.file.close()
         with h5py.File(self.path, "r+") as f:
+            if status == STATUS_COMPLETE and "resume" in f:
+                del f["resume"]
             s = f.create_group("summary")
             for k, v in summary.items():
                 s.attrs[k] = json.dumps(v) if isinstance(v, dict | list) else v

@@ -892,7 +892,7 @@ class Scene:
             no_collisions=tuple(self.no_collisions),
         )
         core = _core.Model(spec)
-        return Model(core)
+        return Model(core, spec)
 
     def simulate(
         self,
@@ -915,6 +915,7 @@ class Scene:
         settings: RunSettings | None = None,
         progress: Progress | None = None,
         model: Model | None = None,
+        resume: str | Path | None = None,
     ) -> Recording:
         """Runs the scene and returns the recording. It runs with ``settings`` (default: the
         scene's :attr:`settings`, that is a scene file's [simulation] table or the engine's
@@ -927,9 +928,21 @@ class Scene:
         ``store_energy_density`` (per-tet strain energy density, float32) add those series. The
         implicit integrators (``implicit-euler``, ``bdf2``, ``tr-bdf2``) take ``newton_tolerance``,
         ``newton_max_iterations`` and ``linear_solver``; ``static=True`` solves for the equilibrium instead (see
-        :meth:`solve_static`)."""
+        :meth:`solve_static`).
+
+        ``resume="out.h5"`` (the output) goes on with a run that was killed or interrupted there,
+        from its last checkpoint (after its last whole frame, or close to it), and finishes the same
+        recording, bit for bit as the uninterrupted run; it is refused, saying why, for a file of
+        another scene, other settings or another gelatina. A complete recording there is returned
+        as it is, and a missing one is started, so a job may always pass ``resume``."""
         from gelatina.simulate import run
 
+        if resume is not None:
+            if output is not None and Path(output) != Path(resume):
+                raise GelatinaError(
+                    f"resume = {resume} and output = {output} differ: a resumed run goes on in its file"
+                )
+            output = resume
         base = settings if settings is not None else self.settings
         run_settings = base.replace(
             duration=duration,
@@ -948,7 +961,7 @@ class Scene:
             linear_solver=linear_solver,
             static=static,
         )
-        return run(self, model or self.build(), run_settings, progress=progress)
+        return run(self, model or self.build(), run_settings, progress=progress, resume=resume is not None)
 
     def solve_static(
         self,

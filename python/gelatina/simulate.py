@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from functools import partial
@@ -20,6 +21,7 @@ from gelatina.recording import (
     EnergyAudit,
     Recording,
     RecordingWriter,
+    ResumePoint,
     load,
 )
 from gelatina.scene_geometry import Colliders, RenderSurfaces, TetMaterials
@@ -33,6 +35,9 @@ __all__ = ["Progress", "frame_times", "run", "run_static"]
 
 #: Frame times within this fraction of a frame of the duration count as reaching it.
 FRAME_TIME_SLACK = 1e-9
+#: A frame's checkpoint is skipped while the last one took more than this fraction of the wall
+#: time since it was written (the next frames' then go back to checkpointing).
+CHECKPOINT_MAX_OVERHEAD = 0.05
 #: The per-frame series the run's summary is computed from.
 SUMMARY_SERIES = ("frames/constraint_drift", "frames/inverted_tets", *(f"energy/{k}" for k in ENERGY_KEYS))
 
@@ -53,13 +58,22 @@ def frame_times(duration: float, fps: float) -> np.ndarray:
     return np.arange(count, dtype=np.float64) / fps
 
 
-def run(scene: Scene, model: Model, settings: RunSettings, *, progress: Progress | None = None) -> Recording:
+def run(
+    scene: Scene, model: Model, settings: RunSettings, *, progress: Progress | None = None, resume: bool = False
+) -> Recording:
     """Simulates `model` as `settings` say and returns its recording (written frame by frame to
     ``settings.output`` when it is set); with ``settings.static``, solves for its static
-    equilibrium instead (a one-frame recording)."""
+    equilibrium instead (a one-frame recording). With `resume`, a recording already at
+    ``settings.output`` left by a killed or interrupted run of the same scene and settings goes
+    on from its last checkpoint, bit for bit as the uninterrupted run (a complete one is
+    returned as it is, and a missing one is started)."""
     settings = settings.resolved(model)
+    if resume and settings.output is None:
+        raise GelatinaError("resume needs the recording to go on with: give the output file")
+    resume = resume and Path(str(settings.output)).exists()
     if settings.static:
-        return run_static(scene, model, settings)
+        # One frame: nothing to go on from, the run starts again.
+        return run_static(scene, model, settings.replace(overwrite=True) if resume else settings)
     times = frame_times(settings.duration, settings.fps)
     sim = _core.Simulator(
         model._core,
@@ -72,23 +86,37 @@ def run(scene: Scene, model: Model, settings: RunSettings, *, progress: Progress
         implicit=settings.implicit_tuple(),
     )
     sim.set_stop_time(float(times[-1]))
-    rec = _Recorder(scene, model, settings, float(times[-1]))
+    rec = _Recorder(scene, model, settings, float(times[-1]), resume=resume)
+    if rec.point.complete:
+        return load(rec.output)  # type: ignore[arg-type]
     try:
+        if rec.point.words is not None:
+            try:
+                sim.restore(rec.point.words)
+            except GelatinaError as e:
+                raise GelatinaError(f"{settings.output}: cannot resume from its checkpoint: {e}") from None
+        if resume:
+            rec.go_on()
         with interruptible() as stop:
-            for k, t in enumerate(times):
-                stop.call(partial(sim.advance_to, float(t)))
+            for k in range(rec.point.frame + 1, len(times)):
+                t = float(times[k])
+                stop.call(partial(sim.advance_to, t))
                 stats = sim.stats()
-                rec.append(sim, float(t), stats)
+                rec.append(sim, t, stats)
                 if progress is not None:
-                    progress(k, len(times), float(t), stats)
+                    progress(k, len(times), t, stats)
                 if stop.requested:
+                    rec.checkpoint_last(sim)
                     break
     except BaseException:
         rec.abort()
         raise
     summary = _summary(sim.stats(), rec.series, wall=rec.wall(), events=len(model._core.event_times))
+    if rec.point.frame >= 0:
+        summary["resumed_after_frame"] = rec.point.frame
     if stop.requested:
-        # Stopped by a signal after a whole frame: the file is closed, marked interrupted.
+        # Stopped by a signal after a whole frame (checkpointed): the file is closed, marked
+        # interrupted.
         frames = len(rec.series["frames/inverted_tets"])
         rec.finish(summary | {"interrupted": stop.signal_name}, status=STATUS_INTERRUPTED)
         raise RunInterrupted(str(stop.signal_name), frames, float(times[frames - 1]), settings.output)
@@ -122,10 +150,20 @@ def run_static(scene: Scene, model: Model, settings: RunSettings) -> Recording:
 
 class _Recorder:
     """Collects a run's frames: into the HDF5 file as they come when the settings name one, and
-    in memory otherwise (with a file, only what the summary needs stays in memory)."""
+    in memory otherwise (with a file, only what the summary needs stays in memory, and the
+    engine's checkpoint is stored after each frame, unless writing checkpoints would take more
+    than :data:`CHECKPOINT_MAX_OVERHEAD` of the run's time; then after fewer frames, always after
+    the last). With `resume`, the file at the output goes on from its last checkpoint."""
 
     def __init__(
-        self, scene: Scene, model: Model, settings: RunSettings, duration: float, *, static: bool = False
+        self,
+        scene: Scene,
+        model: Model,
+        settings: RunSettings,
+        duration: float,
+        *,
+        static: bool = False,
+        resume: bool = False,
     ) -> None:
         self.model, self.settings = model, settings
         self.attrs: dict[str, Any] = {
@@ -138,6 +176,8 @@ class _Recorder:
             "fixed_step": float(settings.step) if settings.step is not None and not static else float("nan"),
             "mass": scene.mass,
             "gravity": np.asarray(scene.gravity, dtype=np.float64),
+            "scene_fingerprint": model.fingerprint or "",
+            "settings_fingerprint": _settings_fingerprint(settings),
         }
         self.render = RenderSurfaces.of_scene(scene)
         self.materials = TetMaterials.of_scene(scene)
@@ -149,8 +189,19 @@ class _Recorder:
         # simulator's impulse list at every frame.
         self.collides = model._core.detects_collisions
         self.output = None if settings.output is None else Path(settings.output)
-        self.writer = None
-        if self.output is not None:
+        self.writer: RecordingWriter | None = None
+        self.point = ResumePoint(frame=-1, words=None)
+        self.series: dict[str, list[Any]] = {}
+        self._checkpoint_cost = 0.0
+        self._checkpoint_end = time.perf_counter()
+        self._checkpointed = -1
+        if self.output is not None and resume:
+            self.writer, self.point = RecordingWriter.reopen(
+                self.output, self.attrs | {"gelatina_version": _core.__version__}
+            )
+            if self.writer is not None:
+                self._read_series(self.writer.file, self.point.frame + 1)
+        elif self.output is not None:
             self.writer = RecordingWriter(
                 self.output,
                 rest_positions=model.rest_positions,
@@ -169,8 +220,17 @@ class _Recorder:
                 colliders=self.colliders,
                 overwrite=settings.overwrite,
             )
-        self.series: dict[str, list[Any]] = {}
         self.start = time.perf_counter()
+
+    def go_on(self) -> None:
+        """A resumed file starts taking frames again (see RecordingWriter.go_on)."""
+        assert self.writer is not None
+        self.writer.go_on()
+
+    def _read_series(self, f: Any, count: int) -> None:
+        """The summary's series of the frames a resumed file keeps."""
+        for name in SUMMARY_SERIES:
+            self.series[name] = list(f[name][:count]) if name in f else [np.zeros(0)] * count
 
     def wall(self) -> float:
         return time.perf_counter() - self.start
@@ -210,6 +270,26 @@ class _Recorder:
             self.writer.append(frame)
         for name in frame if self.writer is None else SUMMARY_SERIES:
             self.series.setdefault(name, []).append(frame[name])
+        if self.writer is not None and reactions is None:
+            self._checkpoint(sim, force=False)
+
+    def checkpoint_last(self, sim: Any) -> None:
+        """The checkpoint of the last frame written, if it was skipped (a run stopped there)."""
+        if self.writer is not None and self._checkpointed != self.writer.frame_count - 1:
+            self._checkpoint(sim, force=True)
+
+    def _checkpoint(self, sim: Any, *, force: bool) -> None:
+        """The engine's checkpoint after the frame just written, unless the last one took more
+        than CHECKPOINT_MAX_OVERHEAD of the time since (or `force`)."""
+        assert self.writer is not None
+        started = time.perf_counter()
+        if not force and self._checkpoint_cost > CHECKPOINT_MAX_OVERHEAD * (started - self._checkpoint_end):
+            return
+        frame = self.writer.frame_count - 1
+        self.writer.checkpoint(frame, sim.checkpoint())
+        self._checkpointed = frame
+        self._checkpoint_end = time.perf_counter()
+        self._checkpoint_cost = self._checkpoint_end - started
 
     def abort(self) -> None:
         if self.writer is not None:
@@ -314,3 +394,11 @@ def _ragged(
     vertices = np.concatenate([np.asarray(v, np.int64) for v, _ in frames]) if count else np.zeros(0, np.int64)
     values = np.concatenate([np.asarray(x).reshape(-1, 3) for _, x in frames]) if count else np.zeros((0, 3))
     return end, vertices, values
+
+
+def _settings_fingerprint(settings: RunSettings) -> str:
+    """The fingerprint of the settings a resumed run must share with the run it goes on from:
+    all but where the recording goes (the output, whether it may be replaced)."""
+    from gelatina.fingerprint import fingerprint
+
+    return fingerprint(dataclasses.replace(settings, output=None, overwrite=False))

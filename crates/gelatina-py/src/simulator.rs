@@ -104,6 +104,23 @@ impl Simulator {
         result.map_err(|e| self.error(py, e))
     }
 
+    /// The run's complete state after the current frame, as a checkpoint's words (uint64,
+    /// see the engine's `checkpoint` module): `restore` of them in a simulator of the same model
+    /// and settings goes on exactly as this one.
+    fn checkpoint<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray1<u64>>> {
+        use numpy::IntoPyArray;
+        let words = self.inner.checkpoint().map_err(to_py)?;
+        Ok(words.into_pyarray(py))
+    }
+
+    /// Goes on from a checkpoint's words; refused with the reason when they are of another
+    /// run or damaged (the simulator is then unusable).
+    fn restore(&mut self, py: Python<'_>, words: numpy::PyReadonlyArray1<'_, u64>) -> PyResult<()> {
+        let words = words.as_slice().map_err(|_| GelatinaError::new_err("checkpoint words must be a contiguous uint64 array"))?.to_vec();
+        let inner = &mut self.inner;
+        py.detach(|| inner.restore(&words)).map_err(to_py)
+    }
+
     /// Time of the current frame [s].
     #[getter]
     fn frame_time(&self) -> f64 {

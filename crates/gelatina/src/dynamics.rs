@@ -215,3 +215,29 @@ pub fn prescribed_kinematics(model: &Model, t: f64) -> Vec<(usize, Kinematics)> 
     model.for_each_prescribed(t, t, |i, k| out.push((i, k)));
     out
 }
+
+/// The mass solve's warm start, the constraints' and the contacts' state; forces and the
+/// prescribed copies are scratch, and the contact solve's seconds a timing (not saved).
+impl crate::checkpoint::Persist for DynamicsWorkspace {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.mass)?;
+        ar.item(&mut self.constraints)?;
+        ar.item(&mut self.contact)
+    }
+}
+
+impl crate::checkpoint::Persist for Powers {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> crate::error::Result<()> {
+        for p in [
+            &mut self.viscous_dissipation,
+            &mut self.drag,
+            &mut self.external,
+            &mut self.prescribed,
+            &mut self.constraint,
+            &mut self.contact,
+        ] {
+            ar.item(p)?;
+        }
+        Ok(())
+    }
+}

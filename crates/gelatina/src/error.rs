@@ -108,6 +108,9 @@ pub enum GelatinaError {
         /// Why it stopped.
         reason: String,
     },
+    /// A checkpoint could not be loaded (damaged, or of another layout or simulator).
+    #[error("{0}")]
+    Checkpoint(String),
 }
 
 impl From<MeshError> for GelatinaError {

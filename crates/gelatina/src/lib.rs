@@ -21,6 +21,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod checkpoint;
 pub mod collision;
 pub mod constraint;
 pub mod dynamics;

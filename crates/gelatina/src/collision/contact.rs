@@ -6,6 +6,8 @@
 //! as `w_i f` on each of its vertices. How contacts are solved is in `contact_solve.rs`.
 
 use super::contact_material::ContactMaterial;
+use crate::checkpoint::{Archive, Persist};
+use crate::error::Result;
 use crate::Vec3;
 
 /// A contact between surfaces takes its new normal and weights when they moved by more than
@@ -173,5 +175,80 @@ impl Contact {
     /// The vertices with non-zero weight, with their weights.
     pub fn terms(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
         self.vertices.iter().zip(&self.weights).filter(|(_, &w)| w != 0.0).map(|(&i, &w)| (i, w))
+    }
+}
+
+impl Persist for ContactSource {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        let tag = match self {
+            ContactSource::Plane(_) => 0,
+            ContactSource::Obstacle { .. } => 1,
+            ContactSource::VertexFace => 2,
+            ContactSource::EdgeEdge => 3,
+        };
+        let (mut a, mut b) = match *self {
+            ContactSource::Plane(p) => (p, 0),
+            ContactSource::Obstacle { obstacle, face } => (obstacle, face),
+            _ => (0, 0),
+        };
+        let tag = ar.tag(tag, 4, "a contact's source")?;
+        if matches!(tag, 0 | 1) {
+            ar.item(&mut a)?;
+        }
+        if tag == 1 {
+            ar.item(&mut b)?;
+        }
+        *self = match tag {
+            0 => ContactSource::Plane(a),
+            1 => ContactSource::Obstacle { obstacle: a, face: b },
+            2 => ContactSource::VertexFace,
+            _ => ContactSource::EdgeEdge,
+        };
+        Ok(())
+    }
+}
+
+impl Persist for Touch {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        let (tag, mut gap) = match *self {
+            Touch::Held => (0, 0.0),
+            Touch::Apart => (1, 0.0),
+            Touch::Within(gap) => (2, gap),
+        };
+        let tag = ar.tag(tag, 3, "a contact's touch")?;
+        if tag == 2 {
+            ar.item(&mut gap)?;
+        }
+        *self = [Touch::Held, Touch::Apart, Touch::Within(gap)][tag as usize];
+        Ok(())
+    }
+}
+
+impl Persist for Contact {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        ar.item(&mut self.vertices)?;
+        ar.item(&mut self.weights)?;
+        ar.item(&mut self.normal)?;
+        ar.item(&mut self.offset)?;
+        ar.item(&mut self.touch)?;
+        ar.item(&mut self.approach)?;
+        ar.item(&mut self.material)?;
+        ar.item(&mut self.source)
+    }
+}
+
+impl Default for Contact {
+    /// A placeholder that a checkpoint's load overwrites.
+    fn default() -> Self {
+        Contact {
+            vertices: [0; 4],
+            weights: [0.0; 4],
+            normal: Vec3::zeros(),
+            offset: 0.0,
+            touch: Touch::Apart,
+            approach: 0.0,
+            material: ContactMaterial::default(),
+            source: ContactSource::VertexFace,
+        }
     }
 }

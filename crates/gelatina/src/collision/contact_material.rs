@@ -12,8 +12,9 @@ pub enum ImpactResponse {
     Rigid,
 }
 
-/// How two surfaces in contact interact.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// How two surfaces in contact interact (the default, all zero, is a placeholder a checkpoint's
+/// load overwrites).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ContactMaterial {
     /// Static friction coefficient μ_s: a contact sticks while |f_t| ≤ μ_s f_n.
     pub static_friction: f64,
@@ -63,5 +64,13 @@ impl ContactMaterial {
             kinetic_friction: mix(self.kinetic_friction),
             restitution: body.restitution.map_or(self.restitution, |e| e.max(self.restitution)),
         }
+    }
+}
+
+impl crate::checkpoint::Persist for ContactMaterial {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.static_friction)?;
+        ar.item(&mut self.kinetic_friction)?;
+        ar.item(&mut self.restitution)
     }
 }

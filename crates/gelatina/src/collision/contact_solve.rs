@@ -20,6 +20,8 @@ use super::contact::{Contact, ContactSource};
 use super::contact_response::ContactResponse;
 use super::rigid_impact::RigidImpactWorkspace;
 use super::CollisionModel;
+use crate::checkpoint::{Archive, Persist};
+use crate::error::Result;
 use crate::mass::Mass;
 use crate::mass::{MassSolveWorkspace, MassSolver};
 use crate::Vec3;
@@ -378,5 +380,37 @@ fn within_cone(wanted: Vec3, limit: f64) -> Vec3 {
         wanted * (limit / norm)
     } else {
         wanted
+    }
+}
+
+impl Persist for ContactSet {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        ar.item(&mut self.contacts)?;
+        ar.item(&mut self.force)?;
+        ar.item(&mut self.warm)?;
+        ar.item(&mut self.sticking)
+    }
+}
+
+/// The set with everything derived from it: the cached inverse-mass columns (an iterative mass
+/// solve computes them to its tolerance from its last warm start, so they are kept as they are
+/// rather than computed again), the Delassus block, and the solve's buffers.
+impl Persist for ContactWorkspace {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        ar.item(&mut self.set)?;
+        ar.map(&mut self.column_slot)?;
+        ar.item(&mut self.column_store)?;
+        ar.item(&mut self.term_slots)?;
+        ar.item(&mut self.coupling_start)?;
+        ar.item(&mut self.coupling)?;
+        ar.item(&mut self.diag)?;
+        ar.item(&mut self.target)?;
+        ar.item(&mut self.share)?;
+        ar.item(&mut self.values)?;
+        ar.item(&mut self.scatter)?;
+        ar.item(&mut self.response)?;
+        ar.item(&mut self.base)?;
+        ar.item(&mut self.friction)?;
+        ar.item(&mut self.rigid)
     }
 }

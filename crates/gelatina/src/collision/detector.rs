@@ -12,6 +12,8 @@ use super::geometry::distance::{point_triangle, segment_segment};
 use super::geometry::surfaces::{Candidate, SurfaceWorkspace};
 use super::Aabb;
 use super::CollisionModel;
+use crate::checkpoint::{Archive, Persist};
+use crate::error::Result;
 use crate::Vec3;
 
 /// Surface pairs closer than this many thicknesses at the start of a step are contacts (their
@@ -324,5 +326,44 @@ impl Detector {
         }
         self.candidates_current = earliest.is_none();
         earliest
+    }
+}
+
+impl Persist for Flag {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        let (tag, mut vertex, mut source, mut pair) = match *self {
+            Flag::Collider(v, s) => (0, v, s, Candidate::default()),
+            Flag::Pair(c) => (1, 0, ContactSource::VertexFace, c),
+        };
+        if ar.tag(tag, 2, "a flagged contact")? == 0 {
+            ar.item(&mut vertex)?;
+            ar.item(&mut source)?;
+            *self = Flag::Collider(vertex, source);
+        } else {
+            ar.item(&mut pair)?;
+            *self = Flag::Pair(pair);
+        }
+        Ok(())
+    }
+}
+
+impl Default for Flag {
+    /// A placeholder that a checkpoint's load overwrites.
+    fn default() -> Self {
+        Flag::Pair(Candidate::default())
+    }
+}
+
+/// The hierarchies keep the topology they were built with from the model's start (the same
+/// on load); their boxes, the watched sets and the last search travel.
+impl Persist for Detector {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        ar.item(&mut self.surfaces)?;
+        ar.fixed(&mut self.in_contact)?;
+        ar.set(&mut self.current)?;
+        ar.item(&mut self.flagged)?;
+        ar.item(&mut self.candidates_current)?;
+        ar.fixed(&mut self.points[0])?;
+        ar.fixed(&mut self.points[1])
     }
 }

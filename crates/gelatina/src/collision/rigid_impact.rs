@@ -292,3 +292,11 @@ fn rigid_part(model: &CollisionModel, mass_matrix: &MassMatrix, b: usize, x: &[V
         delta_angular: Vec3::zeros(),
     }
 }
+
+/// What a pass leaves for its caller (the rest is computed anew by every pass).
+impl crate::checkpoint::Persist for RigidImpactWorkspace {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.handled)?;
+        ar.item(&mut self.impulses)
+    }
+}

@@ -209,6 +209,15 @@ impl ConstraintKind {
     }
 }
 
+impl crate::checkpoint::Persist for Row {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.terms)?;
+        ar.item(&mut self.len)?;
+        ar.item(&mut self.h)?;
+        ar.item(&mut self.jdot_v)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -359,6 +359,17 @@ fn cholesky_solve(l: &[f64], m: usize, b: &mut [f64]) {
     }
 }
 
+/// The rows and multipliers of the last evaluation (a frame's forces are read from them) and
+/// the mass solve's warm start; the rest is scratch.
+impl crate::checkpoint::Persist for ConstraintWorkspace {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> crate::error::Result<()> {
+        ar.fixed(&mut self.rows)?;
+        ar.fixed(&mut self.lambda)?;
+        ar.fixed(&mut self.first_pass)?;
+        ar.item(&mut self.mass)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

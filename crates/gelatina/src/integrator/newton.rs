@@ -244,3 +244,19 @@ pub fn minimize(
     }
     Err(StageFailure::NotConverged { iterations: max_iterations })
 }
+
+/// Whether the matrix's factor may be reused (the rest is scratch of one minimization).
+impl crate::checkpoint::Persist for NewtonWorkspace {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.factor_ready)
+    }
+}
+
+/// The counters, not the seconds (those belong to the process that measured them).
+impl crate::checkpoint::Persist for NewtonStats {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.iterations)?;
+        ar.item(&mut self.line_search_cuts)?;
+        ar.item(&mut self.factorizations)
+    }
+}

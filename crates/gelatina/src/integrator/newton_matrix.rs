@@ -447,3 +447,40 @@ fn spmv(col_ptr: &[usize], row_idx: &[usize], values: &[f64], x: &[f64], out: &m
         *o = (col_ptr[c]..col_ptr[c + 1]).map(|e| values[e] * x[row_idx[e]]).sum();
     });
 }
+
+/// The pattern (it grows with the contacts a run meets), the entries and what the solver made
+/// of them. A Cholesky factor is not saved: on load it is computed again from the entries it
+/// was made from (the same entries give the same factor), and the pattern's analysis from the
+/// pattern; PCG's preconditioner is saved as it is.
+impl crate::checkpoint::Persist for NewtonMatrix {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> Result<()> {
+        let mut rows = if ar.is_loading() { Vec::new() } else { self.rows.clone() };
+        ar.item(&mut rows)?;
+        if ar.is_loading() && rows != self.rows {
+            if rows.len() != self.rows.len() {
+                return Err(GelatinaError::Checkpoint("the checkpoint's Newton matrix is of another model".into()));
+            }
+            self.rows = rows;
+            (self.col_ptr, self.row_idx) = Self::compress(&self.rows);
+            self.values = vec![0.0; self.row_idx.len()];
+            if let Solver::Cholesky(_) = self.solver {
+                self.solver = Solver::Cholesky(Box::new(Self::analyse(&self.col_ptr, &self.row_idx)?));
+            }
+        }
+        ar.item(&mut self.generation)?;
+        ar.item(&mut self.extensions)?;
+        ar.fixed(&mut self.values)?;
+        ar.item(&mut self.last_iterations)?;
+        match &mut self.solver {
+            Solver::Cholesky(c) => {
+                let mut factorized = c.factorized;
+                ar.item(&mut factorized)?;
+                if ar.is_loading() && factorized {
+                    self.factorize()?;
+                }
+            }
+            Solver::Pcg(p) => ar.fixed(&mut p.inverse_diagonal)?,
+        }
+        Ok(())
+    }
+}

@@ -276,3 +276,10 @@ fn chebyshev_solve(m: &FreeBlock, iterations: usize, free: &[usize], force: &[Ve
         rho = rho_next;
     }
 }
+
+/// The Chebyshev solution, each solve's starting guess (the rest is scratch).
+impl crate::checkpoint::Persist for MassSolveWorkspace {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> Result<()> {
+        ar.fixed(&mut self.chebyshev[0])
+    }
+}

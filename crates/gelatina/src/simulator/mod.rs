@@ -35,6 +35,7 @@ use system::{
     AUDIT_NUMERICAL, AUDIT_PRESCRIBED, AUDIT_VISCOUS,
 };
 
+use crate::checkpoint::Archive;
 use crate::collision::{Contact, Detector};
 use crate::dynamics::{reactions, DynamicsWorkspace, StageFailure};
 use crate::error::{GelatinaError, Result};
@@ -636,6 +637,79 @@ impl Simulator {
             barrier_energy,
             numerical_dissipated,
             total: balance + numerical_dissipated,
+        }
+    }
+
+    /// The run's complete state as a checkpoint's words (see [`crate::checkpoint`]): a simulator
+    /// of the same model, integrator, tolerances and settings given them by
+    /// [`Simulator::restore`] goes on from here exactly as this one does. Taken after a frame
+    /// and everything read from it (reading a frame's reactions or contacts updates warm starts
+    /// that the next steps use).
+    pub fn checkpoint(&mut self) -> Result<Vec<u64>> {
+        let mut words = Vec::new();
+        let mut ar = Archive::saving(&mut words);
+        self.persist_run(&mut ar)?;
+        ar.finish()?;
+        Ok(words)
+    }
+
+    /// Goes on from a checkpoint of [`Simulator::checkpoint`]. Refused (with the reason) when
+    /// it is of another integrator, tolerances or model size, or damaged; after a refusal the
+    /// simulator is half overwritten and must be dropped.
+    pub fn restore(&mut self, words: &[u64]) -> Result<()> {
+        let mut ar = Archive::loading(words)?;
+        self.persist_run(&mut ar)?;
+        ar.finish()
+    }
+
+    /// Everything a run carries from one step to the next, in the checkpoint's order: first
+    /// what identifies the simulator (checked on load), then the state.
+    fn persist_run(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        let identity = |s: &Simulator| -> Vec<u64> {
+            let c = s.controller.control;
+            let mut words = vec![s.kind as u64, s.system.layout.n as u64, s.system.layout.dim() as u64];
+            words.extend(
+                [s.tol.rtol, s.tol.atol, s.tol.max_step, s.tol.fixed_step.unwrap_or(f64::NAN), c.safety, c.min_factor, c.max_factor]
+                    .map(f64::to_bits),
+            );
+            words.push(c.stage_failure_shrink.to_bits());
+            words
+        };
+        let ours = identity(self);
+        let mut theirs = ours.clone();
+        ar.item(&mut theirs)?;
+        if theirs != ours {
+            return Err(GelatinaError::Checkpoint(format!(
+                "the checkpoint is of another run: its integrator, vertex count, state size, tolerances \
+                 (rtol, atol, max_step, fixed_step) and step control are {theirs:?} as words, this run's {ours:?}"
+            )));
+        }
+        ar.item(&mut self.t)?;
+        ar.fixed(&mut self.y)?;
+        ar.fixed(&mut self.f)?;
+        ar.item(&mut self.t_prev)?;
+        ar.fixed(&mut self.y_prev)?;
+        ar.fixed(&mut self.f_prev)?;
+        ar.item(&mut self.h)?;
+        ar.item(&mut self.stats)?;
+        ar.item(&mut self.frame_time)?;
+        ar.fixed(&mut self.frame_y)?;
+        ar.item(&mut self.next_event)?;
+        ar.item(&mut self.pending_impact)?;
+        let mut detects = self.detector.is_some();
+        ar.item(&mut detects)?;
+        match (&mut self.detector, detects) {
+            (Some(d), true) => ar.item(d)?,
+            (None, false) => {}
+            _ => return Err(GelatinaError::Checkpoint("the checkpoint is of a model that collides differently".into())),
+        }
+        ar.item(&mut self.impulses)?;
+        ar.item(&mut self.audit_origin)?;
+        ar.item(&mut self.system.t_ref)?;
+        ar.item(&mut self.system.ws)?;
+        match &mut self.stepper {
+            Stepper::Explicit(_) => Ok(()),
+            Stepper::Implicit(s) => ar.item(s.as_mut()),
         }
     }
 

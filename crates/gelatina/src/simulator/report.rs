@@ -87,3 +87,16 @@ pub struct FrameConstraints {
     /// steps, the barrier's forces.
     pub contacts: Vec<(usize, Vec3)>,
 }
+
+/// The counters and step sizes, not the seconds (those belong to the process that measured
+/// them); an implicit method's counters travel with its stepper.
+impl crate::checkpoint::Persist for StepStats {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> crate::error::Result<()> {
+        for count in [&mut self.steps, &mut self.rejected_error, &mut self.rejected_stage, &mut self.rhs_evaluations] {
+            ar.item(count)?;
+        }
+        ar.item(&mut self.last_step)?;
+        ar.item(&mut self.min_step)?;
+        ar.item(&mut self.max_step)
+    }
+}

@@ -16,4 +16,5 @@ mod implicit;
 mod integrator_order;
 mod inversion_rejection;
 mod mass_matrix;
+mod resume;
 mod torus_hanging;

@@ -193,6 +193,13 @@ impl Bvh {
     }
 }
 
+impl crate::checkpoint::Persist for Aabb {
+    fn persist(&mut self, ar: &mut crate::checkpoint::Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.lo)?;
+        ar.item(&mut self.hi)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

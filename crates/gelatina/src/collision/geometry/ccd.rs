@@ -39,9 +39,10 @@ impl Default for CcdOptions {
 }
 
 /// Which pair of primitives a query is about.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
 pub enum PairKind {
     /// Points: vertex, then the face's three corners.
+    #[default]
     VertexFace,
     /// Points: the first edge's two ends, then the second's.
     EdgeEdge,

@@ -9,6 +9,8 @@ use std::collections::HashSet;
 
 use super::bvh::{Aabb, Bvh};
 use super::ccd::PairKind;
+use crate::checkpoint::{Archive, Persist};
+use crate::error::Result;
 use crate::Vec3;
 
 /// An obstacle's edge whose faces bend by less than this (the opposite vertex's height over the
@@ -124,8 +126,9 @@ pub struct CollisionSurfaces {
 }
 
 /// A primitive pair that may touch: a vertex and a face's corners, or two edges' ends (global
-/// vertex indices, in the order of [`PairKind`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// vertex indices, in the order of [`PairKind`]); ordered (by kind, then vertices) so sets of
+/// them are saved sorted, and the default a placeholder a checkpoint's load overwrites.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
 pub struct Candidate {
     /// Vertex–face or edge–edge.
     pub kind: PairKind,
@@ -231,6 +234,29 @@ impl SurfaceWorkspace {
                 });
             }
         }
+    }
+}
+
+impl Persist for Candidate {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        let tag = ar.tag(self.kind as u64, 2, "a candidate pair's kind")?;
+        self.kind = if tag == 0 { PairKind::VertexFace } else { PairKind::EdgeEdge };
+        ar.item(&mut self.vertices)
+    }
+}
+
+/// The leaves' boxes, the last margin and candidates; the hierarchies' own bounds are refit
+/// from the boxes on load (their topology is the one built at the model's start).
+impl Persist for SurfaceWorkspace {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        for boxed in self.faces.iter_mut().chain(&mut self.edges) {
+            ar.fixed(&mut boxed.boxes)?;
+            if ar.is_loading() {
+                boxed.bvh.refit(&boxed.boxes);
+            }
+        }
+        ar.item(&mut self.margin)?;
+        ar.item(&mut self.candidates)
     }
 }
 

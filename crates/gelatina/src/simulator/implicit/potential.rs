@@ -19,6 +19,7 @@
 //! `M (x − x̂)/τ² = f(x, v(x))`. Eliminated vertices stay where the stage put them.
 
 use super::surface_contact::{add_pair_blocks, PairFriction, SurfaceContact};
+use crate::checkpoint::{Archive, Persist};
 use crate::collision::{ccd, point_triangle, Aabb, CcdOptions, ContactMaterial, Obstacle, PairKind};
 use crate::constraint::Row;
 use crate::dynamics::Powers;
@@ -1255,6 +1256,91 @@ impl IncrementalPotential for StagePotential<'_> {
             bound = bound.min(surface.step_bound(collision, x, dx));
         }
         bound
+    }
+}
+
+impl Persist for FrictionContact {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.vertex)?;
+        ar.item(&mut self.normal)?;
+        ar.item(&mut self.bound)?;
+        ar.item(&mut self.damping)
+    }
+}
+
+impl Default for FrictionContact {
+    /// A placeholder that a checkpoint's load overwrites.
+    fn default() -> Self {
+        FrictionContact { vertex: 0, normal: Vec3::zeros(), bound: 0.0, damping: 0.0 }
+    }
+}
+
+impl Persist for SlipHistory {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.slip)
+    }
+}
+
+impl Persist for Statics {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.load_scale)?;
+        ar.item(&mut self.regularization)
+    }
+}
+
+impl Default for Statics {
+    /// A placeholder that a checkpoint's load overwrites.
+    fn default() -> Self {
+        Statics { load_scale: 0.0, regularization: 0.0 }
+    }
+}
+
+impl Persist for Stage {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.t)?;
+        ar.item(&mut self.t_ref)?;
+        ar.item(&mut self.tau)?;
+        for v in [&mut self.x_hat, &mut self.x_base, &mut self.v_offset, &mut self.x_start, &mut self.v_start, &mut self.lagged] {
+            ar.fixed(v)?;
+        }
+        ar.item(&mut self.lagged_power)?;
+        ar.item(&mut self.friction)?;
+        ar.item(&mut self.pair_friction)?;
+        ar.item(&mut self.statics)
+    }
+}
+
+/// κ and its adaptation, the surfaces' barrier, the slips, the constraint multipliers (each
+/// stage's warm start) and the last evaluation's values; the offsets into Newton's pattern are
+/// found again on load (they are a function of the pattern, which travels with the matrix).
+impl Persist for PotentialWorkspace {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> crate::error::Result<()> {
+        ar.fixed(&mut self.force)?;
+        ar.fixed(&mut self.inertia)?;
+        ar.fixed(&mut self.barrier_stiffness)?;
+        ar.item(&mut self.stiffness_scale)?;
+        let mut surfaces = self.surface.is_some();
+        ar.item(&mut surfaces)?;
+        match (&mut self.surface, surfaces) {
+            (Some(s), true) => ar.item(s)?,
+            (None, false) => {}
+            _ => {
+                return Err(crate::error::GelatinaError::Checkpoint(
+                    "the checkpoint is of a model whose surfaces collide differently".into(),
+                ))
+            }
+        }
+        if ar.is_loading() {
+            // No pattern has this generation: the next assembly finds the offsets again.
+            self.generation = u64::MAX;
+        }
+        ar.item(&mut self.plane_slip)?;
+        ar.item(&mut self.pair_slip)?;
+        ar.item(&mut self.magnitude)?;
+        ar.item(&mut self.friction_power)?;
+        ar.fixed(&mut self.rows)?;
+        ar.fixed(&mut self.multipliers)?;
+        ar.fixed(&mut self.penalties)
     }
 }
 

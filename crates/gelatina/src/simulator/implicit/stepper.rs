@@ -19,6 +19,7 @@
 //! exactly as the explicit elimination does.
 
 use super::potential::{coupled_vertices, minimize_held, Held, PotentialWorkspace, Stage, StagePotential};
+use crate::checkpoint::{Archive, Persist};
 use crate::dynamics::Powers;
 use crate::error::Result;
 use crate::force::elastic_energy;
@@ -543,4 +544,35 @@ impl ImplicitStepper {
 enum Which {
     Mid,
     End,
+}
+
+impl Persist for StageEnd {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        ar.fixed(&mut self.x)?;
+        ar.fixed(&mut self.v)?;
+        ar.fixed(&mut self.a)?;
+        ar.item(&mut self.powers)
+    }
+}
+
+/// Newton's matrix (with its factor's reuse), the stage and its ends, BDF2's history, the
+/// potential's state (κ, contacts, slips, multipliers), the counters and κ's raises; the
+/// error estimate, scales and buffers are scratch of one attempt.
+impl Persist for ImplicitStepper {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
+        ar.item(&mut self.matrix)?;
+        ar.item(&mut self.newton)?;
+        ar.item(&mut self.potential)?;
+        ar.item(&mut self.stage)?;
+        ar.item(&mut self.mid)?;
+        ar.item(&mut self.end)?;
+        ar.item(&mut self.previous)?;
+        ar.fixed(&mut self.x_previous)?;
+        ar.fixed(&mut self.v_previous)?;
+        ar.fixed(&mut self.violation)?;
+        ar.item(&mut self.stats)?;
+        ar.item(&mut self.last_iterations)?;
+        ar.item(&mut self.friction)?;
+        ar.item(&mut self.kappa_raises)
+    }
 }

@@ -20,6 +20,7 @@
 //! touching pair's normal force, closest points and tangent plane are frozen, and the stage's
 //! potential gets `τ μ λ f₀(|Tᵀ Σ w_k v_k|)`.
 
+use crate::checkpoint::{Archive, Persist};
 use crate::collision::{
     ccd, distance_type, edge_mollifier, point_triangle, project_psd12, segment_segment, BodyContact, Candidate, CcdOptions, CollisionModel,
     ContactMaterial, Mat12, PairBarrier, PairKind, SurfaceWorkspace, Vec12, EDGE_PARALLEL,
@@ -539,5 +540,49 @@ fn closest_weights(kind: PairKind, p: &[Vec3; 4]) -> [f64; 4] {
             let (_, s, t) = segment_segment(p[0], p[1], p[2], p[3]);
             [1.0 - s, s, t - 1.0, -t]
         }
+    }
+}
+
+impl Persist for PairFriction {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> crate::error::Result<()> {
+        ar.item(&mut self.vertices)?;
+        ar.item(&mut self.weights)?;
+        ar.item(&mut self.normal)?;
+        ar.item(&mut self.bound)?;
+        ar.item(&mut self.damping)
+    }
+}
+
+impl Default for PairFriction {
+    /// A placeholder that a checkpoint's load overwrites.
+    fn default() -> Self {
+        PairFriction { vertices: [0; 4], weights: [0.0; 4], normal: Vec3::zeros(), bound: 0.0, damping: 0.0 }
+    }
+}
+
+/// The counters, not the seconds (those belong to the process that measured them).
+impl Persist for ContactStats {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> crate::error::Result<()> {
+        for count in [&mut self.searches, &mut self.candidates, &mut self.ccd_queries, &mut self.hessians, &mut self.friction_passes] {
+            ar.item(count)?;
+        }
+        ar.item(&mut self.friction_residual)?;
+        ar.item(&mut self.stiffness_scale)
+    }
+}
+
+/// The search's ends, hierarchies, pairs and cover, each vertex's κ and the counters; the rest
+/// positions, materials and d̂ are the model's.
+impl Persist for SurfaceContact {
+    fn persist(&mut self, ar: &mut Archive<'_>) -> crate::error::Result<()> {
+        ar.fixed(&mut self.start)?;
+        ar.fixed(&mut self.end)?;
+        ar.item(&mut self.hierarchies)?;
+        ar.item(&mut self.pairs)?;
+        ar.fixed(&mut self.cover)?;
+        ar.item(&mut self.covered)?;
+        ar.fixed(&mut self.vertex_stiffness)?;
+        ar.item(&mut self.couplings)?;
+        ar.item(&mut self.stats)
     }
 }
