@@ -16,6 +16,7 @@ from gelatina.errors import GelatinaError
 from gelatina.interruption import RunInterrupted, interruptible
 from gelatina.recording import (
     ENERGY_KEYS,
+    ENERGY_SCALE_FLOOR,
     STATUS_COMPLETE,
     STATUS_INTERRUPTED,
     EnergyAudit,
@@ -111,13 +112,13 @@ def run(
     except BaseException:
         rec.abort()
         raise
-    summary = _summary(sim.stats(), rec.series, wall=rec.wall(), events=len(model._core.event_times))
+    summary = _summary(sim.stats(), rec.running, wall=rec.wall(), events=len(model._core.event_times))
     if rec.point.frame >= 0:
         summary["resumed_after_frame"] = rec.point.frame
     if stop.requested:
         # Stopped by a signal after a whole frame (checkpointed): the file is closed, marked
         # interrupted.
-        frames = len(rec.series["frames/inverted_tets"])
+        frames = rec.running.frames
         rec.finish(summary | {"interrupted": stop.signal_name}, status=STATUS_INTERRUPTED)
         raise RunInterrupted(str(stop.signal_name), frames, float(times[frames - 1]), settings.output)
     return rec.finish(summary)
@@ -137,7 +138,7 @@ def run_static(scene: Scene, model: Model, settings: RunSettings) -> Recording:
     except BaseException:
         rec.abort()
         raise
-    summary = _summary(stats, rec.series, wall=rec.wall(), events=0)
+    summary = _summary(stats, rec.running, wall=rec.wall(), events=0)
     summary |= {
         "static": True,
         "residual": float(solution["residual"]),
@@ -191,7 +192,9 @@ class _Recorder:
         self.output = None if settings.output is None else Path(settings.output)
         self.writer: RecordingWriter | None = None
         self.point = ResumePoint(frame=-1, words=None)
+        #: Every frame's values, for a run kept in memory (its recording); none with a file.
         self.series: dict[str, list[Any]] = {}
+        self.running = _RunningSummary()
         self._checkpoint_cost = 0.0
         self._checkpoint_end = time.perf_counter()
         self._checkpointed = -1
@@ -228,9 +231,10 @@ class _Recorder:
         self.writer.go_on()
 
     def _read_series(self, f: Any, count: int) -> None:
-        """The summary's series of the frames a resumed file keeps."""
-        for name in SUMMARY_SERIES:
-            self.series[name] = list(f[name][:count]) if name in f else [np.zeros(0)] * count
+        """The summary's running values over the frames a resumed file keeps."""
+        series = {name: f[name][:count] if name in f else np.zeros((count, 0)) for name in SUMMARY_SERIES}
+        for k in range(count):
+            self.running.add({name: values[k] for name, values in series.items()})
 
     def wall(self) -> float:
         return time.perf_counter() - self.start
@@ -268,8 +272,10 @@ class _Recorder:
             frame[f"energy/{key}"] = audit[key]
         if self.writer is not None:
             self.writer.append(frame)
-        for name in frame if self.writer is None else SUMMARY_SERIES:
-            self.series.setdefault(name, []).append(frame[name])
+        self.running.add(frame)
+        if self.writer is None:
+            for name in frame:
+                self.series.setdefault(name, []).append(frame[name])
         if self.writer is not None and reactions is None:
             self._checkpoint(sim, force=False)
 
@@ -338,11 +344,52 @@ def _energy(series: dict[str, list[Any]]) -> EnergyAudit:
     return EnergyAudit(*(np.asarray(series[f"energy/{k}"], dtype=np.float64) for k in ENERGY_KEYS))
 
 
-def _summary(stats: dict[str, float], series: dict[str, list[Any]], *, wall: float, events: int) -> dict[str, Any]:
+class _RunningSummary:
+    """The frames' part of a run's summary as running values, so that a long run written to a
+    file keeps nothing per frame in memory: the audit's drift and the energy it is relative to
+    (as :class:`EnergyAudit` computes them over a whole recording, in the same order), the
+    largest constraint drift and count of inverted tets."""
+
+    #: The audit's terms whose size counts as energy moved (besides kinetic, elastic, dissipated
+    #: and the change of the gravitational), in EnergyAudit.scale's order.
+    WORKS = (
+        "drag_dissipated",
+        "external_work",
+        "prescribed_work",
+        "constraint_work",
+        "numerical_dissipated",
+        "barrier_energy",
+    )
+
+    def __init__(self) -> None:
+        self.frames = 0
+        self.first_total = self.first_gravitational = 0.0
+        self.audit_drift = self.scale = self.max_constraint_drift = 0.0
+        self.max_inverted_tets = 0
+
+    def add(self, frame: dict[str, Any]) -> None:
+        """One frame's values (the names of SUMMARY_SERIES)."""
+        e = {k: float(frame[f"energy/{k}"]) for k in ENERGY_KEYS}
+        if self.frames == 0:
+            self.first_total, self.first_gravitational = e["total"], e["gravitational"]
+        self.frames += 1
+        self.audit_drift = max(self.audit_drift, abs(e["total"] - self.first_total))
+        works = 0.0
+        for k in self.WORKS:
+            works += abs(e[k])
+        moved = (
+            e["kinetic"] + e["elastic"] + e["dissipated"] + abs(e["gravitational"] - self.first_gravitational) + works
+        )
+        self.scale = max(self.scale, moved)
+        drift = np.asarray(frame["frames/constraint_drift"])
+        if drift.size:
+            self.max_constraint_drift = max(self.max_constraint_drift, float(drift.max()))
+        self.max_inverted_tets = max(self.max_inverted_tets, int(frame["frames/inverted_tets"]))
+
+
+def _summary(stats: dict[str, float], running: _RunningSummary, *, wall: float, events: int) -> dict[str, Any]:
     """The run's summary (stored in the recording and printed by ``gelatina run``), from the
-    engine's counters and the per-frame series."""
-    energy = _energy(series)
-    drift = np.stack(series["frames/constraint_drift"])
+    engine's counters and the frames' running values."""
     return {
         "events": events,
         "steps": int(stats["steps"]),
@@ -376,11 +423,11 @@ def _summary(stats: dict[str, float], series: dict[str, list[Any]], *, wall: flo
         "linear_solver": str(stats.get("linear_solver", "")),
         "factor_nnz": int(stats.get("factor_nnz", 0)),
         "wall_time": wall,
-        "frames": len(series["frames/inverted_tets"]),
-        "audit_drift": float(np.max(np.abs(energy.drift))),
-        "audit_relative_drift": energy.relative_drift,
-        "max_constraint_drift": float(drift.max()) if drift.size else 0.0,
-        "max_inverted_tets": int(max(series["frames/inverted_tets"])),
+        "frames": running.frames,
+        "audit_drift": running.audit_drift,
+        "audit_relative_drift": running.audit_drift / max(running.scale, ENERGY_SCALE_FLOOR) if running.frames else 0.0,
+        "max_constraint_drift": running.max_constraint_drift,
+        "max_inverted_tets": running.max_inverted_tets,
     }
 
 
