@@ -1,15 +1,17 @@
 """Fuzzing the user-facing inputs (hypothesis): meshes of every wrong kind, scene files generated
-from the examples and then mutated, recordings cut at every byte and with bytes flipped, CCD
-queries, triangle soups. Every case ends in a valid result or a clear gelatina error — never a
-traceback from inside the package, a panic, or a hang (each case has a deadline). The case
-counts are bounded so CI runs them in about a minute; failures found become the `@example`s and
-regular tests below."""
+from the schema's tables and keys and from the examples mutated, recordings cut at every byte and
+with bytes flipped, CCD queries, triangle soups. Every case ends in a valid result or a clear
+gelatina error — never a traceback from inside the package, a panic, a hang (each case has a
+deadline) or a memory blow-up (the process's peak is bounded). The case counts are bounded so CI
+runs them in about a minute; failures found become the `@example`s and regular tests below."""
 
 from __future__ import annotations
 
 import json
 import math
 import os
+import resource
+import textwrap
 from datetime import timedelta
 from pathlib import Path
 from typing import Any
@@ -22,7 +24,17 @@ from hypothesis import strategies as st
 
 import gelatina as gel
 from conftest import EXAMPLES
+from gelatina import scene_file
 from gelatina.scene_file import parse_scene
+from gelatina.vocabulary import (
+    IMPACTS,
+    INTEGRATORS,
+    INTERPOLATIONS,
+    LINEAR_SOLVERS,
+    MASS_KINDS,
+    MASS_SOLVERS,
+    MATERIALS,
+)
 
 #: Every case must end within this (a hang is a failure).
 CASE_DEADLINE = timedelta(seconds=5)
@@ -195,6 +207,153 @@ def test_any_mutated_scene_file_is_a_scene_or_a_scene_error(
         assert str(e)
         return
     assert scene.bodies
+
+
+# Scene files generated from the schema itself: every table and key the parser knows, with values
+# that are often plausible (so that the documents get past the first checks into the scene and the
+# engine's model) and sometimes hostile.
+
+#: Single tables and lists of tables of the schema, with their keys.
+SCHEMA_TABLES = {
+    "scene": scene_file.SCENE_KEYS,
+    "simulation": scene_file.SIMULATION_KEYS,
+    "drag": scene_file.DRAG_KEYS,
+    "constraints": scene_file.CONSTRAINTS_KEYS,
+}
+SCHEMA_LISTS = {table: (keys, required) for table, keys, _, required, _ in scene_file._CALLS if table != "obstacles"}
+#: The generated documents' bodies and their material.
+BODY_NAMES = ["a", "b"]
+MATERIAL_NAME = "soft"
+#: The process's peak resident memory may not pass this during the fuzzing (a case asking for
+#: unbounded memory, a box of 10^15 cells, fails it or is refused first).
+FUZZ_MEMORY_LIMIT_BYTES = 4 << 30
+
+_vec3 = st.lists(st.floats(-1, 1), min_size=3, max_size=3)
+_vertices = st.one_of(st.integers(0, 3), st.lists(st.integers(0, 3), min_size=1, max_size=4, unique=True))
+#: Values of the kind each key takes (by its name), so that documents get past the type checks.
+TYPED_VALUES: dict[str, Any] = {
+    **dict.fromkeys(
+        ["position", "rotation", "velocity", "angular_velocity", "gravity", "point", "normal", "axis", "pivot"], _vec3
+    ),
+    **dict.fromkeys(["wind", "anchor", "force"], _vec3),
+    "size": st.lists(st.floats(0.05, 1), min_size=3, max_size=3),
+    "cells": st.lists(st.integers(1, 3), min_size=3, max_size=3),
+    **dict.fromkeys(["segments", "sides"], st.integers(3, 10)),
+    "tets_per_cube": st.sampled_from([5, 6]),
+    **dict.fromkeys(["vertices", "vertex", "vertex_a", "vertex_b", "pin"], _vertices),
+    "tet": st.integers(0, 10),
+    **dict.fromkeys(["body", "body_a", "body_b", "host"], st.sampled_from(BODY_NAMES)),
+    "name": st.sampled_from(["s1", "s2"]),
+    "material": st.just(MATERIAL_NAME),
+    "bodies": st.lists(st.sampled_from(BODY_NAMES), min_size=1, max_size=2),
+    **dict.fromkeys(
+        ["keyframes", "anchor_keyframes"], st.lists(st.tuples(st.floats(0, 1), _vec3).map(list), min_size=1, max_size=3)
+    ),
+    "young": st.floats(1e4, 1e6),
+    "poisson": st.floats(0, 0.45),
+    "density": st.floats(100, 2000),
+    "fps": st.floats(10, 120),
+    "duration": st.floats(0.01, 0.1),
+    **dict.fromkeys(["collide", "store_velocities", "store_energy_density", "static"], st.booleans()),
+    "model": st.sampled_from(MATERIALS),
+    "integrator": st.sampled_from(INTEGRATORS),
+    "impact": st.sampled_from(IMPACTS),
+    "interpolation": st.sampled_from(INTERPOLATIONS),
+    "rtol": st.floats(1e-6, 1e-2),
+    "atol": st.floats(1e-9, 1e-4),
+    **dict.fromkeys(["restitution", "friction", "static_friction", "newton_tolerance"], st.floats(0.01, 1)),
+    "newton_max_iterations": st.integers(1, 50),
+    **dict.fromkeys(["max_step", "fixed_step", "impulse_at"], st.floats(1e-3, 1e-2)),
+    "major_radius": st.floats(0.5, 1),
+    "minor_radius": st.floats(0.05, 0.3),
+    "mass": st.sampled_from(MASS_KINDS),
+    "mass_solver": st.sampled_from(MASS_SOLVERS),
+    "linear_solver": st.sampled_from(LINEAR_SOLVERS),
+}
+#: Keys left out of generated documents: files (none exist beside them), tags of meshes that
+#: have none, and parameter sets the materials get whole.
+SCHEMA_SKIPPED = {
+    *("file", "render_surface", "regions", "prim", "output", "alpha", "beta", "collision", "contact", "step_control")
+}
+#: The draw of 0…19 that makes a value hostile.
+HOSTILE_DRAW = 7
+#: Any other key: a number.
+OTHER_VALUES = st.floats(0, 2)
+
+
+def _table_of(draw: st.DrawFn, keys: dict[str, Any], most: int = 4, required: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The `required` keys and some others of `keys`, each with a value of its kind (one in
+    twenty hostile)."""
+    optional = sorted(set(keys) - SCHEMA_SKIPPED - set(required))
+    chosen = (
+        [*required, *draw(st.lists(st.sampled_from(optional), max_size=most, unique=True))] if optional else [*required]
+    )
+    return {
+        # Hypothesis favours the ends of a range: the hostile choice is one in its middle.
+        k: draw(leaf_values if draw(st.integers(0, 19)) == HOSTILE_DRAW else TYPED_VALUES.get(k, OTHER_VALUES))
+        for k in chosen
+    }
+
+
+@st.composite
+def schema_documents(draw: st.DrawFn) -> dict[str, Any]:
+    # A valid parameter set (Young's modulus and Poisson's ratio) that other keys may change.
+    materials = {MATERIAL_NAME: {"young": 1e5, "poisson": 0.3} | _table_of(draw, scene_file.MATERIAL_KEYS, 2)}
+    bodies = []
+    for name in BODY_NAMES:
+        primitive = draw(st.sampled_from(sorted(scene_file.MESH_KEYS)))
+        body = _table_of(draw, scene_file.BODY_KEYS, most=3)
+        body["name"] = name
+        body.setdefault("material", MATERIAL_NAME)
+        body.setdefault("mesh", {"primitive": primitive} | _table_of(draw, scene_file.MESH_KEYS[primitive], most=3))
+        bodies.append(body)
+    doc: dict[str, Any] = {"materials": materials, "bodies": bodies}
+    for table, keys in SCHEMA_TABLES.items():
+        if draw(st.booleans()):
+            doc[table] = _table_of(draw, keys, 2)
+    for table, (keys, required) in SCHEMA_LISTS.items():
+        if draw(st.integers(0, 9)) == HOSTILE_DRAW:
+            doc[table] = [_table_of(draw, keys, 2, required) for _ in range(draw(st.integers(1, 2)))]
+    return doc
+
+
+@FUZZ
+@given(doc=schema_documents())
+def test_any_scene_file_from_the_schema_is_a_model_or_a_scene_error(
+    doc: dict[str, Any], tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    path = tmp_path_factory.mktemp("schema") / "scene.toml"
+    try:
+        text = toml_text(doc)
+    except TypeError:
+        return
+    path.write_text(text, encoding="utf-8")
+    try:
+        scene = parse_scene(text, path)
+        model = scene.build()
+    except gel.GelatinaError as e:
+        assert str(e)
+    else:
+        assert model.vertex_count > 0
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 < FUZZ_MEMORY_LIMIT_BYTES
+
+
+def test_found_a_primitive_of_10_to_the_15_cells_is_refused_not_allocated(tmp_path: Path) -> None:
+    # Found by the schema fuzzer's integers: a box of [100000, 100000, 100000] cells aborted the
+    # process allocating 24 PB; now the engine's primitive limit refuses it by name.
+    text = textwrap.dedent(
+        """
+        [materials.soft]
+        young = 1e5
+        poisson = 0.3
+        [[bodies]]
+        name = "a"
+        material = "soft"
+        mesh = { primitive = "box", cells = [100000, 100000, 100000] }
+        """
+    )
+    with pytest.raises(gel.GelatinaError, match=r"cells.*at most 10,000,000 tets"):
+        parse_scene(text, tmp_path / "scene.toml").build()
 
 
 def test_every_example_document_round_trips_through_the_writer(tmp_path: Path) -> None:

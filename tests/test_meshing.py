@@ -370,3 +370,14 @@ def test_the_pebble_example_falls_from_its_surface_file_and_stays_above_the_floo
     height = rec.positions @ normal
     assert height.min() > 0
     assert height[-1].min() < 1e-3
+
+
+@pytest.mark.parametrize("backend", ["ftetwild", "tetgen"])
+def test_an_edge_length_that_would_make_too_many_tets_is_refused_before_meshing(backend: str) -> None:
+    # A 0.1 m sphere at 0.1 mm edges would be about 3e10 tets (its volume over a regular tet's):
+    # hours of meshing and terabytes.
+    s = sphere()
+    with pytest.raises(gel.GelatinaError, match=r"about 3\.\d+e\+10 tets, more than the 10,000,000 a mesh may have"):
+        gel.mesh.tetrahedralize(s.vertices, s.faces, edge_length=1e-4, backend=backend)
+    with pytest.raises(gel.GelatinaError, match=r"max_volume = 1e-15 m³ would fill"):
+        gel.mesh.tetrahedralize(s.vertices, s.faces, max_volume=1e-15, backend=backend)

@@ -42,6 +42,9 @@ def check_run_settings(
     implicit: tuple[float, int, str] | None = None,
 ) -> None: ...
 def solve_static(model: Model, implicit: tuple[float, int, str] | None = None) -> dict[str, Any]: ...
+
+MAX_PRIMITIVE_TETS: int
+
 def validate_mesh(vertices: F64, tets: I64, drop_unreferenced: bool = False) -> tuple[F64, I64]: ...
 def torus_mesh(
     segments: int = 20, sides: int = 8, major_radius: float = 1.0, minor_radius: float = 0.3

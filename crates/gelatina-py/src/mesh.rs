@@ -141,6 +141,7 @@ fn glue_mesh<'py>(
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("MAX_PRIMITIVE_TETS", gelatina::mesh::MAX_PRIMITIVE_TETS)?;
     m.add_function(wrap_pyfunction!(validate_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(torus_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(box_mesh, m)?)?;

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from gelatina import _core
 from gelatina.errors import GelatinaError
 from gelatina.mesh.surface_check import repair_surface
 from gelatina.mesh.tet_mesh import TetMesh
@@ -50,6 +51,8 @@ BACKENDS = {
     "ftetwild": ("pytetwild", "MPL-2.0", "mesh"),
     "tetgen": ("tetgen", "AGPL-3.0", "tetgen"),
 }
+#: The most tets a tetrahedralization may make: the engine's limit for primitives.
+MAX_TETS: int = _core.MAX_PRIMITIVE_TETS
 #: fTetWild's defaults: target edge length as a fraction of the bounding-box diagonal, and the
 #: envelope, the largest distance of the output's boundary from the input surface, as the same
 #: fraction.
@@ -217,6 +220,24 @@ def _tetgen(
     return np.asarray(nodes, dtype=np.float64), np.asarray(tets, dtype=np.int64)
 
 
+def _check_size(v: NDArray[np.float64], f: NDArray[np.int64], options: TetrahedralizeOptions) -> None:
+    """Refuses an edge length that would fill the surface with more tets than a mesh may have
+    (:data:`MAX_TETS`, the engine's primitive limit), before fTetWild or TetGen try (they would
+    run for hours or exhaust the memory): the enclosed volume over a regular tet's."""
+    if options.edge_length is None:
+        return
+    a, b, c = (v[f[:, k]] for k in range(3))
+    volume = abs(float(np.einsum("ij,ij->", a, np.cross(b, c)))) / 6.0
+    tets = volume / (options.edge_length**3 / (6.0 * math.sqrt(2.0)))
+    if tets > MAX_TETS:
+        asked = options.max_volume
+        what = f"max_volume = {asked:g} m³" if asked else f"edge_length = {options.edge_length:g} m"
+        raise GelatinaError(
+            f"{what} would fill the surface's {volume:.3g} m³ with about {tets:.3g} tets, more than the "
+            f"{MAX_TETS:,} a mesh may have here; use a larger one (the default is 1/20 of the bounding box's diagonal)"
+        )
+
+
 def tetrahedralize(
     vertices: ArrayLike,
     faces: ArrayLike,
@@ -245,6 +266,7 @@ def tetrahedralize(
     opts = TetrahedralizeOptions(edge_length, max_volume, epsilon, backend)
     _require(backend)
     surface, report = repair_surface(vertices, faces, allow_self_intersections=backend == "ftetwild")
+    _check_size(surface.vertices, surface.faces, opts)
     if backend == "ftetwild":
         nodes, tets = _ftetwild(surface.vertices, surface.faces, opts, threads)
     else:

@@ -56,6 +56,17 @@ pub fn box_grid(params: &BoxParams) -> Result<TetMesh, MeshError> {
             allowed: "each edge length must be a finite positive number of metres",
         });
     }
+    let per_cell = match params.tets_per_cube {
+        TetsPerCube::Five => 5,
+        TetsPerCube::Six => 6,
+    };
+    if super::primitive_tets(&[nx, ny, nz, per_cell]).is_none() {
+        return Err(MeshError::InvalidParameter {
+            name: "cells",
+            value: format!("{:?}", params.cells),
+            allowed: "at most 10,000,000 tets in all (cells multiplied, times the tets per cube); larger meshes come from mesh files",
+        });
+    }
     let index = |i: usize, j: usize, k: usize| i + (nx + 1) * (j + (ny + 1) * k);
     let mut vertex_x = Vec::with_capacity((nx + 1) * (ny + 1) * (nz + 1));
     for k in 0..=nz {
@@ -66,10 +77,6 @@ pub fn box_grid(params: &BoxParams) -> Result<TetMesh, MeshError> {
             }
         }
     }
-    let per_cell = match params.tets_per_cube {
-        TetsPerCube::Five => 5,
-        TetsPerCube::Six => 6,
-    };
     let mut tet_vertices = Vec::with_capacity(nx * ny * nz * per_cell);
     for k in 0..nz {
         for j in 0..ny {

@@ -73,6 +73,13 @@ pub fn torus(params: &TorusParams) -> Result<TetMesh, MeshError> {
             allowed: "a finite length greater than minor_radius",
         });
     }
+    if super::primitive_tets(&[segments, sides, 3]).is_none() {
+        return Err(MeshError::InvalidParameter {
+            name: "segments",
+            value: format!("{segments} (with {sides} sides)"),
+            allowed: "at most 10,000,000 tets in all (segments × sides × 3); larger meshes come from mesh files",
+        });
+    }
     let per_section = sides + 1;
     let polygon = |s: usize, j: usize| (s % segments) * per_section + (j % sides);
     let centre = |s: usize| (s % segments) * per_section + sides;

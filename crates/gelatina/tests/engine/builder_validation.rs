@@ -138,3 +138,20 @@ fn set_tet_materials_gives_each_tet_its_region_and_rejects_a_bad_assignment() {
     let densities: Vec<f64> = elastic.tet_material.iter().map(|&m| elastic.materials[m as usize].density).collect();
     assert_eq!(densities, regions.iter().map(|&r| if r == 0 { 1000.0 } else { 2000.0 }).collect::<Vec<_>>());
 }
+
+#[test]
+fn a_primitive_of_too_many_tets_is_refused_before_anything_is_allocated() {
+    use gelatina::mesh::{box_grid, torus, BoxParams, TetsPerCube, TorusParams, MAX_PRIMITIVE_TETS};
+    use gelatina::MeshError;
+    // The messages state the limit as a number with thousands separators.
+    let limit =
+        MAX_PRIMITIVE_TETS.to_string().as_bytes().rchunks(3).rev().map(|c| std::str::from_utf8(c).unwrap()).collect::<Vec<_>>().join(",");
+    for cells in [[100_000, 100_000, 100_000], [usize::MAX / 2, 3, 1], [1000, 1000, 2]] {
+        let err = box_grid(&BoxParams { size: [1.0; 3], cells, tets_per_cube: TetsPerCube::Six }).unwrap_err();
+        assert!(matches!(&err, MeshError::InvalidParameter { name: "cells", allowed, .. } if allowed.contains(&limit)), "{cells:?}: {err}");
+    }
+    let err = torus(&TorusParams { segments: 10_000_000, sides: 1_000_000, ..Default::default() }).unwrap_err();
+    assert!(err.to_string().contains(&limit), "{err}");
+    // At the limit itself a box is made (its tets are not allocated here: 1 × 1 × 1 cells).
+    assert!(box_grid(&BoxParams { size: [1.0; 3], cells: [1, 1, 1], tets_per_cube: TetsPerCube::Five }).is_ok());
+}
