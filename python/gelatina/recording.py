@@ -699,6 +699,7 @@ class RecordingWriter:
             )
         # Per slot: the checkpointed frame + 1 (0: empty), its length in words, its checksum.
         resume.create_dataset("slots", data=np.zeros((CHECKPOINT_SLOTS, 3), np.uint64))
+        self._bind_checkpoints()
         f.create_dataset("status", data=np.zeros(1, dtype=np.int8))
         f.swmr_mode = True
         self.frame_count = 0
@@ -736,6 +737,7 @@ class RecordingWriter:
             point = _resume_point(f)
             self.file = f
             self._bind()
+            self._bind_checkpoints()
         except BaseException:
             f.close()
             self.lock.release()
@@ -772,6 +774,13 @@ class RecordingWriter:
             g = f[group]
             self._ragged[group] = (g["frame_end"], g["vertex"], g[values])
 
+    def _bind_checkpoints(self) -> None:
+        """The checkpoint slots' datasets, and their table kept in memory (written through)."""
+        resume = self.file["resume"]
+        self._slot_table = resume["slots"]
+        self._slots = self._slot_table[()]
+        self._slot_words = [resume[f"words_{s}"] for s in range(CHECKPOINT_SLOTS)]
+
     def _cut_frames(self, k: int) -> None:
         """Every series, and the per-frame lists, back to their first k frames."""
         for ds in self._series.values():
@@ -787,15 +796,15 @@ class RecordingWriter:
     def checkpoint(self, frame: int, words: NDArray[np.uint64]) -> None:
         """Stores the engine's checkpoint taken after frame `frame` (appended already), in the
         slot not holding the newest one; a failed write stops the run as a frame's does."""
-        resume = self.file["resume"]
+        slots = self._slots
+        newest = int(np.argmax(slots[:, 0]))
+        slot = (newest + 1) % CHECKPOINT_SLOTS if slots[newest, 0] else 0
         try:
-            slots = resume["slots"][()]
-            newest = int(np.argmax(slots[:, 0]))
-            slot = (newest + 1) % CHECKPOINT_SLOTS if slots[newest, 0] else 0
-            ds = resume[f"words_{slot}"]
+            ds = self._slot_words[slot]
             ds.resize(len(words), axis=0)
-            ds[:] = words
-            resume["slots"][slot] = np.array([frame + 1, len(words), checkpoint_checksum(words)], dtype=np.uint64)
+            ds.write_direct(np.ascontiguousarray(words, dtype=np.uint64))
+            slots[slot] = (frame + 1, len(words), checkpoint_checksum(words))
+            self._slot_table[slot] = slots[slot]
             self.file.flush()
         except (OSError, RuntimeError, ValueError) as e:
             self.abort()
