@@ -116,3 +116,44 @@ def test_viewer_plays_recordings_with_contacts_constraints_and_prescribed_vertic
         stop.set()
         time.sleep(0.1)  # let the playback thread see the stop before the server closes
         server.stop()
+
+
+def test_the_viewer_follows_a_run_while_it_writes(tmp_path: Path) -> None:
+    # A run in another process that writes a frame every 50 ms; the viewer, started on its
+    # first frames, keeps up with the rest and shows each newest frame as it comes.
+    from gelatina.recording import written_frames
+    from gelatina.viewer.server import FOLLOW_SECONDS, serve
+
+    out = tmp_path / "run.h5"
+    script = (
+        "import time\n"
+        "from conftest import hanging_torus_scene\n"
+        f"hanging_torus_scene().simulate(duration=1.0, fps=30, output={str(out)!r}, "
+        "progress=lambda *a: time.sleep(0.05))\n"
+    )
+    run = subprocess.Popen([sys.executable, "-c", script], cwd=Path(__file__).parent)
+    try:
+        deadline = time.monotonic() + 60
+        while written_frames(out)[0] < 3:
+            assert time.monotonic() < deadline and run.poll() is None, "the run never wrote its first frames"
+            time.sleep(0.05)
+        first = gel.load(out)
+        server, player, stop = serve(first, port=free_port(), follow=out)
+        try:
+            assert player.frame_count == first.frame_count < 31
+            seen = set()
+            while player.frame_count < 31:
+                assert time.monotonic() < deadline, f"the viewer stopped at {player.frame_count} frames"
+                seen.add(player.frame_count)
+                time.sleep(FOLLOW_SECONDS / 2)
+            # It grew in steps as the run wrote, and stands on the newest frame.
+            assert len(seen) > 3
+            time.sleep(2 * FOLLOW_SECONDS)
+            assert player.frame == 30
+        finally:
+            stop.set()
+            time.sleep(0.1)
+            server.stop()
+        assert run.wait(timeout=60) == 0
+    finally:
+        run.kill()

@@ -136,6 +136,9 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("--port", type=int, default=8080, help="port to serve on")
     view.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
     view.add_argument(
+        "--follow", action="store_true", help="keep up with a run writing the recording: new frames shown as they come"
+    )
+    view.add_argument(
         "--surface", choices=("render", "simulation"), default="render", help="show render or simulation surfaces"
     )
     view.add_argument(
@@ -467,8 +470,15 @@ def _view(args: argparse.Namespace) -> int:
     ratio = args.pixel_ratio
     if ratio is not None and not 0 < ratio <= MAX_PIXEL_RATIO:
         raise GelatinaError(f"--pixel-ratio {ratio:g} is invalid: use a number in (0, {MAX_PIXEL_RATIO:g}]")
-    rec = load(args.recording)
-    server, _, stop = serve(rec, host=args.host, port=args.port, speed=args.speed, surface=args.surface)
+    rec = _wait_for_first_frame(args.recording) if args.follow else load(args.recording)
+    server, _, stop = serve(
+        rec,
+        host=args.host,
+        port=args.port,
+        speed=args.speed,
+        surface=args.surface,
+        follow=args.recording if args.follow else None,
+    )
     shown = "localhost" if args.host in ("0.0.0.0", "127.0.0.1") else args.host
     # viser's page reads a fixed device-pixel ratio from its address.
     query = f"/?fixedDpr={ratio:g}" if ratio is not None else ""
@@ -486,6 +496,24 @@ def _view(args: argparse.Namespace) -> int:
     finally:
         stop.set()
         server.stop()
+
+
+#: How long `gelatina view --follow` waits for a run to write its first frame [s].
+FOLLOW_START_SECONDS = 60.0
+
+
+def _wait_for_first_frame(path: Path) -> Any:
+    """The recording at `path` once it holds a frame (a run may be starting it)."""
+    import time
+
+    from gelatina.recording import load, written_frames
+
+    deadline = time.monotonic() + FOLLOW_START_SECONDS
+    while written_frames(path)[0] < 1:
+        if time.monotonic() > deadline:
+            raise GelatinaError(f"{path}: no frame written within {FOLLOW_START_SECONDS:g} s; is a run writing it?")
+        time.sleep(0.2)
+    return load(path)
 
 
 def _plot(args: argparse.Namespace) -> int:

@@ -361,6 +361,16 @@ def recording_status(path: Path) -> int | None:
         return None
 
 
+def written_frames(path: Path) -> tuple[int, int | None]:
+    """The whole frames of the recording at `path` and its status, read as a reader may while a
+    run writes it: (0, None) when it cannot be read (yet)."""
+    try:
+        with _open_for_reading(path) as f:
+            return _frame_count(f), int(f["status"][0])
+    except (RecordingError, OSError, KeyError):
+        return 0, None
+
+
 def resume_frame(path: Path) -> int | None:
     """The frame after which a resumed run of the recording at `path` would go on (its newest
     whole checkpoint), read without changing the file; None when it has none."""

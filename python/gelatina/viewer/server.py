@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from gelatina.errors import GelatinaError
 from gelatina.export.surfaces import body_surfaces
-from gelatina.recording import Recording
+from gelatina.recording import STATUS_RUNNING, Recording, load, written_frames
 from gelatina.viewer.colouring import EnergyColouring
 from gelatina.viewer.player import Player
 
@@ -23,6 +24,8 @@ __all__ = ["BODY_COLOURS", "serve"]
 BODY_COLOURS = ((228, 87, 46), (41, 51, 92), (243, 167, 18), (102, 155, 188), (168, 198, 134), (142, 108, 138))
 #: How often the playback thread wakes [s].
 TICK_SECONDS = 1 / 120
+#: How often a followed recording is checked for new frames [s].
+FOLLOW_SECONDS = 0.5
 #: Radius of the pin markers, as a fraction of the scene's size.
 PIN_MARKER_FRACTION = 0.01
 #: Size of the constraint and prescribed-vertex markers and of the energy-colour points, as a
@@ -105,10 +108,50 @@ def add_colliders(server: Any, recording: Recording, centre: np.ndarray, size: f
         )
 
 
+class _Frames:
+    """What the page shows of a recording, per frame: each body's surface positions, the
+    energy colouring's points and colours. Made again when a followed recording grows."""
+
+    def __init__(self, recording: Recording, surface: str) -> None:
+        self.recording = recording
+        surfaces = body_surfaces(recording, surface)
+        self.surfaces = surfaces
+        self.positions = [s.positions.astype(np.float32) for s in surfaces]
+        # The energy colouring's points sit on the shown surfaces: each a weighted sum of mesh
+        # vertices.
+        shown_vertices, shown_weights = [], []
+        render = recording.render
+        for i, s in enumerate(surfaces):
+            if s.embedded:
+                v0, nv = int(render.body_vertex_start[i]), int(render.body_vertex_count[i])
+                shown_vertices.append(render.vertices[v0 : v0 + nv])
+                shown_weights.append(render.weights[v0 : v0 + nv])
+            else:
+                assert s.vertices is not None
+                shown_vertices.append(np.pad(s.vertices[:, None], ((0, 0), (0, 3))))
+                shown_weights.append(np.pad(np.ones((len(s.vertices), 1)), ((0, 0), (0, 3))))
+        point_vertices, point_weights = np.concatenate(shown_vertices), np.concatenate(shown_weights)
+        self.surface_points = np.concatenate(self.positions, axis=1)  # (F, s, 3)
+        self.colouring = (
+            EnergyColouring(recording.tets, point_vertices, recording.energy_density, point_weights)
+            if recording.energy_density is not None and recording.frame_count
+            else None
+        )
+
+
 def serve(
-    recording: Recording, *, host: str = "127.0.0.1", port: int = 8080, speed: float = 1.0, surface: str = "render"
+    recording: Recording,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    speed: float = 1.0,
+    surface: str = "render",
+    follow: Path | None = None,
 ) -> tuple[Any, Player, threading.Event]:
-    """Starts the viewer; returns the server, the player and an event that stops playback."""
+    """Starts the viewer; returns the server, the player and an event that stops playback.
+    With `follow` (the recording's path), the page keeps up with a run writing it: new frames
+    are read as they come (every :data:`FOLLOW_SECONDS`) and, while "Follow" is ticked, shown as
+    they arrive."""
     try:
         import viser
     except ImportError:
@@ -122,9 +165,9 @@ def serve(
     # recording's frame rate even in a software-rendered browser.
     server.scene.configure_default_lights(enabled=True, cast_shadow=False)
     server.scene.configure_environment_map(None)
-    player = Player(recording.frame_count, recording.fps, speed=speed)
-    surfaces = body_surfaces(recording, surface)
-    positions = [s.positions.astype(np.float32) for s in surfaces]
+    player = Player(recording.frame_count, recording.fps, speed=speed, loop=follow is None)
+    view = _Frames(recording, surface)
+    surfaces = view.surfaces
     lo, hi = scene_bounds(recording)
     centre, size = (lo + hi) / 2, float(np.max(hi - lo)) or 1.0
     add_colliders(server, recording, centre, size)
@@ -134,7 +177,7 @@ def serve(
     meshes = [
         server.scene.add_mesh_simple(
             f"/bodies/{i}",
-            positions[i][0],
+            view.positions[i][0],
             s.faces.astype(np.uint32),
             color=BODY_COLOURS[i % len(BODY_COLOURS)],
             cast_shadow=False,
@@ -164,7 +207,8 @@ def serve(
         if moving.size
         else None
     )
-    has_contacts = any(len(recording.contact_forces(k)[0]) for k in range(recording.frame_count))
+    # A followed run may touch something later: its marker is there from the start.
+    has_contacts = follow is not None or any(len(recording.contact_forces(k)[0]) for k in range(recording.frame_count))
     contact_points = (
         server.scene.add_point_cloud(
             "/contacts",
@@ -177,25 +221,6 @@ def serve(
         if has_contacts
         else None
     )
-    # The energy colouring's points sit on the shown surfaces: each a weighted sum of mesh vertices.
-    shown_vertices, shown_weights = [], []
-    render = recording.render
-    for i, s in enumerate(surfaces):
-        if s.embedded:
-            v0, nv = int(render.body_vertex_start[i]), int(render.body_vertex_count[i])
-            shown_vertices.append(render.vertices[v0 : v0 + nv])
-            shown_weights.append(render.weights[v0 : v0 + nv])
-        else:
-            assert s.vertices is not None
-            shown_vertices.append(np.pad(s.vertices[:, None], ((0, 0), (0, 3))))
-            shown_weights.append(np.pad(np.ones((len(s.vertices), 1)), ((0, 0), (0, 3))))
-    point_vertices, point_weights = np.concatenate(shown_vertices), np.concatenate(shown_weights)
-    surface_points = np.concatenate(positions, axis=1)  # (F, s, 3)
-    colouring = (
-        EnergyColouring(recording.tets, point_vertices, recording.energy_density, point_weights)
-        if recording.energy_density is not None and recording.frame_count
-        else None
-    )
     energy_points = None
 
     status = server.gui.add_markdown("")
@@ -204,8 +229,11 @@ def serve(
     back = server.gui.add_button("◀ Step")
     forward = server.gui.add_button("Step ▶")
     speed_box = server.gui.add_number("Speed", initial_value=speed, min=0.01, max=100.0, step=0.05)
-    loop_box = server.gui.add_checkbox("Loop", initial_value=True)
-    energy_box = server.gui.add_checkbox("Colour by strain energy", initial_value=False, disabled=colouring is None)
+    loop_box = server.gui.add_checkbox("Loop", initial_value=follow is None)
+    follow_box = server.gui.add_checkbox("Follow the run", initial_value=True, visible=follow is not None)
+    energy_box = server.gui.add_checkbox(
+        "Colour by strain energy", initial_value=False, disabled=view.colouring is None
+    )
     legend = server.gui.add_markdown("")
     shown = {"frame": -1}
     lock = threading.Lock()
@@ -215,7 +243,8 @@ def serve(
             if frame == shown["frame"] and not force:
                 return
             shown["frame"] = frame
-            for mesh, p in zip(meshes, positions, strict=True):
+            recording, colouring = view.recording, view.colouring
+            for mesh, p in zip(meshes, view.positions, strict=True):
                 mesh.vertices = p[frame]
             if markers is not None:
                 markers.points = recording.positions[frame, moving].astype(np.float32)
@@ -225,7 +254,7 @@ def serve(
                 if len(touching):
                     contact_points.points = recording.positions[frame, touching].astype(np.float32)
             if energy_points is not None and colouring is not None:
-                energy_points.points = surface_points[frame]
+                energy_points.points = view.surface_points[frame]
                 energy_points.colors = colouring.colours(frame)
             status.content = f"**t = {recording.times[frame]:.3f} s** · frame {frame} / {recording.frame_count - 1}"
             if frame_slider.value != frame:
@@ -233,7 +262,7 @@ def serve(
 
     @play.on_click
     def _(_: Any) -> None:
-        if player.frame >= recording.frame_count - 1 and not player.loop:
+        if player.frame >= player.frame_count - 1 and not player.loop:
             player.seek(0)
         player.playing = not player.playing
 
@@ -262,6 +291,7 @@ def serve(
     @energy_box.on_update
     def _(_: Any) -> None:
         nonlocal energy_points
+        colouring = view.colouring
         if colouring is None:
             return
         on = bool(energy_box.value)
@@ -270,7 +300,7 @@ def serve(
                 frame = max(shown["frame"], 0)
                 energy_points = server.scene.add_point_cloud(
                     "/energy",
-                    surface_points[frame],
+                    view.surface_points[frame],
                     colouring.colours(frame),
                     point_size=POINT_FRACTION * extent,
                     point_shape="circle",
@@ -295,4 +325,26 @@ def serve(
             last = now
 
     threading.Thread(target=run, name="gelatina-playback", daemon=True).start()
+
+    def keep_up(path: Path) -> None:
+        """Reads a followed recording again whenever it has new frames, until its run ends."""
+        nonlocal view
+        while not stop.wait(FOLLOW_SECONDS):
+            count, status = written_frames(path)
+            if count > player.frame_count:
+                try:
+                    grown = _Frames(load(path), surface)
+                except GelatinaError:
+                    continue  # caught between a frame's datasets: the next poll reads it whole
+                with lock:
+                    view = grown
+                    player.frame_count = grown.recording.frame_count
+                    frame_slider.max = player.frame_count - 1
+                if follow_box.value:
+                    show(player.seek(player.frame_count - 1), force=True)
+            if status is not None and status != STATUS_RUNNING and count <= player.frame_count:
+                return
+
+    if follow is not None:
+        threading.Thread(target=keep_up, args=(follow,), name="gelatina-follow", daemon=True).start()
     return server, player, stop
