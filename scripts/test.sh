@@ -19,3 +19,4 @@ echo "== cargo test";         cargo test --release --locked -p gelatina
 echo "== ruff";               .venv/bin/ruff check python tests && .venv/bin/ruff format --check python tests
 echo "== mypy";               .venv/bin/mypy
 echo "== pytest";             .venv/bin/python -m pytest -q tests
+echo "== wheel";              bash scripts/test_wheel.sh
