@@ -338,3 +338,30 @@ def test_a_scene_fingerprint_is_stable_and_sees_every_change() -> None:
 
     with_push, with_pull = scene(force=push).build().fingerprint, scene(force=pull).build().fingerprint
     assert len({base, with_push, with_pull}) == 3
+
+
+def test_a_file_without_a_whole_checkpoint_starts_again_in_place(tmp_path: Path) -> None:
+    # Both slots damaged (or a run killed before its first checkpoint): the resume starts the run
+    # again in the same file, and still ends with the uninterrupted run's recording.
+    scene = EXAMPLES / "torus.toml"
+    whole, killed = tmp_path / "whole.h5", tmp_path / "killed.h5"
+    Scene.from_toml(scene).simulate(output=whole, duration=0.5)
+    kill_at_frame(scene, killed, 0.5, 12)
+    clear_write_flags(killed)
+    with h5py.File(killed, "r+", libver="latest") as f:
+        f["resume/slots"][:, 2] += np.uint64(1)  # every checksum wrong
+    rec = Scene.from_toml(scene).simulate(resume=killed, duration=0.5)
+    assert rec.complete and "resumed_after_frame" not in rec.stats
+    with h5py.File(whole, "r") as fa, h5py.File(killed, "r") as fb:
+        for name in ("frames/positions", "frames/velocities", "energy/total", "contacts/force"):
+            assert np.array_equal(fa[name][()], fb[name][()]), name
+
+
+def test_a_static_solve_resumes_by_solving_again(tmp_path: Path) -> None:
+    scene = Scene.from_toml(EXAMPLES / "torus.toml")
+    out = tmp_path / "static.h5"
+    first = scene.simulate(output=out, static=True)
+    stamp = out.stat().st_mtime_ns
+    again = scene.simulate(resume=out, static=True)
+    assert again.complete and np.array_equal(first.positions, again.positions)
+    assert out.stat().st_mtime_ns == stamp  # complete: left as it is

@@ -24,6 +24,7 @@ from gelatina.recording import (
     RecordingWriter,
     ResumePoint,
     load,
+    recording_status,
 )
 from gelatina.scene_geometry import Colliders, RenderSurfaces, TetMaterials
 
@@ -73,7 +74,9 @@ def run(
         raise GelatinaError("resume needs the recording to go on with: give the output file")
     resume = resume and Path(str(settings.output)).exists()
     if settings.static:
-        # One frame: nothing to go on from, the run starts again.
+        # One frame: a complete one is kept, otherwise there is nothing to go on from.
+        if resume and recording_status(Path(str(settings.output))) == STATUS_COMPLETE:
+            return load(str(settings.output))
         return run_static(scene, model, settings.replace(overwrite=True) if resume else settings)
     times = frame_times(settings.duration, settings.fps)
     sim = _core.Simulator(
