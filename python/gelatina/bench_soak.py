@@ -18,6 +18,7 @@ import tempfile
 import time
 import tracemalloc
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 
@@ -46,10 +47,31 @@ class BudgetSpentError(Exception):
     """Raised from the progress callback to end the soak."""
 
 
+def _engine_only(scene: Any, progress: Any) -> None:
+    """The scene's run without a recording: the engine stepped frame by frame, each frame's
+    audit, reactions, contacts and impulses read as the run loop reads them."""
+    from gelatina import _core
+
+    model = scene.build()
+    s = scene.settings.resolved(model)
+    sim = _core.Simulator(model._core, s.integrator, s.rtol, s.atol, s.max_step, s.step, implicit=s.implicit_tuple())
+    sim.set_stop_time(SOAK_DURATION)
+    for k in range(round(SOAK_DURATION * SOAK_FPS) + 1):
+        sim.advance_to(k / SOAK_FPS)
+        sim.audit(), sim.constraints(), sim.contacts(), sim.impulses(), sim.positions()
+        progress(k, 0, k / SOAK_FPS, sim.stats())
+
+
 def soak(
-    steps: int | None, console: Console, *, wall: float | None = None, scene_path: Path | None = None
+    steps: int | None,
+    console: Console,
+    *,
+    wall: float | None = None,
+    scene_path: Path | None = None,
+    engine_only: bool = False,
 ) -> dict[str, float]:
-    """Runs until `steps` steps or `wall` seconds; prints and returns the memory figures."""
+    """Runs until `steps` steps or `wall` seconds; prints and returns the memory figures. With
+    `engine_only`, no recording is written (the engine's own memory)."""
     if steps is None and wall is None:
         raise GelatinaError("a soak needs a budget: --soak STEPS or --soak-wall SECONDS")
     if scene_path is None:
@@ -79,13 +101,17 @@ def soak(
     simulated = 0.0
     with tempfile.TemporaryDirectory() as folder:
         try:
-            scene.simulate(
-                duration=SOAK_DURATION,
-                fps=SOAK_FPS,
-                output=Path(folder) / "soak.h5",
-                store_velocities=False,
-                progress=sample,
-            )
+            if engine_only:
+                name += " (engine only, no recording)"
+                _engine_only(scene, sample)
+            else:
+                scene.simulate(
+                    duration=SOAK_DURATION,
+                    fps=SOAK_FPS,
+                    output=Path(folder) / "soak.h5",
+                    store_velocities=False,
+                    progress=sample,
+                )
         except BudgetSpentError:
             simulated = (len(samples) - 1) / SOAK_FPS
     wall_seconds = time.perf_counter() - start

@@ -162,6 +162,7 @@ def _parser() -> argparse.ArgumentParser:
         "--soak", type=int, metavar="STEPS", help="a long run (the benchmark torus), resident memory sampled per frame"
     )
     bench.add_argument("--soak-wall", type=float, metavar="SECONDS", help="a soak that runs this long (wall time)")
+    bench.add_argument("--soak-engine", action="store_true", help="a soak of the engine alone (no recording written)")
     bench.add_argument(
         "--soak-scene", type=Path, metavar="SCENE", help="the scene file a soak runs (default: the torus)"
     )
@@ -532,7 +533,9 @@ def _bench(args: argparse.Namespace) -> int:
 
         from gelatina.bench_soak import soak
 
-        soak(args.soak, Console(width=200), wall=args.soak_wall, scene_path=args.soak_scene)
+        soak(
+            args.soak, Console(width=200), wall=args.soak_wall, scene_path=args.soak_scene, engine_only=args.soak_engine
+        )
         return 0
     if args.contact:
         from rich.console import Console
