@@ -339,6 +339,31 @@ def test_a_scene_fingerprint_is_stable_and_sees_every_change() -> None:
     with_push, with_pull = scene(force=push).build().fingerprint, scene(force=pull).build().fingerprint
     assert len({base, with_push, with_pull}) == 3
 
+    # Callables that are not plain functions: by what they carry.
+    import functools
+
+    def scaled(t: float, x: np.ndarray, v: np.ndarray, k: float = 1.0) -> np.ndarray:
+        return k * np.ones_like(x)
+
+    class Field:
+        def __init__(self, k: float) -> None:
+            self.k = k
+
+        def force(self, t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return self.k * np.ones_like(x)
+
+    prints = {
+        scene(force=f).build().fingerprint
+        for f in (
+            functools.partial(scaled, k=1.0),
+            functools.partial(scaled, k=2.0),
+            Field(1.0).force,
+            Field(2.0).force,
+        )
+    }
+    assert len(prints) == 4
+    assert scene(force=Field(1.0).force).build().fingerprint == scene(force=Field(1.0).force).build().fingerprint
+
 
 def test_a_file_without_a_whole_checkpoint_starts_again_in_place(tmp_path: Path) -> None:
     # Both slots damaged (or a run killed before its first checkpoint): the resume starts the run

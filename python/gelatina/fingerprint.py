@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import hashlib
 import inspect
 import struct
@@ -81,14 +82,25 @@ def _feed(value: Any, out: Callable[[bytes], object]) -> None:
     elif callable(value):
         _feed_callable(value, out)
     else:
-        raise TypeError(f"cannot fingerprint a {type(value).__qualname__}")
+        # Anything else by its type and text: an address in it makes the fingerprint differ
+        # from process to process, so a resume is refused rather than run with another scene.
+        tagged(b"R", f"{type(value).__qualname__}:{value!r}".encode())
 
 
 def _feed_callable(fn: Callable[..., Any], out: Callable[[bytes], object]) -> None:
     """A function by its name, code and constants, and what its closure captures (numbers,
     strings and arrays; other captured objects by their type)."""
     out(b"C")
+    if isinstance(fn, functools.partial):
+        _feed_callable(fn.func, out)
+        _feed(tuple(_plain(a) for a in fn.args), out)
+        _feed({k: _plain(v) for k, v in fn.keywords.items()}, out)
+        return
     _feed(f"{getattr(fn, '__module__', '')}.{getattr(fn, '__qualname__', type(fn).__qualname__)}", out)
+    owner = getattr(fn, "__self__", None)
+    if owner is not None and hasattr(owner, "__dict__"):
+        # A bound method: its object's fields too.
+        _feed({k: _plain(v) for k, v in vars(owner).items()}, out)
     code = getattr(fn, "__code__", None)
     if code is None:
         # A callable object: its class's __call__ (when written in Python) and its own fields.
@@ -103,11 +115,14 @@ def _feed_callable(fn: Callable[..., Any], out: Callable[[bytes], object]) -> No
 
 
 def _plain(value: Any) -> Any:
-    """Captured values that fingerprint as themselves; the rest by their type's name."""
+    """Captured values that fingerprint as themselves (numbers, strings, arrays, containers of
+    them); a code object by its bytes; the rest by their type's name."""
     if isinstance(value, type(_plain.__code__)):
         return value.co_code
-    try:
-        _feed(value, lambda _: None)
-    except TypeError:
-        return f"<{type(value).__qualname__}>"
-    return value
+    if value is None or isinstance(value, bool | int | float | str | bytes | np.ndarray | np.generic):
+        return value
+    if isinstance(value, list | tuple):
+        return tuple(_plain(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return f"<{type(value).__qualname__}>"
