@@ -75,3 +75,31 @@ def surface_groups(rec: gel.Recording) -> np.ndarray:
     """Body index of each surface triangle of a recording (for the exact intersection check)."""
     starts = np.array([b.vertex_start for b in rec.bodies])
     return np.searchsorted(starts, rec.surface_faces[:, 0], side="right") - 1
+
+
+#: A soft box on three pins swinging: with fps 200 each frame takes a few milliseconds, so a run
+#: signalled or killed is mid-flight (docs/reliability.md's tests).
+SWINGING_BOX = """
+[simulation]
+duration = {duration}
+fps = {fps}
+rtol = 1e-7
+atol = 1e-10
+integrator = "rkf45"
+
+[materials.soft]
+young = {young}
+poisson = 0.3
+
+[[bodies]]
+name = "box"
+material = "soft"
+mesh = {{ primitive = "box", size = [2.0, 1.0, 1.0], cells = [8, 4, 4] }}
+pin = [0, 9, 45]
+"""
+
+
+def swinging_box(path: Path, *, duration: float = 1000.0, fps: float = 200.0, young: float = 1e5) -> Path:
+    """Writes the swinging box's scene file at `path`; returns it."""
+    path.write_text(SWINGING_BOX.format(duration=duration, fps=fps, young=young))
+    return path

@@ -16,35 +16,15 @@ import numpy as np
 import pytest
 
 import gelatina as gel
+from conftest import swinging_box
 
-#: A soft box on three pins swinging for a long time: frames every 5 ms of simulated time, each
-#: a few milliseconds of wall time, so a run is mid-flight whenever it is signalled.
-LONG_SCENE = """
-[simulation]
-duration = 1000.0
-fps = {fps}
-rtol = 1e-7
-atol = 1e-10
-integrator = "rkf45"
-
-[materials.soft]
-young = 1e5
-poisson = 0.3
-
-[[bodies]]
-name = "box"
-material = "soft"
-mesh = {{ primitive = "box", size = [2.0, 1.0, 1.0], cells = [8, 4, 4] }}
-pin = [0, 9, 45]
-"""
 #: How long a test waits for a run to have written frames, or to end [s].
 WAIT_SECONDS = 60
 
 
 def long_scene(tmp_path: Path, fps: float = 200.0) -> Path:
-    path = tmp_path / "long.toml"
-    path.write_text(LONG_SCENE.format(fps=fps))
-    return path
+    """The swinging box for 1000 s: a run that is mid-flight whenever it is signalled."""
+    return swinging_box(tmp_path / "long.toml", fps=fps)
 
 
 def start_run(scene: Path, out: Path, *extra: str, **popen: object) -> subprocess.Popen[str]:

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 import gelatina as gel
+from conftest import swinging_box
 from gelatina.errors import RecordingError
 from gelatina.hdf5_check import clear_write_flags
 from gelatina.output_lock import OutputLock
@@ -123,14 +124,21 @@ def test_a_killed_run_resumes_bit_for_bit(tmp_path: Path, example: str, duration
     assert_same_recording(whole, killed)
 
 
+def whole_and_killed(tmp_path: Path, duration: float, frame: int) -> tuple[Path, Path, Path]:
+    """The torus run whole and killed after `frame`, the killed file's write flags cleared (as a
+    resume clears them) so that a test can damage it: (scene, whole, killed)."""
+    scene = EXAMPLES / "torus.toml"
+    whole, killed = tmp_path / "whole.h5", tmp_path / "killed.h5"
+    Scene.from_toml(scene).simulate(output=whole, duration=duration)
+    kill_at_frame(scene, killed, duration, frame)
+    clear_write_flags(killed)
+    return scene, whole, killed
+
+
 def test_a_damaged_checkpoint_falls_back_to_the_other_one(tmp_path: Path) -> None:
     # A run killed while writing a checkpoint leaves that slot half written: its checksum tells,
     # and the run goes on from the slot before.
-    scene = EXAMPLES / "torus.toml"
-    whole, killed = tmp_path / "whole.h5", tmp_path / "killed.h5"
-    Scene.from_toml(scene).simulate(output=whole, duration=1.0)
-    kill_at_frame(scene, killed, 1.0, 40)
-    clear_write_flags(killed)
+    scene, whole, killed = whole_and_killed(tmp_path, 1.0, 40)
     with h5py.File(killed, "r+", libver="latest") as f:
         slots = f["resume/slots"][()]
         newest = int(np.argmax(slots[:, 0]))
@@ -142,29 +150,8 @@ def test_a_damaged_checkpoint_falls_back_to_the_other_one(tmp_path: Path) -> Non
     assert_same_recording(whole, killed)
 
 
-LONG_BOX = """
-[simulation]
-duration = {duration}
-fps = 200
-rtol = 1e-7
-atol = 1e-10
-integrator = "rkf45"
-
-[materials.soft]
-young = {young}
-poisson = 0.3
-
-[[bodies]]
-name = "box"
-material = "soft"
-mesh = {{ primitive = "box", size = [2.0, 1.0, 1.0], cells = [8, 4, 4] }}
-pin = [0, 9, 45]
-"""
-
-
 def test_ctrl_c_then_resume_from_the_command_line_finishes_the_same_recording(tmp_path: Path) -> None:
-    scene = tmp_path / "box.toml"
-    scene.write_text(LONG_BOX.format(duration=1.5, young=1e5))
+    scene = swinging_box(tmp_path / "box.toml", duration=1.5)
     whole, out = tmp_path / "whole.h5", tmp_path / "run.h5"
     Scene.from_toml(scene).simulate(output=whole)
     command = [sys.executable, "-m", "gelatina", "run", str(scene), "-o", str(out), "--quiet"]
@@ -231,8 +218,7 @@ def test_resume_of_a_missing_recording_starts_it_and_of_a_complete_one_returns_i
 @pytest.fixture(scope="module")
 def killed_box(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     folder = tmp_path_factory.mktemp("killed")
-    scene = folder / "box.toml"
-    scene.write_text(LONG_BOX.format(duration=0.5, young=1e5))
+    scene = swinging_box(folder / "box.toml", duration=0.5)
     out = folder / "run.h5"
     kill_at_frame(scene, out, 0.5, 10)
     return scene, out
@@ -248,8 +234,7 @@ def _resume_error(scene: Scene, out: Path, **settings: Any) -> str:
 
 def test_resume_of_another_scene_or_settings_is_refused_with_the_reason(killed_box: tuple[Path, Path]) -> None:
     scene_path, out = killed_box
-    other = scene_path.with_name("stiffer.toml")
-    other.write_text(LONG_BOX.format(duration=0.5, young=2e5))
+    other = swinging_box(scene_path.with_name("stiffer.toml"), duration=0.5, young=2e5)
     message = _resume_error(Scene.from_toml(other), out)
     assert "its scene (bodies, meshes, materials" in message and "--overwrite" in message, message
     message = _resume_error(Scene.from_toml(scene_path), out, rtol=1e-6)
@@ -368,11 +353,7 @@ def test_a_scene_fingerprint_is_stable_and_sees_every_change() -> None:
 def test_a_file_without_a_whole_checkpoint_starts_again_in_place(tmp_path: Path) -> None:
     # Both slots damaged (or a run killed before its first checkpoint): the resume starts the run
     # again in the same file, and still ends with the uninterrupted run's recording.
-    scene = EXAMPLES / "torus.toml"
-    whole, killed = tmp_path / "whole.h5", tmp_path / "killed.h5"
-    Scene.from_toml(scene).simulate(output=whole, duration=0.5)
-    kill_at_frame(scene, killed, 0.5, 12)
-    clear_write_flags(killed)
+    scene, whole, killed = whole_and_killed(tmp_path, 0.5, 12)
     with h5py.File(killed, "r+", libver="latest") as f:
         f["resume/slots"][:, 2] += np.uint64(1)  # every checksum wrong
     rec = Scene.from_toml(scene).simulate(resume=killed, duration=0.5)
