@@ -245,11 +245,18 @@ def test_resume_of_another_scene_or_settings_is_refused_with_the_reason(killed_b
     assert "duration" in message, message
 
 
-def test_resume_of_another_version_or_a_busy_file_is_refused(killed_box: tuple[Path, Path]) -> None:
-    scene_path, out = killed_box
-    copy = out.with_name("old.h5")
+def writable_copy(out: Path, name: str) -> Path:
+    """A copy of the killed recording `out` beside it, its write flags cleared for a test to
+    change it."""
+    copy = out.with_name(name)
     copy.write_bytes(out.read_bytes())
     clear_write_flags(copy)
+    return copy
+
+
+def test_resume_of_another_version_or_a_busy_file_is_refused(killed_box: tuple[Path, Path]) -> None:
+    scene_path, out = killed_box
+    copy = writable_copy(out, "old.h5")
     with h5py.File(copy, "r+", libver="latest") as f:
         f.attrs["gelatina_version"] = "0.0.1"
     with pytest.raises(RecordingError, match=r"gelatina 0\.0\.1 wrote it and this is gelatina"):
@@ -267,9 +274,7 @@ def test_resume_of_another_version_or_a_busy_file_is_refused(killed_box: tuple[P
 
 def test_a_checkpoint_of_another_layout_is_refused_by_the_engine(killed_box: tuple[Path, Path]) -> None:
     scene_path, out = killed_box
-    copy = out.with_name("layout.h5")
-    copy.write_bytes(out.read_bytes())
-    clear_write_flags(copy)
+    copy = writable_copy(out, "layout.h5")
     from gelatina.recording import checkpoint_checksum
 
     with h5py.File(copy, "r+", libver="latest") as f:
