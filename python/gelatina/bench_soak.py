@@ -12,11 +12,13 @@ first seconds); the figure reported is the growth from the first tenth of the ru
 
 from __future__ import annotations
 
+import array
 import math
 import os
 import tempfile
 import time
 import tracemalloc
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -84,13 +86,15 @@ def soak(
         name = str(scene_path)
     step_budget = math.inf if steps is None else steps
     wall_budget = math.inf if wall is None else wall
-    samples: list[tuple[int, int, int]] = []
+    # The samples themselves in compact arrays (24 B a frame): kept as Python tuples they were
+    # most of the Python heap's growth over an hour's 152,000 frames.
+    samples = _Samples()
     snapshots: list[tracemalloc.Snapshot] = []
     start = time.perf_counter()
 
     def sample(frame: int, frame_count: int, t: float, stats: dict[str, float]) -> None:
         done = int(stats["steps"])
-        samples.append((done, resident_bytes(), tracemalloc.get_traced_memory()[0]))
+        samples.add(done, resident_bytes(), tracemalloc.get_traced_memory()[0])
         if len(samples) == 20:
             snapshots.append(tracemalloc.take_snapshot())
         if done >= step_budget or time.perf_counter() - start >= wall_budget:
@@ -142,5 +146,26 @@ def soak(
     return figures
 
 
-def _tenths(samples: list[tuple[int, int, int]]) -> list[str]:
+class _Samples:
+    """Per frame: steps so far, resident bytes, Python's traced bytes (three int64 arrays)."""
+
+    def __init__(self) -> None:
+        self.columns = (array.array("q"), array.array("q"), array.array("q"))
+
+    def add(self, steps: int, resident: int, traced: int) -> None:
+        for column, value in zip(self.columns, (steps, resident, traced), strict=True):
+            column.append(value)
+
+    def __len__(self) -> int:
+        return len(self.columns[0])
+
+    def __getitem__(self, k: int) -> tuple[int, int, int]:
+        steps, resident, traced = self.columns
+        return steps[k], resident[k], traced[k]
+
+    def __iter__(self) -> Iterator[tuple[int, int, int]]:
+        return (self[k] for k in range(len(self)))
+
+
+def _tenths(samples: _Samples) -> list[str]:
     return [f"{samples[min(len(samples) - 1, k * len(samples) // 10)][1] / 1e6:.1f}" for k in range(11)]
