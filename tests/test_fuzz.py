@@ -149,6 +149,18 @@ def toml_text(doc: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def write_document(doc: dict[str, Any], folder: Path) -> tuple[str, Path] | None:
+    """The document as TOML text, written to `folder`/scene.toml; None when TOML cannot express
+    it."""
+    try:
+        text = toml_text(doc)
+    except TypeError:
+        return None
+    path = folder / "scene.toml"
+    path.write_text(text, encoding="utf-8")
+    return text, path
+
+
 leaf_values = st.one_of(
     hostile_float,
     st.integers(-(2**70), 2**70),
@@ -195,12 +207,10 @@ def mutated_documents(draw: st.DrawFn) -> dict[str, Any]:
 def test_any_mutated_scene_file_is_a_scene_or_a_scene_error(
     doc: dict[str, Any], tmp_path_factory: pytest.TempPathFactory
 ) -> None:
-    path = tmp_path_factory.mktemp("fuzz") / "scene.toml"
-    try:
-        text = toml_text(doc)
-    except TypeError:
-        return  # not expressible in TOML
-    path.write_text(text, encoding="utf-8")
+    written = write_document(doc, tmp_path_factory.mktemp("fuzz"))
+    if written is None:
+        return
+    text, path = written
     try:
         scene = parse_scene(text, path)
     except gel.GelatinaError as e:
@@ -322,12 +332,10 @@ def schema_documents(draw: st.DrawFn) -> dict[str, Any]:
 def test_any_scene_file_from_the_schema_is_a_model_or_a_scene_error(
     doc: dict[str, Any], tmp_path_factory: pytest.TempPathFactory
 ) -> None:
-    path = tmp_path_factory.mktemp("schema") / "scene.toml"
-    try:
-        text = toml_text(doc)
-    except TypeError:
+    written = write_document(doc, tmp_path_factory.mktemp("schema"))
+    if written is None:
         return
-    path.write_text(text, encoding="utf-8")
+    text, path = written
     try:
         scene = parse_scene(text, path)
         model = scene.build()

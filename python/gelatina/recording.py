@@ -627,10 +627,7 @@ class RecordingWriter:
         except OSError as e:
             self.lock.release()
             raise RecordingError(f"{path}: cannot create the recording file ({e})") from e
-        stat = path.stat()
-        self._identity = (stat.st_dev, stat.st_ino)
-        self._size_before = stat.st_size
-        self._frame_bytes = 0.0
+        self._watch()
         f = self.file
         f.attrs["format"] = FORMAT
         f.attrs["format_version"] = FORMAT_VERSION
@@ -752,12 +749,17 @@ class RecordingWriter:
             f.close()
             self.lock.release()
             raise
-        stat = path.stat()
+        self._watch()
+        self.frame_count = point.frame + 1
+        return self, point
+
+    def _watch(self) -> None:
+        """Notes the file's identity (to tell it was removed or replaced) and its size before
+        frames (to estimate a frame's bytes for the space check)."""
+        stat = self.path.stat()
         self._identity = (stat.st_dev, stat.st_ino)
         self._size_before = stat.st_size
         self._frame_bytes = 0.0
-        self.frame_count = point.frame + 1
-        return self, point
 
     def go_on(self) -> None:
         """After the engine took the checkpoint (so that a refused one loses nothing): cuts the

@@ -75,14 +75,6 @@ impl<'a> Archive<'a> {
         matches!(self.mode, Mode::Load { .. })
     }
 
-    /// Words written or read so far.
-    pub fn position(&self) -> usize {
-        match &self.mode {
-            Mode::Save(out) => out.len(),
-            Mode::Load { at, .. } => *at,
-        }
-    }
-
     /// Checks that a load used every word.
     pub fn finish(self) -> Result<()> {
         match self.mode {
