@@ -65,6 +65,24 @@ class Material:
         if given not in [set(s) for s in MODELS[model]]:
             options = " or ".join(" and ".join(s) for s in MODELS[model])
             raise GelatinaError(f"material '{model}' takes {options}; got {', '.join(sorted(given)) or 'none'}")
+        #: The arguments as given (the model, its parameters, density and viscosities), so a scene
+        #: can be written back as the same material: conversions such as young → alpha are not
+        #: exact in floating point, and writing the given values is.
+        self.given: dict[str, str | float] = {"model": model} | {
+            k: float(v)
+            for k, v in {
+                "alpha": alpha,
+                "beta": beta,
+                "young": young,
+                "poisson": poisson,
+                "density": density,
+                "shear_viscosity": shear_viscosity,
+                "bulk_viscosity": bulk_viscosity,
+            }.items()
+            if v is not None
+        }
+        #: The name of the scene file's [materials.NAME] table it came from (None from Python).
+        self.name: str | None = None
         self._core = _core.Material(
             model,
             float(density),

@@ -7,7 +7,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -47,7 +47,7 @@ from gelatina.specs import (
     SpringSpec,
     StabilizationSpec,
 )
-from gelatina.transforms import rotation_matrix
+from gelatina.transforms import rotation_matrix, unit_vector
 from gelatina.vocabulary import IMPACTS, INTEGRATORS, INTERPOLATIONS, MASS_KINDS, MASS_SOLVERS
 
 if TYPE_CHECKING:
@@ -92,6 +92,14 @@ class Body:
     tet_material: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
     #: Its render surface carried by the tets (None: the simulation surface is shown).
     render: Embedding | None = None
+    #: How its mesh was placed: the primitive's call (``TetMesh.primitive``), position [m] and
+    #: Euler angles [degrees] as given, so that :meth:`Scene.to_toml` writes the same call; None
+    #: when the mesh is not a primitive or was rotated by a matrix (then it is written placed).
+    placement: tuple[dict[str, Any], tuple[float, float, float], tuple[float, float, float] | None] | None = None
+    #: The render surface as given, in the mesh's own coordinates (None: the default), and
+    #: placed with the mesh.
+    render_source: TriangleSurface | None = None
+    render_placed: TriangleSurface | None = None
 
 
 def _vec3(value: ArrayLike, what: str) -> tuple[float, float, float]:
@@ -258,22 +266,26 @@ def _regions(
 
 def _render_surface(
     mesh: TetMesh, given: TriangleSurface | tuple[ArrayLike, ArrayLike] | str | Path | bool | None, body: str
-) -> Embedding | None:
-    """The body's render surface embedded in its rest mesh (None: its simulation surface)."""
+) -> tuple[Embedding | None, TriangleSurface | None]:
+    """The body's render surface embedded in its rest mesh (None: its simulation surface), and
+    that surface in the mesh's own coordinates."""
     if given is False:
-        return None
+        return None, None
     if given is None or given is True:
         if mesh.source_surface is None:
             if given is True:
                 raise GelatinaError(f"body '{body}': render_surface=True needs a mesh tetrahedralized from a surface")
-            return None
+            return None, None
         given = mesh.source_surface
     if isinstance(given, str | Path):
         given = read_surface(given)
     try:
-        return embed(mesh, given)
+        embedding = embed(mesh, given)
     except GelatinaError as e:
         raise GelatinaError(f"body '{body}': render surface: {e}") from None
+    if not isinstance(given, TriangleSurface):
+        given = TriangleSurface(np.asarray(given[0], dtype=np.float64), np.asarray(given[1], dtype=np.int64))
+    return embedding, given
 
 
 class Scene:
@@ -401,8 +413,15 @@ class Scene:
         if any(b.name == name for b in self.bodies):
             raise GelatinaError(f"a body named '{name}' already exists; body names must be unique")
         r = rotation_matrix(rotation)
-        placed = mesh.transformed(r, _vec3(position, "position"))
-        render = _render_surface(mesh, render_surface, name)
+        offset = _vec3(position, "position")
+        placed = mesh.transformed(r, offset)
+        render, render_source = _render_surface(mesh, render_surface, name)
+        euler = None if rotation is None else np.asarray(rotation, dtype=np.float64)
+        placement = (
+            (dict(mesh.primitive), offset, None if euler is None else _vec3(euler, "rotation"))
+            if mesh.primitive is not None and (euler is None or euler.shape == (3,))
+            else None
+        )
         body = Body(
             len(self.bodies),
             name,
@@ -417,6 +436,9 @@ class Scene:
             materials=materials,
             tet_material=tet_material,
             render=render,
+            placement=placement,
+            render_source=render_source,
+            render_placed=None if render_source is None else render_source.transformed(r, offset),
         )
         self.bodies.append(body)
         return body
@@ -622,7 +644,7 @@ class Scene:
         d = np.asarray(_vec3(direction, f"slide '{base}': {kind} {'normal' if kind == 'plane' else 'direction'}"))
         if not np.linalg.norm(d) > 0:
             raise GelatinaError(f"slide '{base}': the {kind}'s {'normal' if kind == 'plane' else 'direction'} is zero")
-        d = d / np.linalg.norm(d)
+        d = np.asarray(unit_vector(d))
         names = []
         for v in self.vertices(b, vertices, f"slide '{base}'"):
             vertex, where = self._global(b, int(v))[0], f"{base}/v{int(v)}"
@@ -684,6 +706,7 @@ class Scene:
                 _vec3(pivot, f"{what}: pivot"),
                 _vec3(axis, f"{what}: axis"),
                 tuple((t, math.radians(v[0])) for t, v in keys),
+                tuple((t, v[0]) for t, v in keys),
             )
         self.prescriptions.append(
             PrescriptionSpec(what, tuple(self._global(b, idx)), _keys(translation), interpolation, rot)
@@ -781,10 +804,7 @@ class Scene:
         if not np.linalg.norm(n) > 0:
             raise GelatinaError(f"plane {k}: the normal must be a non-zero vector")
         coefficients = _coefficients(friction, static_friction, restitution, f"plane {k}")
-        unit = n / np.linalg.norm(n)
-        self.planes.append(
-            PlaneColliderSpec(p, (float(unit[0]), float(unit[1]), float(unit[2])), ColliderMaterial(*coefficients))
-        )
+        self.planes.append(PlaneColliderSpec(p, unit_vector(n), ColliderMaterial(*coefficients)))
         return k
 
     def add_obstacle(
@@ -913,7 +933,7 @@ class Scene:
         linear_solver: str | None = None,
         static: bool | None = None,
         settings: RunSettings | None = None,
-        progress: Progress | None = None,
+        progress: Progress | bool | None = None,
         model: Model | None = None,
         resume: str | Path | None = None,
     ) -> Recording:
@@ -934,7 +954,14 @@ class Scene:
         from its last checkpoint (after its last whole frame, or close to it), and finishes the same
         recording, bit for bit as the uninterrupted run; it is refused, saying why, for a file of
         another scene, other settings or another gelatina. A complete recording there is returned
-        as it is, and a missing one is started, so a job may always pass ``resume``."""
+        as it is, and a missing one is started, so a job may always pass ``resume``.
+
+        ``progress`` is a callable ``(frame, frame_count, t, stats)`` called after each frame, or
+        False for none; by default a run shows its progress in a Jupyter notebook's cell and in
+        a terminal (on standard error), and nothing when its output goes elsewhere."""
+        from contextlib import nullcontext
+
+        from gelatina.progress import automatic
         from gelatina.simulate import run
 
         if resume is not None:
@@ -961,7 +988,15 @@ class Scene:
             linear_solver=linear_solver,
             static=static,
         )
-        return run(self, model or self.build(), run_settings, progress=progress, resume=resume is not None)
+        shown = automatic(float(run_settings.duration)) if progress is None and not run_settings.static else None
+        with shown if shown is not None else nullcontext():
+            report = shown if shown is not None else (None if isinstance(progress, bool) else progress)
+            return run(self, model or self.build(), run_settings, progress=report, resume=resume is not None)
+
+    def _repr_html_(self) -> str:
+        from gelatina.notebook import scene_html
+
+        return scene_html(self)
 
     def solve_static(
         self,
@@ -993,9 +1028,32 @@ class Scene:
         )
         return run_static(self, model or self.build(), run_settings)
 
-    @classmethod
-    def from_toml(cls, path: str | Path) -> Scene:
-        """Reads a scene file (see ``docs/scene-format.md``)."""
-        from gelatina.scene_file import load_scene
+    def to_toml(self, path: str | Path | None = None) -> str:
+        """The scene as scene-file text, which :meth:`from_toml` reads back as this scene: the same
+        model to the bit (bodies, materials as given, pins, constraints, prescribed motion, forces,
+        colliders, collision and contact settings) and its :attr:`settings` as [simulation].
 
-        return load_scene(Path(path))
+        Primitives are written as their call with the position and rotation given; other meshes
+        (files, tetrahedralized surfaces, transformed or glued meshes) placed, inline — or, with a
+        `path`, as ``.vtu`` files beside it (``STEM.BODY.vtu``), named relative to it. With a
+        `path` the text is also written there. Force callbacks have no scene-file form: a scene
+        with them is refused, naming them."""
+        from gelatina.scene_writer import scene_text
+
+        if path is None:
+            return scene_text(self)
+        target = Path(path)
+        text = scene_text(self, folder=target.parent, stem=target.stem)
+        target.write_text(text, encoding="utf-8")
+        return text
+
+    @classmethod
+    def from_toml(cls, source: str | Path) -> Scene:
+        """Reads a scene file (see ``docs/scene-format.md``): a path, or the text itself (a string
+        holding a newline or ``=``, such as :meth:`to_toml` returns; relative file names in it are
+        relative to the working directory)."""
+        from gelatina.scene_file import load_scene, parse_scene
+
+        if isinstance(source, str) and ("\n" in source or "=" in source):
+            return parse_scene(source, Path("<text>"))
+        return load_scene(Path(source))

@@ -14,12 +14,13 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomllib
 
 from gelatina import selection
 from gelatina.errors import GelatinaError, SceneError
 from gelatina.material import Material
-from gelatina.mesh import TetMesh, box, load, single_tet, torus
+from gelatina.mesh import TetMesh, TriangleSurface, box, load, single_tet, torus
 from gelatina.mesh.cache import CACHE_DIRECTORY
 from gelatina.mesh.tetrahedralize import BACKENDS
 from gelatina.scene import Scene
@@ -215,11 +216,13 @@ BODY_KEYS: dict[str, tuple[Check, str]] = {
     ),
     "regions": (
         lambda v, w: _regions(v, w),
-        "the mesh's cell tag naming each tet's region, or a table region → box/plane_side selection of tets",
+        "the mesh's cell tag naming each tet's region, a table region → box/plane_side selection of tets, "
+        "or a list of each tet's region",
     ),
     "render_surface": (
-        lambda v, w: v if isinstance(v, bool) else _string(v, w),
-        "surface file the tets carry for display, relative to the scene file (false: the simulation surface)",
+        lambda v, w: _surface_value(v, w),
+        "surface the tets carry for display: a file relative to the scene file, or { vertices, faces } "
+        "(false: the simulation surface)",
     ),
     "mesh": (lambda v, w: v, "primitive or file mesh table"),
     "position": (_VEC3, "translation [m]"),
@@ -252,6 +255,10 @@ TETRAHEDRALIZE_KEYS: dict[str, tuple[Check, str]] = {
     "epsilon": (_number(0, 1, lo_open=True), "fTetWild's envelope, a fraction of the bounding-box diagonal"),
     "backend": (_choice(tuple(BACKENDS)), "tetrahedralizer: ftetwild (default) or tetgen (AGPL-3.0)"),
 }
+INLINE_MESH_KEYS: dict[str, tuple[Check, str]] = {
+    "vertices": (lambda v, w: _rows(v, w, 3, float), "vertex positions [[x, y, z], ...] [m]"),
+    "tets": (lambda v, w: _rows(v, w, 4, int), "tets [[a, b, c, d], ...] of vertex indices from 0"),
+}
 FILE_MESH_KEYS: dict[str, tuple[Check, str]] = {
     "file": (_string, "mesh file, relative to the scene file"),
     "scale": (_number(0, lo_open=True), "uniform scale factor"),
@@ -263,6 +270,38 @@ FILE_MESH_KEYS: dict[str, tuple[Check, str]] = {
 }
 
 
+def _rows(v: Any, what: str, width: int, kind: type) -> list[list[Any]]:
+    """A list of rows of `width` numbers (floats) or indices ≥ 0 (ints), as meshes written inline
+    by :meth:`Scene.to_toml` hold them."""
+    if not isinstance(v, list) or not v:
+        raise ValueError(f"expected a non-empty list of [{', '.join(['…'] * width)}] rows ({what}); got {v!r}")
+    for k, row in enumerate(v):
+        if not (isinstance(row, list) and len(row) == width) or any(
+            isinstance(x, bool) or not isinstance(x, int | float) or (kind is int and not isinstance(x, int))
+            for x in row
+        ):
+            item = "indices" if kind is int else "numbers"
+            raise ValueError(f"row {k} must be {width} {item} ({what}); got {row!r}")
+        if kind is float and not all(math.isfinite(x) for x in row):
+            raise ValueError(f"row {k} has a non-finite value ({what}); got {row!r}")
+        if kind is int and any(x < 0 for x in row):
+            raise ValueError(f"row {k} has a negative index ({what}); got {row!r}")
+    return v
+
+
+def _surface_value(v: Any, what: str) -> Any:
+    """A render surface: a file name, false, or inline { vertices, faces }."""
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, dict):
+        if set(v) != {"vertices", "faces"}:
+            raise ValueError(
+                f"expected {{ vertices = [[x, y, z], ...], faces = [[a, b, c], ...] }} ({what}); got keys {sorted(v)}"
+            )
+        return (_rows(v["vertices"], f"{what}.vertices", 3, float), _rows(v["faces"], f"{what}.faces", 3, int))
+    return _string(v, what)
+
+
 def _material_names(v: Any, what: str) -> str | dict[str, str]:
     if isinstance(v, dict):
         if not v:
@@ -271,7 +310,11 @@ def _material_names(v: Any, what: str) -> str | dict[str, str]:
     return _string(v, what)
 
 
-def _regions(v: Any, what: str) -> str | dict[str, Any]:
+def _regions(v: Any, what: str) -> str | list[str] | dict[str, Any]:
+    if isinstance(v, list):
+        if not v or any(not isinstance(x, str) or not x for x in v):
+            raise ValueError(f"expected a list of region names, one per tet ({what}); got {v!r}"[:300])
+        return v
     if isinstance(v, dict):
         out = {}
         for k, sel in v.items():
@@ -435,6 +478,11 @@ PLANE_KEYS: dict[str, tuple[Check, str]] = {
 }
 OBSTACLE_KEYS: dict[str, tuple[Check, str]] = {
     "file": (_string, "surface mesh file (.obj, .ply, .stl, …), relative to the scene file"),
+    "vertices": (
+        lambda v, w: _rows(v, w, 3, float),
+        "the mesh inline, instead of a file: vertices [[x, y, z], ...] [m]",
+    ),
+    "faces": (lambda v, w: _rows(v, w, 3, int), "with vertices: triangles [[a, b, c], ...]"),
     "position": (_VEC3, "translation [m]"),
     "rotation": (_VEC3, "Euler angles in degrees about x, y, z"),
     "scale": (_number(0, lo_open=True), "uniform scale factor"),
@@ -525,6 +573,7 @@ def parse_scene(text: str, path: Path) -> Scene:
         model = opts.pop("model", "liesenfeld-stolfi")
         try:
             materials[name] = Material(model, **opts)
+            materials[name].name = name
         except GelatinaError as e:
             raise ctx.error(f"materials.{name}", str(e)) from None
 
@@ -557,6 +606,8 @@ def parse_scene(text: str, path: Path) -> Scene:
                 else materials[opts["material"]]
             )
             render = opts.get("render_surface")
+            if isinstance(render, tuple):
+                render = TriangleSurface(np.asarray(render[0], np.float64), np.asarray(render[1], np.int64))
             body = scene.add_body(
                 mesh,
                 chosen,
@@ -610,7 +661,7 @@ _CALLS: tuple[tuple[str, dict[str, tuple[Check, str]], str, tuple[str, ...], dic
     ("forces", FORCE_KEYS, "add_force", ("body", "vertices"), {}),
     ("springs", SPRING_KEYS, "add_spring", ("body", "vertex", "stiffness"), {}),
     ("planes", PLANE_KEYS, "add_plane", (), {}),
-    ("obstacles", OBSTACLE_KEYS, "add_obstacle", ("file",), {"file": "mesh"}),
+    ("obstacles", OBSTACLE_KEYS, "add_obstacle", (), {"file": "mesh"}),
     ("no_collisions", NO_COLLISION_KEYS, "disable_collision", ("bodies",), {}),
 )
 #: Single tables that are one call of a Scene method: table name, keys, method, renamed keys.
@@ -629,7 +680,12 @@ def _arguments(ctx: _Context, where: str, table: str, o: dict[str, Any]) -> dict
     """A table's values as keyword arguments, for the few keys whose values need the file's
     context: paths relative to the scene file, a nested rotation table, a list of bodies."""
     if table == "obstacles":
-        o = o | {"file": ctx.path.parent / o["file"]}
+        if ("file" in o) == ("vertices" in o) or ("vertices" in o) != ("faces" in o):
+            raise ctx.error(where, 'give either file = "..." or vertices = [...] with faces = [...]')
+        if "file" in o:
+            o = o | {"file": ctx.path.parent / o["file"]}
+        else:
+            o = {k: v for k, v in o.items() if k not in ("vertices", "faces")} | {"file": (o["vertices"], o["faces"])}
     if table == "prescribed" and "rotation" in o:
         r = _table(ctx, o["rotation"], f"{where}.rotation", ROTATION_KEYS)
         _require(ctx, f"{where}.rotation", r, "pivot", "axis", "keyframes")
@@ -666,6 +722,10 @@ def _mesh(ctx: _Context, raw: Any, where: str, scene_path: Path) -> TetMesh:
             where, f'expected a table such as {{ primitive = "torus" }} or {{ file = "bar.msh" }}; got {raw!r}'
         )
     try:
+        if "vertices" in raw or "tets" in raw:
+            opts = _table(ctx, raw, where, INLINE_MESH_KEYS)
+            _require(ctx, where, opts, "vertices", "tets")
+            return TetMesh(opts["vertices"], opts["tets"])
         if "file" in raw:
             opts = _table(ctx, raw, where, FILE_MESH_KEYS)
             tetrahedralize = opts.get("tetrahedralize")

@@ -120,6 +120,9 @@ class RotationSpec:
     pivot: Vec3
     axis: Vec3
     angles: tuple[tuple[float, float], ...]
+    #: The same keys in degrees, as the user gave them (the engine reads ``angles``): a scene is
+    #: written back with these, since degrees → radians → degrees need not return the same float.
+    degrees: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,24 @@ from gelatina.errors import GelatinaError
 
 #: A rotation matrix is accepted when |RᵀR − I| and |det R − 1| are below this.
 ORTHONORMAL_TOLERANCE = 1e-9
+#: Divisions by the norm :func:`unit_vector` tries before it keeps the last quotient.
+UNIT_ROUNDS = 4
+
+
+def unit_vector(v: ArrayLike) -> tuple[float, float, float]:
+    """`v` divided by its length, divided again until the quotient no longer changes.
+
+    One division is not idempotent in floating point (a unit vector's computed norm can be
+    1 ± 1 ulp), so a normal written to a scene file and normalized again on reading could
+    differ in its last bit; a fixed point of the division reads back as itself."""
+    u = np.asarray(v, dtype=np.float64)
+    u = u / np.linalg.norm(u)
+    for _ in range(UNIT_ROUNDS):
+        w = u / np.linalg.norm(u)
+        if np.array_equal(w, u):
+            break
+        u = w
+    return (float(u[0]), float(u[1]), float(u[2]))
 
 
 def euler_degrees(angles: Sequence[float]) -> NDArray[np.float64]:

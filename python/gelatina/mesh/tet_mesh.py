@@ -116,6 +116,10 @@ class TetMesh:
         self.source_surface = source_surface
         #: What the check found on the surface this mesh was tetrahedralized from (None otherwise).
         self.surface_report: SurfaceReport | None = None
+        #: The primitive call that made this mesh, as a scene file's ``mesh`` table (``{"primitive":
+        #: "torus", "segments": 20, ...}``), so a scene can be written back as the same call; None
+        #: for meshes from files, transforms and gluing.
+        self.primitive: dict[str, Any] | None = None
 
     def _with(self, vertices: NDArray[np.float64], surface: TriangleSurface | None) -> TetMesh:
         """The same tets and tags on moved vertices."""
@@ -186,7 +190,15 @@ def torus(segments: int = 20, sides: int = 8, major_radius: float = 1.0, minor_r
     """The paper's torus: `segments` cross-sections around a horizontal ring (xy-plane), each a
     regular `sides`-gon plus its centre, joined by prisms split into 3 tets. Defaults give 180
     vertices and 480 tets; vertex 0 is the outermost vertex of section 0, at (R + r, 0, 0)."""
-    return TetMesh._trusted(*_core.torus_mesh(segments, sides, major_radius, minor_radius))
+    mesh = TetMesh._trusted(*_core.torus_mesh(segments, sides, major_radius, minor_radius))
+    mesh.primitive = {
+        "primitive": "torus",
+        "segments": int(segments),
+        "sides": int(sides),
+        "major_radius": float(major_radius),
+        "minor_radius": float(minor_radius),
+    }
+    return mesh
 
 
 def box(
@@ -199,12 +211,16 @@ def box(
     c = tuple(int(n) for n in cells)
     if len(s) != 3 or len(c) != 3:
         raise GelatinaError("box size and cells need three values each (x, y, z)")
-    return TetMesh._trusted(*_core.box_mesh((s[0], s[1], s[2]), (c[0], c[1], c[2]), tets_per_cube))
+    mesh = TetMesh._trusted(*_core.box_mesh((s[0], s[1], s[2]), (c[0], c[1], c[2]), tets_per_cube))
+    mesh.primitive = {"primitive": "box", "size": list(s), "cells": list(c), "tets_per_cube": int(tets_per_cube)}
+    return mesh
 
 
 def single_tet(edge: float = 1.0) -> TetMesh:
     """The corner tet (0,0,0), (e,0,0), (0,e,0), (0,0,e)."""
-    return TetMesh._trusted(*_core.single_tet_mesh(edge))
+    mesh = TetMesh._trusted(*_core.single_tet_mesh(edge))
+    mesh.primitive = {"primitive": "single_tet", "edge": float(edge)}
+    return mesh
 
 
 def merge(*meshes: TetMesh) -> tuple[TetMesh, list[int]]:
