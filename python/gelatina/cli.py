@@ -44,7 +44,15 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser(
         "run", help="simulate a scene file and write a recording", description="Simulate a scene file."
     )
-    run.add_argument("scene", type=Path, help="scene file (.toml)")
+    run.add_argument("scene", type=Path, nargs="?", help="scene file (.toml)")
+    run.add_argument(
+        "--from",
+        dest="from_recording",
+        type=Path,
+        metavar="RECORDING",
+        help="rerun the scene a recording holds, with its settings (the same frames); the output defaults to "
+        "RECORDING's name with .rerun.h5",
+    )
     run.add_argument("-o", "--output", type=Path, help="recording to write (.h5); default: the scene's output")
     run.add_argument("--duration", type=float, help="simulated seconds (overrides the scene)")
     run.add_argument("--fps", type=float, help="frames per second (overrides the scene)")
@@ -113,10 +121,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     export.add_argument("recording", type=Path, help="recording file (.h5)")
     export.add_argument(
-        "--to", dest="fmt", required=True, choices=("usd", "glb", "vtk", "obj", "mp4", "gif"), help="format"
+        "--to", dest="fmt", required=True, choices=("usd", "glb", "vtk", "xdmf", "obj", "mp4", "gif"), help="format"
     )
     export.add_argument(
-        "-o", "--output", type=Path, required=True, help="file to write (.usd[a|c], .glb, .pvd, .obj, .mp4, .gif)"
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        help="file to write (.usd[a|c], .glb, .pvd, .xdmf, .obj, .mp4, .gif)",
     )
     export.add_argument("--fps", type=float, help="video frame rate (default: the recording's)")
     export.add_argument("--size", type=int, nargs=2, metavar=("WIDTH", "HEIGHT"), default=(640, 480), help="video size")
@@ -154,6 +166,10 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("recording", type=Path, help="recording file (.h5)")
     plot.add_argument("-o", "--output", type=Path, required=True, help="PNG to write")
 
+    from gelatina.sweeps import command as sweep_command
+
+    sweep_command.add_parser(sub)
+
     bench = sub.add_parser("bench", help="measure performance", description="Measure performance (medians of runs).")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and no 1M-tet size (for a smoke test)")
     bench.add_argument("--repeats", type=int, default=5, help="runs per figure (median reported)")
@@ -179,7 +195,18 @@ def _run(args: argparse.Namespace) -> int:
     from gelatina.scene import Scene
 
     console = Console(stderr=True, soft_wrap=True)
-    scene = Scene.from_toml(args.scene)
+    if (args.scene is None) == (args.from_recording is None):
+        raise GelatinaError("gelatina run takes a scene file or --from RECORDING (one of them)")
+    if args.from_recording is not None:
+        from gelatina.recording import load
+
+        scene = load(args.from_recording).scene()
+        default_output = args.from_recording.with_suffix(".rerun.h5")
+        args._source = f"--from {args.from_recording}"
+    else:
+        scene = Scene.from_toml(args.scene)
+        default_output = args.scene.with_suffix(".h5")
+        args._source = str(args.scene)
     settings = scene.settings.replace(
         duration=args.duration,
         fps=args.fps,
@@ -198,14 +225,14 @@ def _run(args: argparse.Namespace) -> int:
     output = (
         args.resume
         if isinstance(args.resume, Path)
-        else args.output or Path(settings.output or args.scene.with_suffix(".h5"))
+        else args.output or (Path(settings.output) if settings.output else default_output)
     )
     args._output = output
     settings = settings.replace(output=str(output))
     model = scene.build()
     settings = settings.resolved(model)
     console.print(
-        f"[bold]{args.scene}[/]: {len(scene.bodies)} bodies, {model.vertex_count} vertices, {model.tet_count} tets, "
+        f"[bold]{args._source}[/]: {len(scene.bodies)} bodies, {model.vertex_count} vertices, {model.tet_count} tets, "
         f"{len(model.pinned_vertices)} pinned"
         + (f", {len(model.prescribed_vertices)} prescribed" if model.prescribed_vertices else "")
         + (f", {len(model.constraint_names)} constraints" if model.constraint_names else "")
@@ -552,6 +579,12 @@ def _show_warning(message: Warning | str, category: type[Warning], *_: Any, **__
     print(f"gelatina: warning: {message}", file=sys.stderr)
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from gelatina.sweeps import command
+
+    return command.run(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``gelatina`` command; returns the exit code."""
     args = _parser().parse_args(argv)
@@ -565,6 +598,7 @@ def main(argv: list[str] | None = None) -> int:
         "export": _export,
         "plot": _plot,
         "bench": _bench,
+        "sweep": _sweep,
     }
     try:
         return handlers[args.command](args)
@@ -581,7 +615,8 @@ def main(argv: list[str] | None = None) -> int:
         )
         if args.command == "run" and e.output:
             print(
-                f"{e.output} holds them, marked interrupted; go on with: gelatina run {args.scene} --resume {e.output}",
+                f"{e.output} holds them, marked interrupted; "
+                f"go on with: gelatina run {args._source} --resume {e.output}",
                 file=sys.stderr,
             )
         return EXIT_INTERRUPTED
@@ -589,7 +624,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             print("gelatina: interrupted; the frames written so far are kept", file=sys.stderr)
             if getattr(args, "_output", None) is not None:
-                print(f"go on with: gelatina run {args.scene} --resume {args._output}", file=sys.stderr)
+                print(f"go on with: gelatina run {args._source} --resume {args._output}", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

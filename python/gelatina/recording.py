@@ -3,7 +3,9 @@
 Layout (format ``gelatina-recording`` version 3; all lengths in m, times in s, energies in J,
 forces in N):
 
-- attributes of ``/``: ``format``, ``format_version``, ``gelatina_version``, ``scene`` (TOML text or ""),
+- attributes of ``/``: ``format``, ``format_version``, ``gelatina_version``, ``scene`` (the complete
+  scene as scene-file text with the run's settings, meshes inline), ``scene_source`` (the scene
+  file's own text, "" from Python),
   ``fps``, ``duration``, ``integrator``, ``rtol``, ``atol``, ``mass``, ``gravity``,
   ``scene_fingerprint``, ``settings_fingerprint``
 - ``/mesh/rest_positions`` (n,3), ``/mesh/tets`` (k,4), ``/mesh/surface_faces`` (f,3), ``/mesh/pinned`` (p,),
@@ -53,7 +55,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import h5py
 import numpy as np
@@ -70,6 +72,10 @@ from gelatina.hdf5_check import check_superblock, clear_write_flags
 from gelatina.model import BodyInfo
 from gelatina.output_lock import OutputLock
 from gelatina.scene_geometry import Colliders, RenderSurfaces, TetMaterials
+
+if TYPE_CHECKING:
+    from gelatina.scene import Scene
+    from gelatina.viewer.embed import InlinePlayer
 
 #: HDF5's chunk cache per dataset while writing [bytes]: room for the chunk each series is
 #: filling. HDF5's default (1 MB per dataset) keeps written chunks that nothing reads again, and
@@ -309,7 +315,48 @@ class Recording:
 
     @property
     def scene_text(self) -> str:
+        """The complete scene that made this recording, as scene-file text with the run's
+        settings as its [simulation] table and meshes inline (its first line says what is left out
+        when the scene had Python force callbacks; "" in recordings of earlier gelatinas)."""
         return str(self.attrs.get("scene", ""))
+
+    def show(
+        self, *, surface: str = "render", max_frames: int | None = None, height: int | None = None
+    ) -> InlinePlayer:
+        """Plays the recording inline in a Jupyter notebook (viser's recorded-scene player, a
+        self-contained page: nothing keeps running). ``max_frames`` caps the frames it holds
+        (default 240, the rest skipped evenly at the recording's speed); ``save(path)`` on the
+        result writes the page as an .html file. Needs the ``view`` extra."""
+        from gelatina.viewer.embed import MAX_EMBEDDED_FRAMES, PLAYER_HEIGHT, inline_player
+
+        return inline_player(
+            self, surface=surface, max_frames=max_frames or MAX_EMBEDDED_FRAMES, height=height or PLAYER_HEIGHT
+        )
+
+    def _repr_html_(self) -> str:
+        from gelatina.notebook import recording_html
+
+        return recording_html(self)
+
+    @property
+    def scene_source(self) -> str:
+        """The scene file's text the run was read from ("" for a scene built in Python)."""
+        return str(self.attrs.get("scene_source", ""))
+
+    def scene(self) -> Scene:
+        """The scene that made this recording, rebuilt from :attr:`scene_text`: ``rec.scene()
+        .simulate()`` reruns it (the same frames, bit for bit). Refused, saying why, for a
+        recording without a complete scene."""
+        from gelatina.scene import Scene
+        from gelatina.scene_writer import INCOMPLETE_MARK
+
+        text = self.scene_text
+        if not text:
+            raise RecordingError(f"{self.path}: the recording holds no scene (written by an earlier gelatina)")
+        if text.startswith(INCOMPLETE_MARK):
+            what = text.splitlines()[0][len(INCOMPLETE_MARK) :].strip()
+            raise RecordingError(f"{self.path}: its scene cannot be rebuilt: {what}")
+        return Scene.from_toml(text)
 
     @staticmethod
     def _ragged(

@@ -27,6 +27,7 @@ from gelatina.recording import (
     recording_status,
 )
 from gelatina.scene_geometry import Colliders, RenderSurfaces, TetMaterials
+from gelatina.scene_writer import scene_text
 
 if TYPE_CHECKING:
     from gelatina.model import Model
@@ -171,7 +172,10 @@ class _Recorder:
     ) -> None:
         self.model, self.settings = model, settings
         self.attrs: dict[str, Any] = {
-            "scene": scene.source_text or "",
+            # The complete scene, self-contained (meshes inline) with this run's settings, so
+            # that `gelatina run --from` reruns it; and the text it was read from, if any.
+            "scene": scene_text(scene, settings=settings.replace(output=None), allow_incomplete=True),
+            "scene_source": scene.source_text or "",
             "fps": float(settings.fps),
             "duration": duration,
             "integrator": "static" if static else settings.integrator,
