@@ -18,6 +18,7 @@ from gelatina.model import Model
 from gelatina.recording import Recording, load
 from gelatina.scene import Scene
 from gelatina.settings import CollisionParameters, ContactResponse, RunSettings, StepControl
+from gelatina.sweeps import Range, SweepResult, sweep
 
 __all__ = [
     "CollisionParameters",
@@ -25,16 +26,19 @@ __all__ = [
     "GelatinaError",
     "Material",
     "Model",
+    "Range",
     "Recording",
     "RecordingError",
     "RunSettings",
     "Scene",
     "SceneError",
     "StepControl",
+    "SweepResult",
     "__version__",
     "collision",
     "load",
     "mesh",
     "select",
     "specs",
+    "sweep",
 ]
