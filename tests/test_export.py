@@ -248,3 +248,38 @@ def test_usd_velocities_are_differenced_when_not_stored(tmp_path: Path) -> None:
         expected = (s.positions[k + 1] - s.positions[k - 1]) * rec.fps / 2
         np.testing.assert_allclose(np.array(mesh.GetVelocitiesAttr().Get(k)), expected, atol=1e-5)
         np.testing.assert_allclose(expected[:, 2], -9.81 * rec.times[k], rtol=1e-4)
+
+
+def test_xdmf_reads_the_recording_in_place_as_paraview_does(tmp_path: Path) -> None:
+    """ParaView's and VisIt's XDMF reader (VTK's vtkXdmfReader) opens the .xdmf: every frame's
+    positions and velocities are the recording's to the bit (read through hyperslabs of its own
+    datasets), the strain energy density its float32 values, the contact forces its sparse
+    forces summed per vertex."""
+    xdmf_io = pytest.importorskip("vtkmodules.vtkIOXdmf2", reason="VTK (a dev dependency) reads XDMF as ParaView")
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
+
+    scene = gel.Scene.from_toml(Path(__file__).resolve().parent.parent / "examples" / "drop.toml")
+    rec = scene.simulate(duration=0.6, output=tmp_path / "drop.h5", integrator="rkf45")
+    assert any(rec.contact_forces(k)[0].size for k in range(rec.frame_count)), "the drop should touch the floor"
+    files = export(gel.load(tmp_path / "drop.h5"), "xdmf", tmp_path / "paraview" / "drop.xdmf")
+    assert [f.name for f in files] == ["drop.xdmf", "drop.xdmf.h5"]
+    reader = xdmf_io.vtkXdmfReader()
+    reader.SetFileName(str(files[0]))
+    reader.UpdateInformation()
+    times = reader.GetOutputInformation(0).Get(vtkStreamingDemandDrivenPipeline.TIME_STEPS())
+    np.testing.assert_array_equal(times, rec.times)
+    for k in range(rec.frame_count):
+        reader.UpdateTimeStep(times[k])
+        grid = reader.GetOutputDataObject(0)
+        assert grid.GetNumberOfCells() == rec.tets.shape[0]
+        assert np.array_equal(vtk_to_numpy(grid.GetPoints().GetData()), rec.positions[k])
+        assert np.array_equal(vtk_to_numpy(grid.GetPointData().GetArray("velocity")), rec.velocities[k])
+        assert np.array_equal(vtk_to_numpy(grid.GetCellData().GetArray("strain_energy_density")), rec.energy_density[k])
+        vertices, forces = rec.contact_forces(k)
+        dense = np.zeros_like(rec.positions[k])
+        np.add.at(dense, vertices, forces)
+        np.testing.assert_array_equal(
+            vtk_to_numpy(grid.GetPointData().GetArray("contact_force")), dense.astype(np.float32)
+        )
+        assert np.array_equal(vtk_to_numpy(grid.GetCellData().GetArray("material")), rec.tet_material)

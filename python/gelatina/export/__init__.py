@@ -2,7 +2,8 @@
 
 ``export(recording, fmt, path)`` dispatches on the format name; each format lives in its own module:
 ``usd`` (Blender, Houdini, usdview), ``gltf`` (.glb, web and game engines), ``vtk`` (ParaView: a
-.vtu per frame and a .pvd collection), ``obj`` (a surface .obj per frame) and ``video`` (MP4, GIF).
+.vtu per frame and a .pvd collection), ``xdmf`` (ParaView and VisIt reading the recording in
+place), ``obj`` (a surface .obj per frame) and ``video`` (MP4, GIF).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ FORMATS: dict[str, tuple[str, str | None]] = {
     "usd": ("usd", "usd-core"),
     "glb": ("gltf", "pygltflib"),
     "vtk": ("vtk", None),
+    "xdmf": ("xdmf", None),
     "obj": ("obj", None),
     "mp4": ("video", "imageio-ffmpeg"),
     "gif": ("video", "imageio"),
