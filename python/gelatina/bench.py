@@ -99,6 +99,7 @@ def _stack_row(repeats: int, duration: float | None = None) -> tuple[float, floa
             duration,
             settings=scene.settings.in_memory(),
             model=model,
+            progress=False,
             store_velocities=False,
             store_energy_density=False,
         )
@@ -141,6 +142,7 @@ def run_benchmarks(
                     rtol=rtol,
                     atol=rtol * 1e-3,
                     model=model,
+                    progress=False,
                     store_velocities=False,
                     store_energy_density=False,
                 )

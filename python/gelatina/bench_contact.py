@@ -119,6 +119,7 @@ def contact_benchmarks(*, quick: bool, console: Console) -> dict[str, Any]:
             duration,
             settings=scene.settings.in_memory(),
             model=model,
+            progress=False,
             integrator=integrator,
             fixed_step=settings.get("fixed_step"),
             rtol=settings.get("rtol"),
@@ -138,6 +139,7 @@ def contact_benchmarks(*, quick: bool, console: Console) -> dict[str, Any]:
             60,
             settings=scene.settings.in_memory(),
             model=model,
+            progress=False,
             integrator="implicit-euler",
             fixed_step=1 / 60,
         )

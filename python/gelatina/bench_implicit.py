@@ -86,7 +86,7 @@ def _timed(scene: Scene, repeats: int, **kwargs: Any) -> tuple[float, Any]:
     walls, rec = [], None
     for _ in range(max(1, repeats)):
         start = time.perf_counter()
-        rec = scene.simulate(model=model, store_velocities=False, store_energy_density=False, **kwargs)
+        rec = scene.simulate(progress=False, model=model, store_velocities=False, store_energy_density=False, **kwargs)
         walls.append(time.perf_counter() - start)
     return statistics.median(walls), rec
 

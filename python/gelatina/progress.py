@@ -1,14 +1,18 @@
 """Progress bar of a run: simulated time, steps (and Newton iterations for implicit methods),
-current step size and ETA."""
+current step size and ETA; and the display a run gets by default (:func:`automatic`)."""
 
 from __future__ import annotations
 
 from types import TracebackType
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-__all__ = ["RunProgress"]
+if TYPE_CHECKING:
+    from gelatina.notebook import NotebookProgress
+
+__all__ = ["RunProgress", "automatic"]
 
 
 class RunProgress:
@@ -43,3 +47,18 @@ class RunProgress:
         self._progress.update(
             self._task, completed=t, steps=int(stats["steps"]), newton=newton, h=f"{stats['last_step']:.2e} s"
         )
+
+
+def automatic(duration: float) -> NotebookProgress | RunProgress | None:
+    """The progress display a run gets by default: a bar in the cell in a Jupyter notebook, a
+    rich bar on standard error in a terminal, none otherwise (scripts with their output
+    redirected, tests, workers)."""
+    import sys
+
+    from gelatina.notebook import NotebookProgress, in_notebook
+
+    if in_notebook():
+        return NotebookProgress(duration)
+    if sys.stderr.isatty():
+        return RunProgress(Console(stderr=True), duration)
+    return None
