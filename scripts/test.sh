@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Every check, as CI runs it: set up, then formatting, lints, type checks, Rust and Python tests.
+# Every check, as CI runs it: set up, then formatting, lints, type checks, Rust and Python tests,
+# the documentation site built with --strict, and the wheel built, installed and run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -19,4 +20,5 @@ echo "== cargo test";         cargo test --release --locked -p gelatina
 echo "== ruff";               .venv/bin/ruff check python tests && .venv/bin/ruff format --check python tests
 echo "== mypy";               .venv/bin/mypy
 echo "== pytest";             .venv/bin/python -m pytest -q tests
+echo "== docs";               bash scripts/docs.sh --built
 echo "== wheel";              bash scripts/test_wheel.sh

@@ -110,3 +110,29 @@ def test_syntax_and_missing_file_errors(tmp_path: Path) -> None:
         gel.Scene.from_toml(write(tmp_path, "[scene]\ngravity = [0, 0,, 1]\n"))
     with pytest.raises(gel.SceneError, match="no such scene file"):
         gel.Scene.from_toml(tmp_path / "none.toml")
+
+
+def test_the_generated_reference_names_every_key_the_parser_takes() -> None:
+    from gelatina import scene_file as sf
+    from gelatina.scene_reference import reference_markdown
+
+    page = reference_markdown()
+    tables = [
+        sf.SCENE_KEYS,
+        sf.SIMULATION_KEYS,
+        sf.MATERIAL_KEYS,
+        sf.BODY_KEYS,
+        sf.FILE_MESH_KEYS,
+        sf.INLINE_MESH_KEYS,
+        sf.TETRAHEDRALIZE_KEYS,
+        sf.DRAG_KEYS,
+        sf.CONSTRAINTS_KEYS,
+        *sf.MESH_KEYS.values(),
+        *(keys for _, keys, _, _, _ in sf._CALLS),
+    ]
+    for keys in tables:
+        for key, (_, what) in keys.items():
+            shown = what.replace("[", "\\[").replace("]", "\\]").replace("|", "\\|")
+            assert f"| `{key}`" in page and shown in page, key
+    for table, *_ in sf._CALLS:
+        assert f"## `[[{table}]]`" in page

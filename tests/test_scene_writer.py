@@ -197,10 +197,10 @@ def test_gelatina_run_from_a_recording_gives_the_same_file_contents(tmp_path: Pa
     assert wrong.returncode != 0 and "one of them" in wrong.stderr
 
 
-@given(st.lists(st.floats(min_value=-1e100, max_value=1e100), min_size=3, max_size=3))
+@given(st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=3, max_size=3))
 @settings(max_examples=300, deadline=None)
 def test_a_normal_normalized_again_is_the_same(v: list[float]) -> None:
-    if not float(np.linalg.norm(v)) > 1e-100:
+    if not any(v):
         return
     u = unit_vector(v)
     assert unit_vector(u) == u

@@ -139,7 +139,7 @@ def indices(vertices: Sequence[int] | NDArray[np.integer]) -> IndexSelection:
 
 
 def box(min: ArrayLike, max: ArrayLike) -> BoxSelection:
-    """Vertices inside the box [min, max] [m]."""
+    """Vertices inside the axis-aligned box from corner `min` to corner `max` [m]."""
     lo, hi = _vec3(min, "box min"), _vec3(max, "box max")
     if np.any(lo > hi):
         raise GelatinaError(f"box min {lo.tolist()} must not exceed max {hi.tolist()} on any axis")

@@ -13,6 +13,9 @@ from gelatina.errors import GelatinaError
 ORTHONORMAL_TOLERANCE = 1e-9
 #: Divisions by the norm :func:`unit_vector` tries before it keeps the last quotient.
 UNIT_ROUNDS = 4
+#: Below this length a vector is scaled by its largest entry before it is normalized (its
+#: squared length would underflow).
+UNIT_PRESCALE_BELOW = 1e-150
 
 
 def unit_vector(v: ArrayLike) -> tuple[float, float, float]:
@@ -22,7 +25,13 @@ def unit_vector(v: ArrayLike) -> tuple[float, float, float]:
     1 ± 1 ulp), so a normal written to a scene file and normalized again on reading could
     differ in its last bit; a fixed point of the division reads back as itself."""
     u = np.asarray(v, dtype=np.float64)
-    u = u / np.linalg.norm(u)
+    with np.errstate(over="ignore", under="ignore"):
+        norm = np.linalg.norm(u)
+    if not (np.isfinite(norm) and norm > UNIT_PRESCALE_BELOW):
+        # A length that overflows (or underflows) is measured after scaling by the largest entry.
+        u = u / np.abs(u).max()
+        norm = np.linalg.norm(u)
+    u = u / norm
     for _ in range(UNIT_ROUNDS):
         w = u / np.linalg.norm(u)
         if np.array_equal(w, u):
