@@ -221,3 +221,36 @@ def test_a_twelve_point_sweep_on_a_local_ray_instance_survives_a_killed_worker(t
     assert len(result.rows) == 12 and finished == list(range(1, 13))  # streamed back one by one
     assert killed[0] != os.getpid()
     _check_killed_runs_resumed(result, killed, tmp_path, stopped=(1,))
+
+
+def test_gelatina_sweep_starts_a_local_ray_instance_with_ray_auto(tmp_path: Path) -> None:
+    pytest.importorskip("ray", reason="the sweep extra (pip install 'gelatina[sweep]') installs Ray")
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gelatina",
+            "sweep",
+            str(EXAMPLES / "torus.toml"),
+            "--set",
+            "materials.jelly.young=1e5,2e5",
+            "--set",
+            "simulation.duration=0.1",
+            "--ray",
+            "auto",
+            "--workers",
+            "2",
+            "--metric",
+            "final_centre",
+            "-o",
+            str(tmp_path / "s"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "2 runs, 0 failed" in done.stderr
+    with (tmp_path / "s" / "summary.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [r["status"] for r in rows] == ["complete", "complete"] and rows[0]["final_centre_z"]

@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from gelatina.scene import Scene
     from gelatina.sweeps import SweepResult
 
-__all__ = ["NotebookProgress", "in_notebook", "recording_html", "scene_html", "sweep_html"]
+__all__ = ["NotebookProgress", "SweepProgress", "in_notebook", "recording_html", "scene_html", "sweep_html"]
 
 #: The notebook's progress line is redrawn at most this often [s] (each redraw is a message to
 #: the browser).
@@ -160,3 +160,27 @@ class NotebookProgress:
         if now - self._last >= REDRAW_SECONDS or frame == frame_count - 1:
             self._last = now
             self._draw()
+
+
+class SweepProgress:
+    """A sweep's progress in a notebook cell: runs done of the total and how many failed, with
+    the last finished run's parameters, redrawn in place as each run finishes."""
+
+    def __init__(self) -> None:
+        from IPython.display import HTML, display
+
+        self._handle: Any = display(HTML("<code>sweep: starting</code>"), display_id=True)  # type: ignore[no-untyped-call]
+        self._failed = 0
+
+    def __call__(self, row: dict[str, Any], done: int, total: int) -> None:
+        from IPython.display import HTML
+
+        self._failed += row.get("status") != "complete"
+        shown = ", ".join(f"{k}={_shown(v)}" for k, v in row.items() if "." in k)
+        self._handle.update(
+            HTML(  # type: ignore[no-untyped-call]
+                f"<progress value='{done}' max='{total}' style='width:40%'></progress> "
+                f"<code>{done} / {total} runs, {self._failed} failed; last: run {row.get('run')} "
+                f"{html.escape(shown)}</code>"
+            )
+        )

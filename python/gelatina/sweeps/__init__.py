@@ -85,7 +85,8 @@ def sweep(
     each of `metrics` (built-in names — lowest_point, final_centre, max_strain_energy,
     final_kinetic_energy —, ``module:function`` or functions of the recording). A sweep run again
     into the same folder skips complete runs and resumes interrupted ones. `on_run(row, done,
-    total)` is called as each run finishes."""
+    total)` is called as each run finishes; by default a notebook cell shows the sweep's
+    progress."""
     folder = Path(output)
     base = base_document(scene)
     plan_points = points(parameters, mode=mode, samples=samples, seed=seed)
@@ -117,6 +118,10 @@ def sweep(
         if on_run is not None:
             on_run(row, len(result.rows), len(tasks))
 
+    if on_run is None:
+        from gelatina.notebook import SweepProgress, in_notebook
+
+        on_run = SweepProgress() if in_notebook() else None
     executor.run(tasks, finished)
     result.rows.sort(key=lambda r: int(r["run"]))
     return result
