@@ -3,6 +3,8 @@
 # the documentation site built with --strict, and the wheel built, installed and run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# Each phase says how long the run has taken so far (CI has a budget; see the README).
+phase() { echo "== $1 (${SECONDS} s in)"; }
 bash scripts/setup.sh
 # The viewer's browser test drives Debian's Chromium.
 if ! command -v chromium >/dev/null; then
@@ -14,11 +16,13 @@ if ! command -v chromium >/dev/null; then
     exit 1
   fi
 fi
-echo "== cargo fmt --check";  cargo fmt --all -- --check
-echo "== cargo clippy";       cargo clippy --workspace --all-targets --locked --release -- -D warnings
-echo "== cargo test";         cargo test --release --locked -p gelatina
-echo "== ruff";               .venv/bin/ruff check python tests && .venv/bin/ruff format --check python tests
-echo "== mypy";               .venv/bin/mypy
-echo "== pytest";             .venv/bin/python -m pytest -q tests
-echo "== docs";               bash scripts/docs.sh --built
-echo "== wheel";              bash scripts/test_wheel.sh
+phase "cargo fmt --check";  cargo fmt --all -- --check
+phase "cargo clippy";       cargo clippy --workspace --all-targets --locked --release -- -D warnings
+phase "cargo test";         cargo test --release --locked -p gelatina
+phase "ruff";               .venv/bin/ruff check python tests && .venv/bin/ruff format --check python tests
+phase "mypy";               .venv/bin/mypy
+# The examples' recordings stay in build/examples for the documentation's gallery.
+phase "pytest";             GELATINA_EXAMPLE_RECORDINGS="$PWD/build/examples" .venv/bin/python -m pytest -q --durations=10 tests
+phase "docs";               bash scripts/docs.sh --built
+phase "wheel";              bash scripts/test_wheel.sh
+phase "done"

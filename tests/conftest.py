@@ -44,13 +44,21 @@ def shared_meshes() -> Path:
 @pytest.fixture(scope="session")
 def example_run(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], gel.Recording]:
     """Runs an example whole, with its scene file's settings, at most once per test session
-    (several tests check the same run), writing its recording to a temporary file."""
+    (several tests check the same run), writing its recording to a temporary file — or, where
+    ``GELATINA_EXAMPLE_RECORDINGS`` names a folder (scripts/test.sh), to NAME.h5 there, which
+    the documentation's gallery then renders instead of running every example again."""
     runs: dict[str, gel.Recording] = {}
+    keep = os.environ.get("GELATINA_EXAMPLE_RECORDINGS")
 
     def run(name: str) -> gel.Recording:
         if name not in runs:
             scene = gel.Scene.from_toml(EXAMPLES / name)
-            runs[name] = scene.simulate(output=tmp_path_factory.mktemp("example") / "out.h5")
+            if keep:
+                Path(keep).mkdir(parents=True, exist_ok=True)
+                output = Path(keep) / Path(name).with_suffix(".h5").name
+            else:
+                output = tmp_path_factory.mktemp("example") / "out.h5"
+            runs[name] = scene.simulate(output=output, overwrite=True)
         return runs[name]
 
     return run

@@ -62,7 +62,14 @@ def test_show_embeds_the_frames_in_a_page_a_browser_draws(torus: gel.Recording, 
 
     shot = tmp_path / "shot.png"
     subprocess.run(
-        [chromium, *CHROMIUM_FLAGS, "--virtual-time-budget=10000", f"--screenshot={shot}", page.as_uri()],
+        [
+            chromium,
+            *CHROMIUM_FLAGS,
+            "--window-size=640,400",
+            "--virtual-time-budget=4000",
+            f"--screenshot={shot}",
+            page.as_uri(),
+        ],
         check=True,
         capture_output=True,
         timeout=120,
@@ -71,7 +78,7 @@ def test_show_embeds_the_frames_in_a_page_a_browser_draws(torus: gel.Recording, 
     # The torus is drawn in its colour (shaded: within a band around it).
     colour = np.array(BODY_COLOURS[0])
     close = np.abs(image - colour).max(axis=-1) < 60
-    assert close.sum() > 2000, f"{close.sum()} pixels of the torus's colour"
+    assert close.sum() > 1000, f"{close.sum()} pixels of the torus's colour"
 
 
 def _execute(name: str, folder: Path) -> object:

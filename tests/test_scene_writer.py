@@ -17,7 +17,7 @@ import h5py
 import numpy as np
 import pytest
 import tomllib
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import gelatina as gel
@@ -198,7 +198,9 @@ def test_gelatina_run_from_a_recording_gives_the_same_file_contents(tmp_path: Pa
 
 
 @given(st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=3, max_size=3))
-@settings(max_examples=300, deadline=None)
+# Found by hypothesis: a vector whose divisions cycle between two neighbours (norms 1 ± 1 ulp).
+@example(v=[4.740770000080005e16, 5.7070735860900824e16, 5.7070735860900824e16])
+@settings(max_examples=2000, deadline=None)
 def test_a_normal_normalized_again_is_the_same(v: list[float]) -> None:
     if not any(v):
         return

@@ -196,8 +196,6 @@ class _Writer:
             surface = b.render_source if b.placement is not None else b.render_placed
             assert surface is not None
             table["render_surface"] = self._surface_value(f"{b.name}.render", surface.vertices, surface.faces)
-        elif b.render is None and b.mesh.source_surface is not None and b.placement is not None:
-            table["render_surface"] = False
         table["velocity"] = list(b.velocity)
         table["angular_velocity"] = list(b.angular_velocity)
         if b.pinned:

@@ -23,7 +23,9 @@ def unit_vector(v: ArrayLike) -> tuple[float, float, float]:
 
     One division is not idempotent in floating point (a unit vector's computed norm can be
     1 ± 1 ulp), so a normal written to a scene file and normalized again on reading could
-    differ in its last bit; a fixed point of the division reads back as itself."""
+    differ in its last bit. Repeated division ends on a fixed point, or on a cycle of two
+    vectors each mapping to the other (norms 1 − ε and 1 + ε); of a cycle the one of smaller
+    norm is returned. Either way the result maps to itself: normalized again, it is the same."""
     u = np.asarray(v, dtype=np.float64)
     with np.errstate(over="ignore", under="ignore"):
         norm = np.linalg.norm(u)
@@ -31,12 +33,18 @@ def unit_vector(v: ArrayLike) -> tuple[float, float, float]:
         # A length that overflows (or underflows) is measured after scaling by the largest entry.
         u = u / np.abs(u).max()
         norm = np.linalg.norm(u)
-    u = u / norm
+    seen = [u / norm]
     for _ in range(UNIT_ROUNDS):
-        w = u / np.linalg.norm(u)
-        if np.array_equal(w, u):
+        w = seen[-1] / np.linalg.norm(seen[-1])
+        if np.array_equal(w, seen[-1]):
             break
-        u = w
+        if len(seen) > 1 and np.array_equal(w, seen[-2]):
+            # A cycle of two: the same choice whichever of them the divisions met first.
+            w = min(seen[-1], w, key=lambda x: (float(np.linalg.norm(x)), tuple(x.tolist())))
+            seen.append(w)
+            break
+        seen.append(w)
+    u = seen[-1]
     return (float(u[0]), float(u[1]), float(u[2]))
 
 

@@ -23,13 +23,7 @@ import rich
 from gelatina.errors import GelatinaError
 from gelatina.export.surfaces import body_surfaces
 from gelatina.recording import Recording
-from gelatina.viewer.server import (
-    BODY_COLOURS,
-    CAMERA_DIRECTION,
-    CAMERA_DISTANCE,
-    add_colliders,
-    scene_bounds,
-)
+from gelatina.viewer.server import add_bodies, set_stage
 
 __all__ = ["MAX_EMBEDDED_FRAMES", "InlinePlayer", "inline_player"]
 
@@ -97,27 +91,10 @@ def inline_player(
     was_quiet, console.quiet = console.quiet, True
     server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
     try:
-        server.scene.set_up_direction("+z")
-        server.scene.configure_default_lights(enabled=True, cast_shadow=False)
-        lo, hi = scene_bounds(recording)
-        centre, size = (lo + hi) / 2, float(np.max(hi - lo)) or 1.0
-        add_colliders(server, recording, centre, size)
-        server.initial_camera.look_at = tuple(centre)
-        server.initial_camera.position = tuple(centre + CAMERA_DISTANCE * size * CAMERA_DIRECTION)
-        server.initial_camera.up = (0.0, 0.0, 1.0)
+        set_stage(server, recording)
         surfaces = body_surfaces(recording, surface)
         positions = [s.positions.astype(np.float32) for s in surfaces]
-        meshes = [
-            server.scene.add_mesh_simple(
-                f"/bodies/{i}",
-                positions[i][0],
-                s.faces.astype(np.uint32),
-                color=BODY_COLOURS[i % len(BODY_COLOURS)],
-                cast_shadow=False,
-                receive_shadow=False,
-            )
-            for i, s in enumerate(surfaces)
-        ]
+        meshes = add_bodies(server, surfaces, [p[0] for p in positions])
         serializer = server.get_scene_serializer()
         for previous, frame in itertools.pairwise(shown):
             serializer.insert_sleep(float(recording.times[frame] - recording.times[previous]))

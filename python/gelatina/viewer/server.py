@@ -108,6 +108,38 @@ def add_colliders(server: Any, recording: Recording, centre: np.ndarray, size: f
         )
 
 
+def set_stage(server: Any, recording: Recording) -> None:
+    """What every view of a recording draws first: z up, lights without shadow maps, the
+    colliders, and the camera framed on the scene's bounds."""
+    server.scene.set_up_direction("+z")
+    # Shadow maps draw the scene again for every light; without them a large mesh keeps the
+    # recording's frame rate even in a software-rendered browser.
+    server.scene.configure_default_lights(enabled=True, cast_shadow=False)
+    server.scene.configure_environment_map(None)
+    lo, hi = scene_bounds(recording)
+    centre, size = (lo + hi) / 2, float(np.max(hi - lo)) or 1.0
+    add_colliders(server, recording, centre, size)
+    server.initial_camera.look_at = tuple(centre)
+    server.initial_camera.position = tuple(centre + CAMERA_DISTANCE * size * CAMERA_DIRECTION)
+    server.initial_camera.up = (0.0, 0.0, 1.0)
+
+
+def add_bodies(server: Any, surfaces: list[Any], first: list[np.ndarray]) -> list[Any]:
+    """Each body's surface as a mesh in its colour at positions `first` (s_i, 3) float32; the
+    handles, whose ``vertices`` a player sets per frame."""
+    return [
+        server.scene.add_mesh_simple(
+            f"/bodies/{i}",
+            first[i],
+            s.faces.astype(np.uint32),
+            color=BODY_COLOURS[i % len(BODY_COLOURS)],
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+        for i, s in enumerate(surfaces)
+    ]
+
+
 class _Frames:
     """What the page shows of a recording, per frame: each body's surface positions, the
     energy colouring's points and colours. Made again when a followed recording grows."""
@@ -160,31 +192,10 @@ def serve(
             "`.venv/bin/pip install 'gelatina[view]'` (or `pip install viser`)"
         ) from None
     server = viser.ViserServer(host=host, port=port, verbose=False)
-    server.scene.set_up_direction("+z")
-    # Shadow maps draw the scene again for every light; without them a large mesh keeps the
-    # recording's frame rate even in a software-rendered browser.
-    server.scene.configure_default_lights(enabled=True, cast_shadow=False)
-    server.scene.configure_environment_map(None)
+    set_stage(server, recording)
     player = Player(recording.frame_count, recording.fps, speed=speed, loop=follow is None)
     view = _Frames(recording, surface)
-    surfaces = view.surfaces
-    lo, hi = scene_bounds(recording)
-    centre, size = (lo + hi) / 2, float(np.max(hi - lo)) or 1.0
-    add_colliders(server, recording, centre, size)
-    server.initial_camera.look_at = tuple(centre)
-    server.initial_camera.position = tuple(centre + CAMERA_DISTANCE * size * CAMERA_DIRECTION)
-    server.initial_camera.up = (0.0, 0.0, 1.0)
-    meshes = [
-        server.scene.add_mesh_simple(
-            f"/bodies/{i}",
-            view.positions[i][0],
-            s.faces.astype(np.uint32),
-            color=BODY_COLOURS[i % len(BODY_COLOURS)],
-            cast_shadow=False,
-            receive_shadow=False,
-        )
-        for i, s in enumerate(surfaces)
-    ]
+    meshes = add_bodies(server, view.surfaces, [p[0] for p in view.positions])
     extent = float(np.ptp(recording.positions.reshape(-1, 3), axis=0).max()) or 1.0
     pins = [
         server.scene.add_icosphere(
