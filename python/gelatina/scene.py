@@ -957,8 +957,9 @@ class Scene:
         as it is, and a missing one is started, so a job may always pass ``resume``.
 
         ``progress`` is a callable ``(frame, frame_count, t, stats)`` called after each frame, or
-        False for none; by default a run shows its progress in a Jupyter notebook's cell and in
-        a terminal (on standard error), and nothing when its output goes elsewhere."""
+        False for none; by default (None or True) a run shows its progress in a Jupyter
+        notebook's cell and in a terminal (on standard error), and nothing when its output goes
+        elsewhere."""
         from contextlib import nullcontext
 
         from gelatina.progress import automatic
@@ -988,7 +989,8 @@ class Scene:
             linear_solver=linear_solver,
             static=static,
         )
-        shown = automatic(float(run_settings.duration)) if progress is None and not run_settings.static else None
+        wanted = progress is None or progress is True
+        shown = automatic(float(run_settings.duration)) if wanted and not run_settings.static else None
         with shown if shown is not None else nullcontext():
             report = shown if shown is not None else (None if isinstance(progress, bool) else progress)
             return run(self, model or self.build(), run_settings, progress=report, resume=resume is not None)
