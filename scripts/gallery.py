@@ -19,8 +19,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 GALLERY = ROOT / "docs" / "gallery"
-#: The gallery's videos: small enough for a page of ten, at the recordings' frame rates.
+#: The gallery's videos: small enough for a page of ten, at half the examples' 60 fps (the
+#: rendering is most of the gallery's time in CI).
 VIDEO_SIZE = ("480", "360")
+VIDEO_FPS = "30"
 
 
 def _reusable(recording: Path, scene: Path) -> bool:
@@ -54,7 +56,19 @@ def main(argv: list[str]) -> int:
             if kept is not None and _reusable(kept / f"{scene.stem}.h5", scene):
                 recording, commands = kept / f"{scene.stem}.h5", []
             commands.append(
-                [*gelatina, "export", str(recording), "--to", "mp4", "-o", str(video), "--size", *VIDEO_SIZE]
+                [
+                    *gelatina,
+                    "export",
+                    str(recording),
+                    "--to",
+                    "mp4",
+                    "-o",
+                    str(video),
+                    "--size",
+                    *VIDEO_SIZE,
+                    "--fps",
+                    VIDEO_FPS,
+                ]
             )
             for command in commands:
                 done = subprocess.run(command, capture_output=True, text=True)
