@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -46,8 +48,49 @@ def test_errors_are_one_line_without_traceback(tmp_path: Path) -> None:
         assert r.stderr.count("\n") == 1 or r.stderr.strip().splitlines()[-1].startswith("gelatina: error:")
 
 
-def test_bench_quick_prints_the_tables() -> None:
-    r = gelatina("bench", "--quick")
+def test_bench_quick_prints_the_tables_and_writes_a_record(tmp_path: Path) -> None:
+    record = tmp_path / "bench.json"
+    r = gelatina("bench", "--quick", "--json", str(record))
     assert r.returncode == 0, r.stderr
     for text in ("benchmark torus", "rkf45", "dopri5", "ns/tet", "build+factorize", "machine baseline", "stacking"):
         assert text in r.stdout
+    doc = json.loads(record.read_text())
+    assert doc["format"] == "gelatina-bench" and doc["quick"] is True and doc["machine"]["cores"] >= 1
+    triads = doc["machine"]["triad_bytes_per_s"]
+    assert len(triads["before"]) == len(triads["after"]) == 2 and min(triads["before"] + triads["after"]) > 1e8
+    assert doc["commit"] is None or re.fullmatch(r"[0-9a-f]{40}", doc["commit"])
+    figures = doc["figures"]
+    for name in (
+        "torus[rkf45,rtol=0.0001].wall_s",
+        "torus[dopri5,rtol=1e-06].steps",
+        "sizes[100k].force_ns_per_tet_2t",
+        "sizes[1k].solve_over_force",
+        "stack.wall_per_simulated_s",
+    ):
+        assert figures[name] > 0, name
+    # A record compared with itself: every ratio 1, nothing marked, exit 0.
+    same = gelatina("bench", "--compare", str(record), str(record))
+    assert same.returncode == 0 and "worse" not in same.stdout
+
+
+def _record(path: Path, figures: dict[str, float], *, quick: bool = False) -> Path:
+    triads = {"before": [1e10, 2e10], "after": [1e10, 2e10]}
+    doc = {"format": "gelatina-bench", "version": 1, "commit": None, "quick": quick, "figures": figures}
+    path.write_text(json.dumps(doc | {"machine": {"cpu": "x", "cores": 2, "triad_bytes_per_s": triads}}))
+    return path
+
+
+def test_bench_compare_marks_what_got_worse_by_more_than_the_threshold(tmp_path: Path) -> None:
+    old = _record(tmp_path / "old.json", {"a.wall_s": 1.0, "b.wall_s": 1.0, "c.queries_per_s": 100.0, "d.steps": 10})
+    new = _record(tmp_path / "new.json", {"a.wall_s": 1.05, "b.wall_s": 1.5, "c.queries_per_s": 50.0, "d.steps": 8})
+    r = gelatina("bench", "--compare", str(old), str(new))
+    assert r.returncode == 1
+    assert "2 figures worse by more than ×1.1: b.wall_s, c.queries_per_s" in r.stdout
+    assert "better" in r.stdout  # d: fewer steps
+    # Quick records are noisier: a 1.2× change is within their threshold.
+    quick = _record(tmp_path / "quick.json", {"a.wall_s": 1.2}, quick=True)
+    base = _record(tmp_path / "o.json", {"a.wall_s": 1.0})
+    assert gelatina("bench", "--compare", str(base), str(quick)).returncode == 0
+    (tmp_path / "bad.json").write_text("{}")
+    bad = gelatina("bench", "--compare", str(old), str(tmp_path / "bad.json"))
+    assert bad.returncode != 0 and "not a benchmark record" in bad.stderr

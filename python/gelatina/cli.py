@@ -183,6 +183,16 @@ def _parser() -> argparse.ArgumentParser:
         "--soak-scene", type=Path, metavar="SCENE", help="the scene file a soak runs (default: the torus)"
     )
     bench.add_argument(
+        "--json", type=Path, metavar="FILE", help="also write the figures as a JSON record (machine, triad, commit)"
+    )
+    bench.add_argument(
+        "--compare",
+        type=Path,
+        nargs=2,
+        metavar=("OLD", "NEW"),
+        help="compare two JSON records (ratios, with the machine's speed change taken out); runs nothing",
+    )
+    bench.add_argument(
         "--contact", action="store_true", help="only the contact benchmarks (cube stack, bunny with self-contact)"
     )
     return p
@@ -555,6 +565,17 @@ def _plot(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from gelatina.bench import run_benchmarks
 
+    if args.compare:
+        from rich.console import Console
+
+        from gelatina.bench_record import REGRESSION_RATIO, compare
+
+        old, new = args.compare
+        worse = compare(old, new, Console(width=200))
+        if worse:
+            print(f"{len(worse)} figures worse by more than ×{REGRESSION_RATIO:g}: {', '.join(worse)}")
+            return 1
+        return 0
     if args.soak or args.soak_wall:
         from rich.console import Console
 
@@ -571,7 +592,12 @@ def _bench(args: argparse.Namespace) -> int:
 
         contact_benchmarks(quick=args.quick, console=Console(width=200))
         return 0
-    run_benchmarks(quick=args.quick, repeats=args.repeats, only_implicit=args.implicit)
+    results = run_benchmarks(quick=args.quick, repeats=args.repeats, only_implicit=args.implicit)
+    if args.json:
+        from gelatina.bench_record import write
+
+        doc = write(args.json, results, quick=args.quick, repeats=2 if args.quick else args.repeats)
+        print(f"wrote {args.json}: {len(doc['figures'])} figures")
     return 0
 
 
