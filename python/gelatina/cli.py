@@ -193,6 +193,9 @@ def _parser() -> argparse.ArgumentParser:
         help="compare two JSON records (ratios, with the machine's speed change taken out); runs nothing",
     )
     bench.add_argument(
+        "--mass", action="store_true", help="only the consistent against the lumped mass (torus and a beam)"
+    )
+    bench.add_argument(
         "--contact", action="store_true", help="only the contact benchmarks (cube stack, bunny with self-contact)"
     )
     return p
@@ -584,6 +587,13 @@ def _bench(args: argparse.Namespace) -> int:
         soak(
             args.soak, Console(width=200), wall=args.soak_wall, scene_path=args.soak_scene, engine_only=args.soak_engine
         )
+        return 0
+    if args.mass:
+        from rich.console import Console
+
+        from gelatina.bench_mass import mass_benchmarks
+
+        mass_benchmarks(quick=args.quick, repeats=2 if args.quick else args.repeats, console=Console(width=200))
         return 0
     if args.contact:
         from rich.console import Console
