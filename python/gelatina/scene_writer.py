@@ -308,13 +308,16 @@ class _Writer:
             out["no_collisions"].append({"bodies": names})
         return out
 
-    def _joint(self, c: JointSpec) -> tuple[str, dict[str, Any]]:
+    def _two_vertices(self, c: JointSpec | DistanceSpec) -> dict[str, Any]:
+        """A joint's or a distance's row: both hold vertices a and b with a compliance."""
         (ba, va), (bb, vb) = self._local(c.a), self._local(c.b)
-        row = {"name": c.name, "body_a": ba, "vertex_a": va, "body_b": bb, "vertex_b": vb, "compliance": c.compliance}
-        return "joints", row
+        return {"name": c.name, "body_a": ba, "vertex_a": va, "body_b": bb, "vertex_b": vb, "compliance": c.compliance}
+
+    def _joint(self, c: JointSpec) -> tuple[str, dict[str, Any]]:
+        return "joints", self._two_vertices(c)
 
     def _distance(self, c: DistanceSpec) -> tuple[str, dict[str, Any]]:
-        return "distances", self._joint(c)[1]  # type: ignore[arg-type]
+        return "distances", self._two_vertices(c)
 
     def _attach(self, c: AttachSpec) -> tuple[str, dict[str, Any]]:
         body, vertex = self._local(c.vertex)

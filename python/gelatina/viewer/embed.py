@@ -13,7 +13,6 @@ from __future__ import annotations
 import html
 import itertools
 import math
-import socket
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -57,12 +56,6 @@ class InlinePlayer:
         return p
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def inline_player(
     recording: Recording,
     *,
@@ -89,7 +82,8 @@ def inline_player(
     # are silenced while it lives.
     console = rich.get_console()
     was_quiet, console.quiet = console.quiet, True
-    server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+    # Port 0: the system picks a free one (the page needs none: it plays the recorded messages).
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
         set_stage(server, recording)
         surfaces = body_surfaces(recording, surface)
