@@ -26,8 +26,18 @@ from gelatina.output_lock import OutputLock
 from gelatina.scene import Scene
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
-#: Summary entries that are wall-clock timings of the process that ran (or say it resumed).
-TIMINGS = {"wall_time", "collision_seconds", "newton_seconds", "barrier_contact", "resumed_after_frame"}
+#: Summary entries that are wall-clock timings of the process that ran (or say it resumed), and
+#: the explicit path's pair searches (its kept pair lists are not saved: a resumed run searches
+#: once more, with no effect on the motion).
+TIMINGS = {
+    "wall_time",
+    "collision_seconds",
+    "newton_seconds",
+    "barrier_contact",
+    "resumed_after_frame",
+    "pair_searches",
+    "pair_candidates",
+}
 #: The timings inside the barrier contact's summary (its counters must match).
 CONTACT_TIMINGS = {"contact_search_seconds", "contact_pair_seconds"}
 #: How long a killed or resumed run may take [s].

@@ -215,6 +215,8 @@ impl Simulator {
         d.set_item("min_step", if s.steps > 0 { s.min_step } else { f64::NAN })?;
         d.set_item("max_step", s.max_step)?;
         d.set_item("collision_seconds", s.collision_seconds)?;
+        d.set_item("pair_searches", s.pair_searches)?;
+        d.set_item("pair_candidates", s.pair_candidates)?;
         let n = s.newton;
         d.set_item("newton_iterations", n.iterations)?;
         d.set_item("line_search_cuts", n.line_search_cuts)?;

@@ -24,7 +24,7 @@ use crate::{Mat3, Vec3};
 const MAGIC: u64 = u64::from_le_bytes(*b"gelaCKPT");
 /// The layout's version: raised whenever a persisted field is added, removed or reordered, so
 /// a checkpoint of another layout is refused rather than misread.
-pub const CHECKPOINT_LAYOUT: u64 = 1;
+pub const CHECKPOINT_LAYOUT: u64 = 2;
 
 /// Saves into or loads from a checkpoint's words.
 pub struct Archive<'a> {

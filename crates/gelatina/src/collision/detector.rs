@@ -3,13 +3,12 @@
 //! between body surfaces (and within one), by proximity at the start of a step and by
 //! continuous detection over it.
 
-use std::collections::HashSet;
-
 use super::contact::{Contact, ContactSource, Touch};
 use super::contact_material::BodyContact;
-use super::geometry::ccd::{ccd, CcdOptions, PairKind};
+use super::geometry::ccd::{ccd, CcdOptions, PairKind, ROUNDING_FLOOR};
 use super::geometry::distance::{point_triangle, segment_segment};
-use super::geometry::surfaces::{Candidate, SurfaceWorkspace};
+use super::geometry::kept_pairs::KeptPairs;
+use super::geometry::surfaces::Candidate;
 use super::Aabb;
 use super::CollisionModel;
 use crate::checkpoint::{Archive, Persist};
@@ -47,19 +46,19 @@ pub enum Flag {
 /// State of contact detection across steps.
 #[derive(Debug, Clone)]
 pub struct Detector {
-    surfaces: SurfaceWorkspace,
+    /// The surface pairs that can come near, kept over steps.
+    kept: KeptPairs,
     vertex_body: Vec<usize>,
     /// Vertices touching a static collider at the step's start: continuous detection leaves
     /// them out (those within reach but not touching stay watched).
     in_contact: Vec<bool>,
-    /// Surface pairs touching at the step's start (contacts, or represented by contacts):
-    /// continuous detection leaves them out. Pairs within reach but not touching stay watched.
-    current: HashSet<Candidate>,
+    /// Surface pairs touching at the step's start (contacts, or represented by contacts),
+    /// sorted: continuous detection leaves them out. Pairs within reach but not touching stay
+    /// watched. (A sorted vector: every candidate of a step is looked up, and hashing each cost
+    /// more than the continuous detection it saved.)
+    current: Vec<Candidate>,
     /// The contact that cut the last step short.
     pub flagged: Option<Flag>,
-    /// The last search's candidates hold every surface pair within reach at the current
-    /// positions (the step ended where continuous detection looked, with a wider margin).
-    candidates_current: bool,
     /// Positions of the model's vertices then the obstacles' (fixed) ones, at a step's start
     /// and end [m].
     points: [Vec<Vec3>; 2],
@@ -78,14 +77,34 @@ impl Detector {
             p.extend_from_slice(&model.surfaces.fixed_points);
         }
         Detector {
-            surfaces: SurfaceWorkspace::new(&model.surfaces, &points[0]),
+            kept: KeptPairs::new(&model.surfaces, &points[0]),
             points,
             vertex_body,
             in_contact: vec![false; model.vertex_count()],
-            current: HashSet::new(),
+            current: Vec::new(),
             flagged: None,
-            candidates_current: false,
         }
+    }
+
+    /// Surface pair searches run so far (each surface pair searched counts once), and the
+    /// candidates they kept, summed.
+    pub fn pair_searches(&self) -> (u64, u64) {
+        (self.kept.searches, self.kept.kept)
+    }
+
+    /// The distance within which detection needs every surface pair over the motion from
+    /// `p0` to `p1` (the model's vertices, then the fixed points): the contacts' reach, and the
+    /// closest approach continuous detection reports — twice its minimum separation, which
+    /// never falls below the rounding floor of the coordinates' size (`ccd`).
+    fn pair_distance_needed(&self, model: &CollisionModel, p0: &[Vec3], p1: &[Vec3]) -> f64 {
+        let mut scale = 0.0_f64;
+        for surface in &model.surfaces.surfaces {
+            for &i in &surface.vertices {
+                scale = scale.max(p0[i].amax()).max(p1[i].amax());
+            }
+        }
+        let delta = (PAIR_CCD_THICKNESSES * model.thickness).max(ROUNDING_FLOOR * scale);
+        (PAIR_REACH_THICKNESSES * model.thickness).max(2.0 * delta)
     }
 
     /// The contacts at positions `x` (the start of a step), into `out`: surface vertices within
@@ -144,9 +163,8 @@ impl Detector {
         let reach = PAIR_REACH_THICKNESSES * model.thickness;
         self.points[0][..x.len()].copy_from_slice(x);
         let points = std::mem::take(&mut self.points[0]);
-        if !std::mem::take(&mut self.candidates_current) {
-            self.surfaces.find_candidates(&model.surfaces, &points, &points, 0.5 * reach);
-        }
+        let needed = self.pair_distance_needed(model, &points, &points);
+        self.kept.find(&model.surfaces, &points, &points, needed);
         let flagged_pair = match flagged {
             Some(Flag::Pair(c)) => Some(c),
             _ => None,
@@ -158,7 +176,7 @@ impl Detector {
         // redundant rows make the complementarity problem smaller and better conditioned.
         let mut found_flagged = false;
         self.current.clear();
-        let candidates = std::mem::take(&mut self.surfaces.candidates);
+        let candidates = std::mem::take(&mut self.kept.candidates);
         let mut k = 0;
         while k < candidates.len() {
             let first = candidates[k];
@@ -181,7 +199,7 @@ impl Detector {
                     contact.touch = Touch::Held;
                 }
                 if contact.touch.touches(contact.gap(x)) {
-                    self.current.insert(candidate);
+                    self.current.push(candidate);
                 }
                 found_flagged |= is_flagged;
                 if is_flagged || !on_boundary {
@@ -196,11 +214,13 @@ impl Detector {
             }
             k += group;
         }
-        self.surfaces.candidates = candidates;
+        self.kept.candidates = candidates;
         if let (Some(candidate), false) = (flagged_pair, found_flagged) {
-            self.current.insert(candidate);
+            self.current.push(candidate);
             out.extend(self.pair_contact(model, candidate, &points, f64::INFINITY).map(|(c, _)| Contact { touch: Touch::Held, ..c }));
         }
+        self.current.sort_unstable();
+        self.current.dedup();
         self.points[0] = points;
         // Whether a contact with a static collider touches is decided here, at the step's
         // start, and held over the step: a contact force that switched on or off inside a step,
@@ -306,15 +326,14 @@ impl Detector {
         }
         if !model.surfaces.pairs.is_empty() {
             let options = CcdOptions { min_distance: PAIR_CCD_THICKNESSES * model.thickness };
-            // Boxes grown by the reach's half: the candidates also serve the proximity search at
-            // the step's end.
-            let margin = (2.0 * options.min_distance).max(0.5 * PAIR_REACH_THICKNESSES * model.thickness);
             let [mut p0, mut p1] = std::mem::take(&mut self.points);
             p0[..x0.len()].copy_from_slice(x0);
             p1[..x1.len()].copy_from_slice(x1);
-            self.surfaces.find_candidates(&model.surfaces, &p0, &p1, margin);
-            for candidate in &self.surfaces.candidates {
-                if self.current.contains(candidate) || candidate.vertices.iter().all(|&i| eliminated(model, i)) {
+            // The same distance as the proximity search asks for, so one list serves both.
+            let needed = self.pair_distance_needed(model, &p0, &p1);
+            self.kept.find(&model.surfaces, &p0, &p1, needed);
+            for candidate in &self.kept.candidates {
+                if self.current.binary_search(candidate).is_ok() || candidate.vertices.iter().all(|&i| eliminated(model, i)) {
                     continue;
                 }
                 let v = candidate.vertices;
@@ -324,7 +343,6 @@ impl Detector {
             }
             self.points = [p0, p1];
         }
-        self.candidates_current = earliest.is_none();
         earliest
     }
 }
@@ -354,15 +372,17 @@ impl Default for Flag {
     }
 }
 
-/// The hierarchies keep the topology they were built with from the model's start (the same
-/// on load); their boxes, the watched sets and the last search travel.
+/// The watched sets and the flagged contact travel; the kept pairs do not (what a query gives
+/// does not depend on them), and a load forgets them.
 impl Persist for Detector {
     fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
-        ar.item(&mut self.surfaces)?;
+        if ar.is_loading() {
+            self.kept.forget();
+        }
         ar.fixed(&mut self.in_contact)?;
-        ar.set(&mut self.current)?;
+        // Saved as the sorted list a set was saved as.
+        ar.item(&mut self.current)?;
         ar.item(&mut self.flagged)?;
-        ar.item(&mut self.candidates_current)?;
         ar.fixed(&mut self.points[0])?;
         ar.fixed(&mut self.points[1])
     }

@@ -246,9 +246,10 @@ impl Simulator {
             Stepper::Implicit(s) => (s.stats, s.contact_stats()),
             Stepper::Explicit(_) => Default::default(),
         };
+        let (pair_searches, pair_candidates) = self.detector.as_ref().map_or((0, 0), Detector::pair_searches);
         let collision_seconds =
             self.stats.collision_seconds + self.system.ws.contact_seconds + contact.search_seconds + contact.pair_seconds;
-        StepStats { collision_seconds, newton, contact, ..self.stats }
+        StepStats { collision_seconds, newton, contact, pair_searches, pair_candidates, ..self.stats }
     }
 
     /// Time reached by the integrator [s] (at or past the last frame).

@@ -22,6 +22,11 @@ pub struct StepStats {
     pub max_step: f64,
     /// Wall time spent on collisions [s]: detection, impacts and contact forces.
     pub collision_seconds: f64,
+    /// Explicit methods: searches of the surfaces' hierarchies for candidate pairs (one per
+    /// surface pair searched; the lists are kept between them).
+    pub pair_searches: u64,
+    /// Explicit methods: the candidate pairs those searches kept, summed.
+    pub pair_candidates: u64,
     /// Implicit methods: Newton's iterations, line-search halvings and where their time went.
     pub newton: crate::integrator::NewtonStats,
     /// Implicit methods: the barrier contact's searches, CCD queries, pair Hessians and

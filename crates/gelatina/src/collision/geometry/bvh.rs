@@ -38,9 +38,16 @@ impl Aabb {
         Aabb { lo: self.lo.inf(&o.lo), hi: self.hi.sup(&o.hi) }
     }
 
-    /// Whether the boxes overlap (touching counts).
+    /// Whether the boxes overlap (touching counts). (Written out per axis, without branches:
+    /// the broad phase spends most of its time here.)
+    #[inline]
     pub fn overlaps(&self, o: &Aabb) -> bool {
-        (0..3).all(|k| self.lo[k] <= o.hi[k] && o.lo[k] <= self.hi[k])
+        (self.lo.x <= o.hi.x)
+            & (o.lo.x <= self.hi.x)
+            & (self.lo.y <= o.hi.y)
+            & (o.lo.y <= self.hi.y)
+            & (self.lo.z <= o.hi.z)
+            & (o.lo.z <= self.hi.z)
     }
 }
 
@@ -99,6 +106,32 @@ impl Bvh {
         index
     }
 
+    /// The box around every item (as last built or refit); None for no items.
+    pub fn bounds(&self) -> Option<Aabb> {
+        self.nodes.first().map(|n| n.bounds)
+    }
+
+    /// Each item's place in the order [`Bvh::for_each_overlapping`] visits items (a node's
+    /// right child before its left, a leaf's items in order): sorting pairs found another way
+    /// by it gives the order of per-item queries.
+    pub fn visit_rank(&self) -> Vec<usize> {
+        let mut rank = vec![0; self.order.len()];
+        let mut stack = if self.nodes.is_empty() { Vec::new() } else { vec![0] };
+        let mut next = 0;
+        while let Some(k) = stack.pop() {
+            match self.nodes[k].kind {
+                Kind::Leaf { start, end } => {
+                    for &i in &self.order[start..end] {
+                        rank[i] = next;
+                        next += 1;
+                    }
+                }
+                Kind::Inner { left, right } => stack.extend([left, right]),
+            }
+        }
+        rank
+    }
+
     /// Sets the items' boxes (same items as at construction), keeping the topology.
     pub fn refit(&mut self, boxes: &[Aabb]) {
         // Children come after their parent, so a backward sweep sees them first.
@@ -120,7 +153,7 @@ impl Bvh {
         let mut depth = 1;
         while depth > 0 {
             depth -= 1;
-            let node = self.nodes[stack[depth]];
+            let node = &self.nodes[stack[depth]];
             if !node.bounds.overlaps(query) {
                 continue;
             }
@@ -158,7 +191,7 @@ impl Bvh {
             if same && a > b {
                 continue;
             }
-            let (na, nb) = (self.nodes[a], other.nodes[b]);
+            let (na, nb) = (&self.nodes[a], &other.nodes[b]);
             if !na.bounds.overlaps(&nb.bounds) {
                 continue;
             }
@@ -242,6 +275,12 @@ mod tests {
         let query = Aabb { lo: Vec3::repeat(0.2), hi: Vec3::repeat(0.4) };
         let mut hits = Vec::new();
         bvh.for_each_overlapping(&query, &moved, |i| hits.push(i));
+        // A query visits items in the order of their visit rank.
+        let rank = bvh.visit_rank();
+        assert!(hits.windows(2).all(|w| rank[w[0]] < rank[w[1]]), "a query's items out of visit order");
+        let mut ranks = rank.clone();
+        ranks.sort_unstable();
+        assert_eq!(ranks, (0..300).collect::<Vec<_>>());
         hits.sort_unstable();
         let brute: Vec<usize> = (0..300).filter(|&i| moved[i].overlaps(&query)).collect();
         assert_eq!(hits, brute);

@@ -5,7 +5,7 @@
 //! every vertex is queried against the other surface's faces and every edge against its edges,
 //! so each pair comes out once.
 
-use std::collections::HashSet;
+use std::collections::HashMap;
 
 use super::bvh::{Aabb, Bvh};
 use super::ccd::PairKind;
@@ -32,11 +32,21 @@ pub struct CollisionSurface {
     pub edges: Vec<[usize; 2]>,
     /// The triangles' vertices, each once.
     pub vertices: Vec<usize>,
-    /// The body's tets (sorted corners): within one body, a vertex and a face, or two edges, of
-    /// one tet are not paired — the volume barrier keeps them apart (they meet only if the tet
-    /// inverts), and a strongly squeezed tet would otherwise read as a self-contact.
-    tets: HashSet<[usize; 4]>,
+    /// Within one body, a vertex and a face, or two edges, of one tet are not paired — the
+    /// volume barrier keeps them apart (they meet only if the tet inverts), and a strongly
+    /// squeezed tet would otherwise read as a self-contact. A boundary face lies in exactly one
+    /// tet, so its vertex in one tet with it is that tet's fourth corner: `face_apex[f]`
+    /// (`NO_APEX` when the body's tets are not known).
+    face_apex: Vec<usize>,
+    /// Pairs `(i, j)`, i < j, of the surface's edges that are opposite edges of one tet, sorted
+    /// (searched by bisection: a handful per tet on the surface, and asked only about edge pairs
+    /// whose boxes overlap).
+    opposite_edges: Vec<(usize, usize)>,
 }
+
+/// `face_apex` of a face whose tet is unknown (an obstacle's surface, or a body built without
+/// its tets).
+const NO_APEX: usize = usize::MAX;
 
 impl CollisionSurface {
     /// The surface of `body` from its boundary triangles.
@@ -48,18 +58,36 @@ impl CollisionSurface {
         let mut vertices: Vec<usize> = faces.iter().flatten().copied().collect();
         vertices.sort_unstable();
         vertices.dedup();
-        CollisionSurface { body, fixed: false, faces, edges, vertices, tets: HashSet::new() }
+        let face_apex = vec![NO_APEX; faces.len()];
+        CollisionSurface { body, fixed: false, faces, edges, vertices, face_apex, opposite_edges: Vec::new() }
     }
 
     /// The same surface, knowing its body's tets (global indices) for self-collision.
-    pub fn with_tets(self, tets: impl Iterator<Item = [usize; 4]>) -> CollisionSurface {
-        let tets = tets
-            .map(|mut t| {
-                t.sort_unstable();
-                t
-            })
-            .collect();
-        CollisionSurface { tets, ..self }
+    pub fn with_tets(mut self, tets: impl Iterator<Item = [usize; 4]>) -> CollisionSurface {
+        let sorted = |mut f: [usize; 3]| {
+            f.sort_unstable();
+            f
+        };
+        let face_index: HashMap<[usize; 3], usize> = self.faces.iter().enumerate().map(|(k, &f)| (sorted(f), k)).collect();
+        let edge_index: HashMap<[usize; 2], usize> = self.edges.iter().enumerate().map(|(k, &e)| (e, k)).collect();
+        let edge = |a: usize, b: usize| edge_index.get(&[a.min(b), a.max(b)]).copied();
+        for t in tets {
+            for k in 0..4 {
+                let face = [t[(k + 1) % 4], t[(k + 2) % 4], t[(k + 3) % 4]];
+                if let Some(&f) = face_index.get(&sorted(face)) {
+                    self.face_apex[f] = t[k];
+                }
+            }
+            // The tet's three pairs of opposite edges.
+            for [a, b, c, d] in [[t[0], t[1], t[2], t[3]], [t[0], t[2], t[1], t[3]], [t[0], t[3], t[1], t[2]]] {
+                if let (Some(i), Some(j)) = (edge(a, b), edge(c, d)) {
+                    self.opposite_edges.push((i.min(j), i.max(j)));
+                }
+            }
+        }
+        self.opposite_edges.sort_unstable();
+        self.opposite_edges.dedup();
+        self
     }
 
     /// Adds `offset` to every vertex index (an obstacle's surface, built on its own points,
@@ -70,20 +98,21 @@ impl CollisionSurface {
         self.vertices.iter_mut().for_each(|i| *i += offset);
     }
 
-    /// Whether the four vertices are the corners of one of the body's tets.
-    fn one_tet(&self, mut v: [usize; 4]) -> bool {
-        if self.tets.is_empty() {
-            return false;
-        }
-        v.sort_unstable();
-        self.tets.contains(&v)
+    /// Whether vertex `p` and face `f` are corners of one of the body's tets.
+    fn vertex_face_in_one_tet(&self, p: usize, f: usize) -> bool {
+        self.face_apex[f] == p
+    }
+
+    /// Whether edges `i` and `j` (i < j) are opposite edges of one of the body's tets.
+    fn edges_in_one_tet(&self, i: usize, j: usize) -> bool {
+        self.opposite_edges.binary_search(&(i, j)).is_ok()
     }
 
     /// The surface of obstacle `obstacle` (faces indexing `points`), keeping only its sharp features: edges on the boundary of the
     /// mesh or convex by more than `FLAT_EDGE` (a flat or concave edge cannot pierce a face that
     /// its own faces do not stop first), and their vertices.
     pub fn fixed(obstacle: usize, faces: Vec<[usize; 3]>, points: &[Vec3]) -> CollisionSurface {
-        let mut sides: std::collections::HashMap<[usize; 2], Vec<usize>> = std::collections::HashMap::new();
+        let mut sides: HashMap<[usize; 2], Vec<usize>> = HashMap::new();
         for (fi, f) in faces.iter().enumerate() {
             for k in 0..3 {
                 let (a, b) = (f[k], f[(k + 1) % 3]);
@@ -148,6 +177,14 @@ impl Boxed {
         Boxed { bvh: Bvh::new(&boxes), boxes }
     }
 
+    /// Refits to the boxes of the vertices `points` at `x`, grown by `margin`.
+    fn refit_points(&mut self, points: &[usize], x: &[Vec3], margin: f64) {
+        for (b, &i) in self.boxes.iter_mut().zip(points) {
+            *b = Aabb { lo: x[i] - Vec3::repeat(margin), hi: x[i] + Vec3::repeat(margin) };
+        }
+        self.bvh.refit(&self.boxes);
+    }
+
     /// Refits to the boxes that `items` sweep from `x0` to `x1`, grown by `margin`.
     fn refit<const K: usize>(&mut self, items: &[[usize; K]], x0: &[Vec3], x1: &[Vec3], margin: f64) {
         for (b, item) in self.boxes.iter_mut().zip(items) {
@@ -167,13 +204,27 @@ fn swept(points: &[usize], x0: &[Vec3], x1: &[Vec3], margin: f64) -> Aabb {
     Aabb { lo: b.lo - Vec3::repeat(margin), hi: b.hi + Vec3::repeat(margin) }
 }
 
+/// Where a pair found by [`SurfaceWorkspace::search_pair_keyed`] comes in the order of
+/// [`SurfaceWorkspace::search_pair`]: kind (vertex–face first), direction (which surface's
+/// vertices), the first primitive (vertex or edge index), the second's visit rank.
+pub type SearchKey = (u8, u8, usize, usize);
+
 /// The hierarchies of the surfaces and the scratch of the broad phase.
 #[derive(Debug, Clone, Default)]
 pub struct SurfaceWorkspace {
     faces: Vec<Boxed>,
     edges: Vec<Boxed>,
-    /// The margin of the last search.
-    margin: Option<f64>,
+    /// Hierarchies over each surface's vertices (for [`SurfaceWorkspace::search_pair_keyed`],
+    /// which refits them).
+    points: Vec<Boxed>,
+    /// Each face's and edge's visit rank in its hierarchy (`Bvh::visit_rank`).
+    face_rank: Vec<Vec<usize>>,
+    edge_rank: Vec<Vec<usize>>,
+    /// Scratch of the hierarchy-against-hierarchy traversal.
+    stack: Vec<(usize, usize)>,
+    /// The margin each surface's boxes were last grown by (a fixed surface's boxes change only
+    /// with it).
+    margins: Vec<Option<f64>>,
     /// The candidates of the last search.
     pub candidates: Vec<Candidate>,
 }
@@ -181,58 +232,150 @@ pub struct SurfaceWorkspace {
 impl SurfaceWorkspace {
     /// Hierarchies over the surfaces' faces and edges at positions `x`.
     pub fn new(surfaces: &CollisionSurfaces, x: &[Vec3]) -> SurfaceWorkspace {
-        let faces = surfaces.surfaces.iter().map(|s| Boxed::new(s.faces.iter().map(|f| swept(f, x, x, 0.0)).collect())).collect();
-        let edges = surfaces.surfaces.iter().map(|s| Boxed::new(s.edges.iter().map(|e| swept(e, x, x, 0.0)).collect())).collect();
-        SurfaceWorkspace { faces, edges, margin: None, candidates: Vec::new() }
+        let faces: Vec<Boxed> =
+            surfaces.surfaces.iter().map(|s| Boxed::new(s.faces.iter().map(|f| swept(f, x, x, 0.0)).collect())).collect();
+        let edges: Vec<Boxed> =
+            surfaces.surfaces.iter().map(|s| Boxed::new(s.edges.iter().map(|e| swept(e, x, x, 0.0)).collect())).collect();
+        let points = surfaces.surfaces.iter().map(|s| Boxed::new(s.vertices.iter().map(|&v| swept(&[v], x, x, 0.0)).collect())).collect();
+        let face_rank = faces.iter().map(|b: &Boxed| b.bvh.visit_rank()).collect();
+        let edge_rank = edges.iter().map(|b| b.bvh.visit_rank()).collect();
+        SurfaceWorkspace {
+            faces,
+            edges,
+            points,
+            face_rank,
+            edge_rank,
+            stack: Vec::new(),
+            margins: vec![None; surfaces.surfaces.len()],
+            candidates: Vec::new(),
+        }
     }
 
     /// Finds every primitive pair of the tested surface pairs whose boxes over the motion from
     /// `x0` to `x1` (linear), grown by `margin`, overlap, into `candidates`, each once.
     /// Primitives that share a vertex are not paired (they touch by construction).
     pub fn find_candidates(&mut self, surfaces: &CollisionSurfaces, x0: &[Vec3], x1: &[Vec3], margin: f64) {
-        for (k, surface) in surfaces.surfaces.iter().enumerate() {
-            // A fixed surface's boxes only grow with the margin, once.
-            if !surface.fixed || self.margin != Some(margin) {
-                self.faces[k].refit(&surface.faces, x0, x1, margin);
-                self.edges[k].refit(&surface.edges, x0, x1, margin);
-            }
+        for k in 0..surfaces.surfaces.len() {
+            self.refit(surfaces, k, x0, x1, margin);
         }
-        self.margin = Some(margin);
-        self.candidates.clear();
-        let out = &mut self.candidates;
-        for &(s, t) in &surfaces.pairs {
-            let (sa, sb) = (&surfaces.surfaces[s], &surfaces.surfaces[t]);
-            // Vertices of each against the faces of the other (once within one surface).
-            let directions: &[(&CollisionSurface, &CollisionSurface, &Boxed)] = if s == t {
-                &[(sa, sa, &self.faces[s])]
-            } else if sb.fixed {
-                &[(sb, sa, &self.faces[s])]
-            } else {
-                &[(sa, sb, &self.faces[t]), (sb, sa, &self.faces[s])]
-            };
-            for &(from, to, faces) in directions {
-                for &p in &from.vertices {
-                    faces.bvh.for_each_overlapping(&swept(&[p], x0, x1, margin), &faces.boxes, |f| {
-                        let face = to.faces[f];
-                        let vertices = [p, face[0], face[1], face[2]];
-                        let adjacent = face.contains(&p) || (s == t && from.one_tet(vertices));
-                        if !adjacent {
-                            out.push(Candidate { kind: PairKind::VertexFace, vertices });
-                        }
-                    });
+        let mut out = std::mem::take(&mut self.candidates);
+        out.clear();
+        for &pair in &surfaces.pairs {
+            self.search_pair(surfaces, pair, x0, x1, margin, &mut out);
+        }
+        self.candidates = out;
+    }
+
+    /// Refits surface `k`'s hierarchies to its primitives' boxes over the motion from `x0` to
+    /// `x1`, grown by `margin`.
+    pub fn refit(&mut self, surfaces: &CollisionSurfaces, k: usize, x0: &[Vec3], x1: &[Vec3], margin: f64) {
+        let surface = &surfaces.surfaces[k];
+        // A fixed surface's boxes only grow with the margin.
+        if !surface.fixed || self.margins[k] != Some(margin) {
+            self.faces[k].refit(&surface.faces, x0, x1, margin);
+            self.edges[k].refit(&surface.edges, x0, x1, margin);
+            self.margins[k] = Some(margin);
+        }
+    }
+
+    /// The same pairs as [`SurfaceWorkspace::search_pair`] at positions `x` (not swept), each
+    /// with its place in that search's order, found by traversing two hierarchies at once (a
+    /// vertex hierarchy against a face hierarchy, edges against edges), which tests far fewer
+    /// boxes than a query per primitive. Both surfaces' face and edge hierarchies must be refit
+    /// at `x` with `margin`; this refits the vertex hierarchies.
+    pub fn search_pair_keyed(
+        &mut self,
+        surfaces: &CollisionSurfaces,
+        (s, t): (usize, usize),
+        x: &[Vec3],
+        margin: f64,
+        out: &mut Vec<(SearchKey, Candidate)>,
+    ) {
+        let (bounds_s, bounds_t) = (self.faces[s].bvh.bounds(), self.faces[t].bvh.bounds());
+        if s != t && !bounds_s.zip(bounds_t).is_some_and(|(a, b)| a.overlaps(&b)) {
+            return;
+        }
+        let (sa, sb) = (&surfaces.surfaces[s], &surfaces.surfaces[t]);
+        // (from, to) surface indices: vertices of `from` against faces of `to`, as in `search_pair`.
+        let directions: &[(usize, usize)] = if s == t {
+            &[(s, s)]
+        } else if sb.fixed {
+            &[(t, s)]
+        } else {
+            &[(s, t), (t, s)]
+        };
+        for (direction, &(from, to)) in directions.iter().enumerate() {
+            let (vertices, faces) = (&surfaces.surfaces[from].vertices, &surfaces.surfaces[to].faces);
+            self.points[from].refit_points(vertices, x, margin);
+            let (points, face_boxes, rank) = (&self.points[from], &self.faces[to], &self.face_rank[to]);
+            points.bvh.for_each_overlapping_pair(&points.boxes, &face_boxes.bvh, &face_boxes.boxes, false, &mut self.stack, |k, f| {
+                let (p, face) = (vertices[k], faces[f]);
+                if !(face.contains(&p) || (s == t && sa.vertex_face_in_one_tet(p, f))) {
+                    let vertices = [p, face[0], face[1], face[2]];
+                    out.push(((0, direction as u8, p, rank[f]), Candidate { kind: PairKind::VertexFace, vertices }));
                 }
+            });
+        }
+        let (edges_a, edges_b, rank) = (&self.edges[s], &self.edges[t], &self.edge_rank[t]);
+        edges_a.bvh.for_each_overlapping_pair(&edges_a.boxes, &edges_b.bvh, &edges_b.boxes, s == t, &mut self.stack, |ia, ib| {
+            let (a, b) = (sa.edges[ia], sb.edges[ib]);
+            if a.iter().any(|v| b.contains(v)) || (s == t && sa.edges_in_one_tet(ia, ib)) {
+                return;
             }
-            let (edges_a, edges_b) = (&self.edges[s], &self.edges[t]);
-            for (ia, a) in sa.edges.iter().enumerate() {
-                edges_b.bvh.for_each_overlapping(&edges_a.boxes[ia], &edges_b.boxes, |ib| {
-                    let b = sb.edges[ib];
-                    // Within one surface each unordered pair once.
-                    let vertices = [a[0], a[1], b[0], b[1]];
-                    if (s != t || (ib > ia && !sa.one_tet(vertices))) && !a.iter().any(|v| b.contains(v)) {
-                        out.push(Candidate { kind: PairKind::EdgeEdge, vertices });
+            out.push(((1, 0, ia, rank[ib]), Candidate { kind: PairKind::EdgeEdge, vertices: [a[0], a[1], b[0], b[1]] }));
+        });
+    }
+
+    /// Appends to `out` the primitive pairs of surface pair `(s, t)` whose boxes overlap, both
+    /// surfaces refit (by [`SurfaceWorkspace::refit`]) over the motion from `x0` to `x1` with
+    /// `margin`: vertex–face pairs (by vertex, then faces in the hierarchy's order), then
+    /// edge–edge pairs (by the first edge).
+    pub fn search_pair(
+        &self,
+        surfaces: &CollisionSurfaces,
+        (s, t): (usize, usize),
+        x0: &[Vec3],
+        x1: &[Vec3],
+        margin: f64,
+        out: &mut Vec<Candidate>,
+    ) {
+        // Surfaces whose swept boxes are apart have no pair to search (every vertex and edge
+        // lies on a face, so the face hierarchy's box holds the surface).
+        let (bounds_s, bounds_t) = (self.faces[s].bvh.bounds(), self.faces[t].bvh.bounds());
+        if s != t && !bounds_s.zip(bounds_t).is_some_and(|(a, b)| a.overlaps(&b)) {
+            return;
+        }
+        let (sa, sb) = (&surfaces.surfaces[s], &surfaces.surfaces[t]);
+        // Vertices of each against the faces of the other (once within one surface).
+        let directions: &[(&CollisionSurface, &CollisionSurface, &Boxed)] = if s == t {
+            &[(sa, sa, &self.faces[s])]
+        } else if sb.fixed {
+            &[(sb, sa, &self.faces[s])]
+        } else {
+            &[(sa, sb, &self.faces[t]), (sb, sa, &self.faces[s])]
+        };
+        for &(from, to, faces) in directions {
+            for &p in &from.vertices {
+                faces.bvh.for_each_overlapping(&swept(&[p], x0, x1, margin), &faces.boxes, |f| {
+                    let face = to.faces[f];
+                    let adjacent = face.contains(&p) || (s == t && from.vertex_face_in_one_tet(p, f));
+                    if !adjacent {
+                        out.push(Candidate { kind: PairKind::VertexFace, vertices: [p, face[0], face[1], face[2]] });
                     }
                 });
             }
+        }
+        let (edges_a, edges_b) = (&self.edges[s], &self.edges[t]);
+        for (ia, a) in sa.edges.iter().enumerate() {
+            edges_b.bvh.for_each_overlapping(&edges_a.boxes[ia], &edges_b.boxes, |ib| {
+                let b = sb.edges[ib];
+                // Within one surface each unordered pair once. Edges sharing a vertex (most
+                // of the overlapping boxes within one surface) are ruled out first.
+                if a.iter().any(|v| b.contains(v)) || (s == t && (ib <= ia || sa.edges_in_one_tet(ia, ib))) {
+                    return;
+                }
+                out.push(Candidate { kind: PairKind::EdgeEdge, vertices: [a[0], a[1], b[0], b[1]] });
+            });
         }
     }
 }
@@ -245,7 +388,7 @@ impl Persist for Candidate {
     }
 }
 
-/// The leaves' boxes, the last margin and candidates; the hierarchies' own bounds are refit
+/// The leaves' boxes, the last margins and candidates; the hierarchies' own bounds are refit
 /// from the boxes on load (their topology is the one built at the model's start).
 impl Persist for SurfaceWorkspace {
     fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
@@ -255,14 +398,17 @@ impl Persist for SurfaceWorkspace {
                 boxed.bvh.refit(&boxed.boxes);
             }
         }
-        ar.item(&mut self.margin)?;
+        ar.fixed(&mut self.margins)?;
         ar.item(&mut self.candidates)
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use std::collections::HashSet;
+
     use super::*;
+    use crate::mesh::{box_grid, BoxParams, Surface, TetsPerCube};
 
     /// Two unit squares (two triangles each), the second `offset` above the first.
     fn two_squares(offset: f64) -> (CollisionSurfaces, Vec<Vec3>) {
@@ -322,5 +468,50 @@ mod tests {
             let between = found.iter().filter(|c| c.vertices.iter().any(|&v| v < 4) && c.vertices.iter().any(|&v| v >= 4)).count();
             assert_eq!(between > 0, offset < 0.04, "offset {offset}: {between} pairs between the squares");
         }
+    }
+
+    /// Within one body, pairs of one tet are left out (`face_apex`, `opposite_edges`): the
+    /// search on a slab one cell thick (every tet's corners on the surface) squeezed flat (so
+    /// many such pairs overlap) finds brute force's pairs less exactly those whose four
+    /// vertices are a tet.
+    #[test]
+    fn self_collision_leaves_out_exactly_the_pairs_of_one_tet() {
+        for tets_per_cube in [TetsPerCube::Five, TetsPerCube::Six] {
+            let mesh = box_grid(&BoxParams { size: [1.0, 1.0, 0.02], cells: [3, 3, 1], tets_per_cube }).unwrap();
+            check_one_tet_pairs_left_out(&mesh, &mesh.vertex_x);
+        }
+    }
+
+    fn check_one_tet_pairs_left_out(mesh: &crate::mesh::TetMesh, x: &[Vec3]) {
+        let faces = Surface::of(mesh).face_vertices;
+        let surfaces = CollisionSurfaces {
+            surfaces: vec![CollisionSurface::new(0, faces).with_tets(mesh.tet_vertices.iter().copied())],
+            pairs: vec![(0, 0)],
+            ..Default::default()
+        };
+        let tets: HashSet<[usize; 4]> = mesh
+            .tet_vertices
+            .iter()
+            .map(|t| {
+                let mut t = *t;
+                t.sort_unstable();
+                t
+            })
+            .collect();
+        let one_tet = |c: &Candidate| {
+            let mut v = c.vertices;
+            v.sort_unstable();
+            tets.contains(&v)
+        };
+        let margin = 0.05;
+        let mut ws = SurfaceWorkspace::new(&surfaces, x);
+        ws.find_candidates(&surfaces, x, x, margin);
+        let found: HashSet<Candidate> = ws.candidates.iter().copied().collect();
+        assert_eq!(found.len(), ws.candidates.len(), "a candidate came twice");
+        let brute = brute_force(&surfaces, x, margin);
+        let left_out = brute.iter().filter(|c| one_tet(c)).count();
+        assert!(left_out > 10, "the flattened torus has pairs of one tet within the margin ({left_out})");
+        let expected: HashSet<Candidate> = brute.into_iter().filter(|c| !one_tet(c)).collect();
+        assert_eq!(found, expected);
     }
 }
