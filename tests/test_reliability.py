@@ -71,10 +71,10 @@ def test_a_signal_finishes_the_frame_and_closes_the_file_marked_interrupted(tmp_
 
 
 def test_a_second_ctrl_c_stops_at_once_and_leaves_a_readable_file(tmp_path: Path) -> None:
-    # Frames 2 s of simulated time apart: one frame takes seconds, so the first Ctrl-C waits for
-    # it and the second must not.
+    # Frames 10 s of simulated time apart: one frame takes seconds (2 s took 0.8 s on the
+    # reference machine), so the first Ctrl-C waits for it and the second must not.
     out = tmp_path / "run.h5"
-    proc = start_run(long_scene(tmp_path, fps=0.5), out)
+    proc = start_run(long_scene(tmp_path, fps=0.1), out)
     wait_for_frames(out, 1)  # the first frame (t = 0) is written before any step
     time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
