@@ -80,6 +80,17 @@ def _record(path: Path, figures: dict[str, float], *, quick: bool = False) -> Pa
     return path
 
 
+def test_bench_collision_quick_prints_on_off_and_the_landings() -> None:
+    r = gelatina("bench", "--collision", "--quick")
+    assert r.returncode == 0, r.stderr
+    for text in ("first 0.85 s (no contact yet)", "whole 1.8 s", "examples that land", "incline", "overhead"):
+        assert text in r.stdout, text
+    # Before contact the torus takes the same steps with self-collision on and off.
+    row = next(line for line in r.stdout.splitlines() if "0.001" in line)
+    on, off = (int(v) for v in row.split("│")[6].split("/"))
+    assert on == off, row
+
+
 def test_bench_compare_marks_what_got_worse_by_more_than_the_threshold(tmp_path: Path) -> None:
     old = _record(tmp_path / "old.json", {"a.wall_s": 1.0, "b.wall_s": 1.0, "c.queries_per_s": 100.0, "d.steps": 10})
     new = _record(tmp_path / "new.json", {"a.wall_s": 1.05, "b.wall_s": 1.5, "c.queries_per_s": 50.0, "d.steps": 8})

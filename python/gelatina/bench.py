@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from gelatina import _core
@@ -166,7 +167,9 @@ def run_benchmarks(
         k = m.tet_count
         evaluations = max(3, int(2e7 // k)) if not quick else max(2, int(2e6 // k))
         per_thread = [_median(partial(_core.bench_force_loop, m._core, evaluations, t), repeats) for t in (1, 2)]
-        solve = _median(partial(_core.bench_mass_solve, m._core, max(2, evaluations // 4)), repeats)
+        solves = [_core.bench_mass_solve(m._core, max(2, evaluations // 4)) for _ in range(max(1, repeats))]
+        solve = statistics.median(s for s, _ in solves)
+        iterations = solves[-1][1]
         size_rows.append(
             (
                 label,
@@ -179,6 +182,7 @@ def run_benchmarks(
                 solve / per_thread[1],
                 m._core.mass_solve_method,
                 m._core.mass_factor_nnz,
+                iterations,
             )
         )
     results["sizes"] = size_rows
@@ -189,7 +193,7 @@ def run_benchmarks(
 
     t = Table(title=f"benchmark torus, 1.8 s at 60 fps (median of {repeats})")
     for col in ("integrator", "rtol", "wall [s]", "steps", "rejected", "audit drift"):
-        t.add_column(col, justify="right")
+        t.add_column(escape(col), justify="right")
     for integrator, rtol, wall, steps, rejected, drift in torus_rows:
         t.add_row(integrator, f"{rtol:g}", f"{wall:.4f}", str(steps), str(rejected), f"{drift:.1e}")
     console.print(t)
@@ -205,9 +209,10 @@ def run_benchmarks(
         "solve / force loop",
         "mass solver",
         "nnz(L)",
+        "iterations per solve",
     ):
-        t.add_column(col, justify="right")
-    for label, k, n, build, ns1, ns2, solve, ratio, method, nnz in size_rows:
+        t.add_column(escape(col), justify="right")
+    for label, k, n, build, ns1, ns2, solve, ratio, method, nnz, iterations in size_rows:
         t.add_row(
             label,
             str(k),
@@ -219,6 +224,7 @@ def run_benchmarks(
             f"{ratio:.2f}",
             method,
             str(nnz),
+            f"{iterations:.1f}",
         )
     console.print(t)
     if results["ccd"]:
@@ -226,7 +232,7 @@ def run_benchmarks(
             title=f"narrow-phase CCD on the Wang et al. 2021 sample ({CCD_DATA}), one thread, median of {repeats}"
         )
         for col in ("kind", "queries", "M queries/s", "missed (false negatives)", "false positives"):
-            t.add_column(col, justify="right")
+            t.add_column(escape(col), justify="right")
         for kind, count, rate, fn, fp in results["ccd"]:
             t.add_row(kind, str(count), f"{rate / 1e6:.2f}", str(fn), f"{fp} ({fp / count:.1%})")
         console.print(t)
@@ -235,7 +241,7 @@ def run_benchmarks(
     per_second, share, duration, steps, rejected = results["stack"]
     t = Table(title=f"stacking: examples/stack.toml, five cubes on the floor for {duration:g} s (median of runs)")
     for col in ("wall per simulated second [s]", "collision share", "steps", "rejected"):
-        t.add_column(col, justify="right")
+        t.add_column(escape(col), justify="right")
     t.add_row(f"{per_second:.2f}", f"{share:.0%}", str(steps), str(rejected))
     console.print(t)
     results["implicit"] = implicit_benchmarks(quick=quick, repeats=repeats, console=console)

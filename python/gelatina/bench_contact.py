@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from gelatina.collision import intersecting_triangles
@@ -85,7 +86,7 @@ def _table(title: str, rows: list[dict[str, Any]], console: Console, per: float)
         "frames intersecting",
     )
     for col in columns:
-        t.add_column(col, justify="right")
+        t.add_column(escape(col), justify="right")
     for r in rows:
         c, p = r["contact"], r["newton_seconds"]
         phases = " / ".join(f"{p[k]:.2f}" for k in ("assembly", "factor", "solve", "line_search"))

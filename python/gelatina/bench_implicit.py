@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from gelatina.material import Material
@@ -109,7 +110,7 @@ def implicit_benchmarks(*, quick: bool, repeats: int, console: Console) -> dict[
     results["torus"] = rows
     t = Table(title=f"implicit: benchmark torus without self-collision, 1.8 s at 60 fps (median of {repeats})")
     for col in ("integrator", "settings", "wall (ms)", "RMS error", "steps", "rejected", "Newton", "factorizations"):
-        t.add_column(col, justify="right")
+        t.add_column(escape(col), justify="right")
     for integrator, settings, wall, error, steps, rejected, newton, factorizations in rows:
         label = ", ".join(f"{k}={v:.3g}" for k, v in settings.items() if k != "atol")
         t.add_row(
@@ -154,7 +155,7 @@ def implicit_benchmarks(*, quick: bool, repeats: int, console: Console) -> dict[
             "factorizations",
             "assembly / factor / solve / line search (s)",
         ):
-            t.add_column(col, justify="right")
+            t.add_column(escape(col), justify="right")
         for integrator, dt, per_second, lowest, newton, factorizations, phases in bunny_rows:
             split = " / ".join(f"{phases[p]:.2f}" for p in ("assembly", "factor", "solve", "line_search"))
             t.add_row(
@@ -209,7 +210,7 @@ def implicit_benchmarks(*, quick: bool, repeats: int, console: Console) -> dict[
             "factorization time (s)",
             "nnz(L)",
         ):
-            t.add_column(col, justify="right")
+            t.add_column(escape(col), justify="right")
         for solver, per_step, newton, factorizations, factor, nnz in beam_rows:
             t.add_row(solver, f"{per_step:.3f}", f"{newton:.1f}", str(factorizations), f"{factor:.2f}", f"{nnz:,}")
         console.print(t)

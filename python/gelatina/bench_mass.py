@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from gelatina.material import Material
@@ -129,7 +130,7 @@ def mass_benchmarks(*, quick: bool, repeats: int, console: Console) -> dict[str,
         "model error (vs consistent)",
         "lowest z [m]",
     ):
-        t.add_column(col, justify="right")
+        t.add_column(escape(col), justify="right")
     for scene, mass, rtol, wall, steps, rejected, step, integration, model, lowest in rows:
         t.add_row(
             scene,

@@ -55,6 +55,7 @@ ROW_FIELDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
             "solve_over_force",
             "mass_solver",
             "factor_nnz",
+            "solve_iterations",
         ),
     ),
     "ccd": (("kind",), ("queries", "queries_per_s", "missed", "false_positives")),
@@ -187,7 +188,7 @@ def compare(old_path: Path, new_path: Path, console: Console) -> list[str]:
         )
     )
     for col in ("figure", "old", "new", "new / old", ""):
-        table.add_column(col, justify="right" if col not in ("figure", "") else "left")
+        table.add_column(escape(col), justify="right" if col not in ("figure", "") else "left")
     worse = []
     for name in sorted(set(old["figures"]) & set(new["figures"])):
         a, b = old["figures"][name], new["figures"][name]

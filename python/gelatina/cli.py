@@ -198,6 +198,11 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--contact", action="store_true", help="only the contact benchmarks (cube stack, bunny with self-contact)"
     )
+    bench.add_argument(
+        "--collision",
+        action="store_true",
+        help="only what collision detection costs the explicit path (torus self-collision on and off, landings)",
+    )
     return p
 
 
@@ -594,6 +599,13 @@ def _bench(args: argparse.Namespace) -> int:
         from gelatina.bench_mass import mass_benchmarks
 
         mass_benchmarks(quick=args.quick, repeats=2 if args.quick else args.repeats, console=Console(width=200))
+        return 0
+    if args.collision:
+        from rich.console import Console
+
+        from gelatina.bench_collision import collision_benchmarks
+
+        collision_benchmarks(quick=args.quick, repeats=1 if args.quick else args.repeats, console=Console(width=200))
         return 0
     if args.contact:
         from rich.console import Console

@@ -58,20 +58,32 @@ fn bench_acceleration(py: Python<'_>, model: &Model, evaluations: usize, threads
     }))
 }
 
-/// Seconds per mass solve (3 right-hand sides) of the free block.
+/// Relative change of the force between two benchmarked mass solves: about what it is between
+/// stages of a step (the solve starts from the last solution, and an iterative one stops sooner
+/// the closer that is).
+const SOLVE_FORCE_DRIFT: f64 = 1e-3;
+
+/// Seconds per mass solve (3 right-hand sides) of the free block, and the iterations per solve
+/// (Chebyshev; 0 for a direct solve), each force `SOLVE_FORCE_DRIFT` away from the last.
 #[pyfunction]
-fn bench_mass_solve(py: Python<'_>, model: &Model, evaluations: usize) -> PyResult<f64> {
+fn bench_mass_solve(py: Python<'_>, model: &Model, evaluations: usize) -> PyResult<(f64, f64)> {
     let m = model.inner.clone();
     Ok(py.detach(|| {
-        let f: Vec<Vec3> = (0..m.vertex_count()).map(|i| Vec3::new(1.0, (i as f64).sin(), -1.0)).collect();
-        let mut a = vec![Vec3::zeros(); m.vertex_count()];
+        let n = m.vertex_count();
+        let base: Vec<Vec3> = (0..n).map(|i| Vec3::new(1.0, (i as f64).sin(), -1.0)).collect();
+        let drift: Vec<Vec3> = (0..n).map(|i| Vec3::new((0.7 * i as f64).cos(), 1.0, (1.3 * i as f64).sin()) * SOLVE_FORCE_DRIFT).collect();
+        let forces: Vec<Vec<Vec3>> =
+            (0..=evaluations).map(|k| base.iter().zip(&drift).map(|(b, d)| b + d * b.norm() * k as f64).collect()).collect();
+        let mut a = vec![Vec3::zeros(); n];
         let mut ws = DynamicsWorkspace::new(&m);
-        m.mass.solver.solve(&f, &mut a, &mut ws.mass);
+        m.mass.solver.solve(&forces[0], &mut a, &mut ws.mass);
+        let before = ws.mass.total_iterations;
         let start = Instant::now();
-        for _ in 0..evaluations {
-            m.mass.solver.solve(std::hint::black_box(&f), &mut a, &mut ws.mass);
+        for f in &forces[1..] {
+            m.mass.solver.solve(std::hint::black_box(f), &mut a, &mut ws.mass);
         }
-        start.elapsed().as_secs_f64() / evaluations.max(1) as f64
+        let count = evaluations.max(1) as f64;
+        (start.elapsed().as_secs_f64() / count, (ws.mass.total_iterations - before) as f64 / count)
     }))
 }
 

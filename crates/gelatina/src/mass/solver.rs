@@ -7,9 +7,14 @@
 //! Large meshes: Chebyshev iteration preconditioned by the lumped mass D. Per tet,
 //! `D_T⁻¹ M_T = (I + 11ᵀ)/5` has eigenvalues 1/5 and 1, so `D/5 ≤ M ≤ D` for the assembled
 //! matrix and for any principal block of it: the eigenvalues of `D⁻¹M_ff` lie in [1/5, 1] on every
-//! mesh. Chebyshev on that known interval needs no dot products and a fixed iteration count for
-//! a given accuracy; it starts from the previous solution. Direct fill grows like n^(4/3) in 3D,
-//! the iteration's cost like n.
+//! mesh. Chebyshev on that known interval needs no inner products to run, and at most a fixed
+//! iteration count for a given accuracy; it starts from the previous solution (a stage's
+//! accelerations are close to the last stage's), and stops as soon as the residual shows the
+//! solution accurate: `‖r‖_{D⁻¹} ≤ tol/√5 ‖F‖_{D⁻¹}` bounds the relative error in the energy norm
+//! by `tol` (`‖e‖²_M = ‖r‖²_{M⁻¹} ≤ 5‖r‖²_{D⁻¹}`, `‖x‖²_M = ‖F‖²_{M⁻¹} ≥ ‖F‖²_{D⁻¹}`). The residual's
+//! norm is taken every few iterations (summed per fixed block of rows, then in order, so that it
+//! does not depend on the thread count; fusing it, or the product, into the update pass was
+//! slower, measured in docs/benchmarks.md). Direct fill grows like n^(4/3) in 3D, the iteration's cost like n.
 //!
 //! Scratch lives in [`MassSolveWorkspace`], so a solve allocates nothing.
 
@@ -39,8 +44,11 @@ pub const CHOLESKY_MAX_FREE_VERTICES: usize = 16_000;
 pub const CHEBYSHEV_TOLERANCE: f64 = 1e-12;
 /// Spectrum of the lumped-preconditioned consistent mass of linear tets.
 const CHEBYSHEV_SPECTRUM: (f64, f64) = (0.2, 1.0);
-/// Rows per parallel task of the Chebyshev products.
+/// Rows per parallel task of the Chebyshev products (and per partial sum of the residual's norm).
 const ROWS_PER_TASK: usize = 1024;
+/// Iterations between two tests of the Chebyshev residual (a test is one pass over the residual,
+/// a quarter of an iteration's traffic).
+const CHEBYSHEV_TEST_EVERY: usize = 4;
 
 /// How the free mass block is solved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -90,6 +98,12 @@ pub struct MassSolveWorkspace {
     /// Chebyshev: solution (kept between solves as the next starting guess), residual, update
     /// and product, each (free_count, 3).
     chebyshev: [Vec<Vec3>; 4],
+    /// Chebyshev: each task's part of the residual's squared norm.
+    partial: Vec<f64>,
+    /// Chebyshev: iterations of the last solve.
+    pub last_iterations: usize,
+    /// Chebyshev: iterations of all solves.
+    pub total_iterations: u64,
 }
 
 impl MassSolver {
@@ -208,7 +222,14 @@ impl MassSolver {
             _ => MemBuffer::new(faer::dyn_stack::StackReq::EMPTY),
         };
         let vectors = if matches!(self.method, Method::Chebyshev { .. }) { nf } else { 0 };
-        MassSolveWorkspace { rhs: vec![0.0; 3 * nf], stack, chebyshev: std::array::from_fn(|_| vec![Vec3::zeros(); vectors]) }
+        MassSolveWorkspace {
+            rhs: vec![0.0; 3 * nf],
+            stack,
+            chebyshev: std::array::from_fn(|_| vec![Vec3::zeros(); vectors]),
+            partial: vec![0.0; vectors.div_ceil(ROWS_PER_TASK)],
+            last_iterations: 0,
+            total_iterations: 0,
+        }
     }
 
     /// Solves `M_ff a_f = F_f`; writes `a` for free vertices and zero for pinned ones.
@@ -222,8 +243,9 @@ impl MassSolver {
                 }
             }
             Method::Chebyshev { block, iterations } => {
-                let [x, r, d, ad] = &mut ws.chebyshev;
-                chebyshev_solve(block, *iterations, &self.free_vertices, force, [x, r, d, ad]);
+                let [x, r, d, next] = &mut ws.chebyshev;
+                ws.last_iterations = chebyshev_solve(block, *iterations, &self.free_vertices, force, [x, r, d, next], &mut ws.partial);
+                ws.total_iterations += ws.last_iterations as u64;
                 for (k, &i) in self.free_vertices.iter().enumerate() {
                     accel[i] = x[k];
                 }
@@ -244,21 +266,37 @@ impl MassSolver {
 }
 
 /// Chebyshev iteration for `M_ff x = F_f` preconditioned by the lumped diagonal (Saad,
-/// "Iterative Methods for Sparse Linear Systems", Alg. 12.1), starting from the `x` given.
-/// `scratch` is (x, r, d, M d).
-fn chebyshev_solve(m: &FreeBlock, iterations: usize, free: &[usize], force: &[Vec3], scratch: [&mut [Vec3]; 4]) {
-    let [x, r, d, ad] = scratch;
+/// "Iterative Methods for Sparse Linear Systems", Alg. 12.1), starting from the `x` given, for at
+/// most `iterations` and until the residual test of the module's docs passes; returns the
+/// iterations run. `scratch` is (x, r, d, M d); `partial` one sum per task.
+fn chebyshev_solve(
+    m: &FreeBlock,
+    iterations: usize,
+    free: &[usize],
+    force: &[Vec3],
+    scratch: [&mut Vec<Vec3>; 4],
+    partial: &mut [f64],
+) -> usize {
+    let [x, r, d, next] = scratch;
     let (lo, hi) = CHEBYSHEV_SPECTRUM;
     let (theta, delta) = ((hi + lo) / 2.0, (hi - lo) / 2.0);
     let sigma = theta / delta;
     // r = F − M x, d = D⁻¹ r / θ.
-    m.mul(x, ad);
+    m.mul(x, next);
+    let mut rhs_norm = 0.0;
     for k in 0..free.len() {
-        r[k] = force[free[k]] - ad[k];
+        let f = force[free[k]];
+        r[k] = f - next[k];
         d[k] = r[k] * (m.inverse_lumped[k] / theta);
+        rhs_norm += f.norm_squared() * m.inverse_lumped[k];
+    }
+    let target = CHEBYSHEV_TOLERANCE * CHEBYSHEV_TOLERANCE / 5.0 * rhs_norm;
+    if residual_norm(r, &m.inverse_lumped, partial) <= target {
+        return 0;
     }
     let mut rho = 1.0 / sigma;
-    for _ in 0..iterations {
+    let ad = next;
+    for done in 1..=iterations {
         m.mul(d, ad);
         let rho_next = 1.0 / (2.0 * sigma - rho);
         let (keep, step) = (rho_next * rho, 2.0 * rho_next / delta);
@@ -274,7 +312,20 @@ fn chebyshev_solve(m: &FreeBlock, iterations: usize, free: &[usize], force: &[Ve
                 *dk = *dk * keep + *rk * (w * step);
             });
         rho = rho_next;
+        if done % CHEBYSHEV_TEST_EVERY == 0 && residual_norm(r, &m.inverse_lumped, partial) <= target {
+            return done;
+        }
     }
+    iterations
+}
+
+/// `Σ w_i |r_i|²`, summed per task of `ROWS_PER_TASK` rows into `partial`, then in order (the
+/// same bits on any number of threads).
+fn residual_norm(r: &[Vec3], w: &[f64], partial: &mut [f64]) -> f64 {
+    r.par_chunks(ROWS_PER_TASK).zip(w.par_chunks(ROWS_PER_TASK)).zip(partial.par_iter_mut()).for_each(|((rs, ws), sum)| {
+        *sum = rs.iter().zip(ws).map(|(rk, w)| rk.norm_squared() * w).sum();
+    });
+    partial.iter().sum()
 }
 
 /// The Chebyshev solution, each solve's starting guess (the rest is scratch).

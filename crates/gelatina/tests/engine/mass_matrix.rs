@@ -82,3 +82,55 @@ fn chebyshev_solve_matches_cholesky_to_its_tolerance() {
         assert!((c - k).norm() <= 5.0 * gelatina::mass::CHEBYSHEV_TOLERANCE * scale * 100.0, "{c} vs {k}");
     }
 }
+
+/// The Chebyshev solve stops on its residual test: from the last solution, a right-hand side
+/// that changed a little takes fewer iterations than one from nothing, and every solve stays
+/// within the tolerance of the exact (Cholesky) one. Its sums go per fixed block of rows, so
+/// one and two threads give the same bits.
+#[test]
+fn chebyshev_stops_early_from_a_close_start_and_does_not_depend_on_threads() {
+    let mesh =
+        gelatina::mesh::box_grid(&gelatina::mesh::BoxParams { size: [4.0, 1.0, 1.0], cells: [32, 8, 8], ..Default::default() }).unwrap();
+    let model = |method| {
+        let mut b = ModelBuilder::new([0.0; 3]);
+        b.mass_solve(method);
+        let body = b.add_body("box", mesh.clone(), common::torus_material()).unwrap();
+        b.pin(body, &[0, 1, 2]).unwrap();
+        b.finalize().unwrap()
+    };
+    let (exact, iterative) = (model(MassSolveMethod::Cholesky), model(MassSolveMethod::Chebyshev));
+    let n = exact.vertex_count();
+    // A force field drifting by 1e-3 of itself per solve.
+    let force = |s: usize| -> Vec<Vec3> {
+        (0..n)
+            .map(|i| Vec3::new((i as f64).sin(), 1.0, (0.3 * i as f64).cos()) * (1.0 + 1e-3 * s as f64 * ((0.7 * i as f64).sin())))
+            .collect()
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut ws = DynamicsWorkspace::new(&iterative);
+            let mut a = vec![Vec3::zeros(); n];
+            let mut out = Vec::new();
+            for s in 0..6 {
+                iterative.mass.solver.solve(&force(s), &mut a, &mut ws.mass);
+                out.push((a.clone(), ws.mass.last_iterations));
+            }
+            out
+        })
+    };
+    let one = run(1);
+    assert_eq!(one, run(2), "one and two threads differ");
+    let (cold, warm) = (one[0].1, one[1..].iter().map(|s| s.1).max().unwrap());
+    assert!(warm < cold, "warm starts take {warm} iterations, a cold one {cold}");
+    let mut ws = DynamicsWorkspace::new(&exact);
+    for (s, (a, _)) in one.iter().enumerate() {
+        let mut reference = vec![Vec3::zeros(); n];
+        exact.mass.solver.solve(&force(s), &mut reference, &mut ws.mass);
+        let scale = reference.iter().map(|a| a.norm()).fold(0.0, f64::max);
+        for (c, k) in reference.iter().zip(a) {
+            // As in `chebyshev_solve_matches_cholesky_to_its_tolerance`.
+            assert!((c - k).norm() <= 5.0 * gelatina::mass::CHEBYSHEV_TOLERANCE * scale * 100.0, "solve {s}: {c} vs {k}");
+        }
+    }
+}
