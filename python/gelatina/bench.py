@@ -26,6 +26,7 @@ from gelatina import _core
 from gelatina.material import Material
 from gelatina.mesh import box, torus
 from gelatina.model import Model
+from gelatina.recording import Recording
 from gelatina.scene import Scene
 
 __all__ = ["benchmark_torus_scene", "run_benchmarks"]
@@ -52,6 +53,26 @@ def benchmark_torus_scene() -> Scene:
     body = scene.add_body(torus(), Material("liesenfeld-stolfi", young=1e5, poisson=0.3, density=1000.0), name="torus")
     scene.pin(body, [0])
     return scene
+
+
+def timed_torus_run(
+    scene: Scene, model: Model, duration: float, integrator: str, rtol: float
+) -> tuple[float, Recording]:
+    """One benchmark run of the torus `scene` (atol = rtol × 1e-3, 60 fps, positions only): its
+    wall time [s] and recording."""
+    start = time.perf_counter()
+    rec = scene.simulate(
+        duration,
+        60,
+        integrator=integrator,
+        rtol=rtol,
+        atol=rtol * 1e-3,
+        model=model,
+        progress=False,
+        store_velocities=False,
+        store_energy_density=False,
+    )
+    return time.perf_counter() - start, rec
 
 
 def _box_model(cells: tuple[int, int, int]) -> Model:
@@ -135,19 +156,7 @@ def run_benchmarks(
             stats: dict[str, Any] = {}
 
             def once(integrator: str = integrator, rtol: float = rtol, stats: dict[str, Any] = stats) -> float:
-                start = time.perf_counter()
-                rec = scene.simulate(
-                    1.8,
-                    60,
-                    integrator=integrator,
-                    rtol=rtol,
-                    atol=rtol * 1e-3,
-                    model=model,
-                    progress=False,
-                    store_velocities=False,
-                    store_energy_density=False,
-                )
-                elapsed = time.perf_counter() - start
+                elapsed, rec = timed_torus_run(scene, model, 1.8, integrator, rtol)
                 stats.update(rec.stats, drift=rec.energy.relative_drift)
                 return elapsed
 

@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from gelatina.bench import EXAMPLES, benchmark_torus_scene
+from gelatina.bench import EXAMPLES, benchmark_torus_scene, timed_torus_run
 
 __all__ = ["collision_benchmarks"]
 
@@ -45,19 +45,8 @@ def _torus_rows(repeats: int, duration: float, tolerances: tuple[float, ...]) ->
         stats: dict[bool, dict[str, Any]] = {}
         for _ in range(repeats):
             for self_collision, (scene, model) in scenes.items():
-                start = time.perf_counter()
-                rec = scene.simulate(
-                    duration,
-                    60,
-                    integrator="rkf45",
-                    rtol=rtol,
-                    atol=rtol * 1e-3,
-                    model=model,
-                    progress=False,
-                    store_velocities=False,
-                    store_energy_density=False,
-                )
-                walls[self_collision].append(time.perf_counter() - start)
+                wall, rec = timed_torus_run(scene, model, duration, "rkf45", rtol)
+                walls[self_collision].append(wall)
                 stats[self_collision] = rec.stats
         on, off = (statistics.median(walls[k]) for k in (True, False))
         rows.append(
