@@ -55,18 +55,20 @@ def benchmark_torus_scene() -> Scene:
     return scene
 
 
-def timed_torus_run(
-    scene: Scene, model: Model, duration: float, integrator: str, rtol: float
-) -> tuple[float, Recording]:
-    """One benchmark run of the torus `scene` (atol = rtol × 1e-3, 60 fps, positions only): its
-    wall time [s] and recording."""
+#: atol of the benchmark runs, per unit of rtol [m, m/s].
+ATOL_PER_RTOL = 1e-3
+
+
+def timed_run(scene: Scene, model: Model, duration: float, integrator: str, rtol: float) -> tuple[float, Recording]:
+    """One benchmark run of `scene` (atol = rtol × 1e-3, 60 fps, positions only, no progress):
+    its wall time [s] and recording."""
     start = time.perf_counter()
     rec = scene.simulate(
         duration,
         60,
         integrator=integrator,
         rtol=rtol,
-        atol=rtol * 1e-3,
+        atol=rtol * ATOL_PER_RTOL,
         model=model,
         progress=False,
         store_velocities=False,
@@ -156,7 +158,7 @@ def run_benchmarks(
             stats: dict[str, Any] = {}
 
             def once(integrator: str = integrator, rtol: float = rtol, stats: dict[str, Any] = stats) -> float:
-                elapsed, rec = timed_torus_run(scene, model, 1.8, integrator, rtol)
+                elapsed, rec = timed_run(scene, model, 1.8, integrator, rtol)
                 stats.update(rec.stats, drift=rec.energy.relative_drift)
                 return elapsed
 

@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from gelatina.bench import EXAMPLES, benchmark_torus_scene, timed_torus_run
+from gelatina.bench import EXAMPLES, benchmark_torus_scene, timed_run
 
 __all__ = ["collision_benchmarks"]
 
@@ -45,7 +45,7 @@ def _torus_rows(repeats: int, duration: float, tolerances: tuple[float, ...]) ->
         stats: dict[bool, dict[str, Any]] = {}
         for _ in range(repeats):
             for self_collision, (scene, model) in scenes.items():
-                wall, rec = timed_torus_run(scene, model, duration, "rkf45", rtol)
+                wall, rec = timed_run(scene, model, duration, "rkf45", rtol)
                 walls[self_collision].append(wall)
                 stats[self_collision] = rec.stats
         on, off = (statistics.median(walls[k]) for k in (True, False))

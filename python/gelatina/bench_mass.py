@@ -20,7 +20,6 @@ motion of the reference; the beam also reports its tip's lowest point.
 from __future__ import annotations
 
 import statistics
-import time
 from typing import Any
 
 import numpy as np
@@ -28,15 +27,15 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from gelatina.bench import timed_run
 from gelatina.material import Material
 from gelatina.mesh import box
 from gelatina.scene import Scene
 
 __all__ = ["mass_benchmarks"]
 
-#: Tolerances compared (atol = rtol × ATOL_PER_RTOL [m, m/s]).
+#: Tolerances compared (atol = rtol × `gelatina.bench.ATOL_PER_RTOL` [m, m/s]).
 RTOLS = (1e-3, 1e-4, 1e-6)
-ATOL_PER_RTOL = 1e-3
 #: The converged references.
 REFERENCE_RTOL = 1e-10
 #: The beam: size [m], cells, Young's modulus [Pa], simulated seconds.
@@ -67,19 +66,8 @@ def _run(scene: Scene, duration: float, rtol: float, repeats: int, integrator: s
     model = scene.build()
     walls, rec = [], None
     for _ in range(max(1, repeats)):
-        start = time.perf_counter()
-        rec = scene.simulate(
-            duration,
-            60,
-            integrator=integrator,
-            rtol=rtol,
-            atol=rtol * ATOL_PER_RTOL,
-            model=model,
-            progress=False,
-            store_velocities=False,
-            store_energy_density=False,
-        )
-        walls.append(time.perf_counter() - start)
+        wall, rec = timed_run(scene, model, duration, integrator, rtol)
+        walls.append(wall)
     return statistics.median(walls), rec
 
 
