@@ -142,7 +142,7 @@ def run_benchmarks(
     """Runs every benchmark (or only the implicit methods'), prints tables, and returns the figures."""
     from gelatina.bench_implicit import implicit_benchmarks
 
-    console = console or Console(width=150)
+    console = console or Console(width=200)
     repeats = 2 if quick else repeats
     if only_implicit:
         return {"implicit": implicit_benchmarks(quick=quick, repeats=repeats, console=console)}
@@ -220,7 +220,7 @@ def run_benchmarks(
         "solve / force loop",
         "mass solver",
         "nnz(L)",
-        "iterations per solve",
+        "solve iterations",
     ):
         t.add_column(escape(col), justify="right")
     for label, k, n, build, ns1, ns2, solve, ratio, method, nnz, iterations in size_rows:
