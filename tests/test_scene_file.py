@@ -90,6 +90,11 @@ def test_file_mesh_relative_to_the_scene(tmp_path: Path, shared_meshes: Path) ->
             "pin = [500]",
             r"bodies\[0\]: pin of body 'torus': vertex 500 does not exist; the body has 180 vertices",
         ),
+        (  # Beyond int64 (found by the schema fuzzer): named, not an OverflowError.
+            "pin = [0]",
+            "pin = [9223372036854775808]",
+            r"bodies\[0\].pin: vertex 9223372036854775808 does not exist: vertex indices run from 0",
+        ),
         ("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, -9.81]", r"scene.toml:3: scene.gravity: expected a list of 3"),
         ("[scene]", "[world]", r"world: unknown table 'world'"),
         (

@@ -116,6 +116,9 @@ def test_bad_run_arguments_are_named() -> None:
         scene.simulate(-1.0)
     with pytest.raises(gel.GelatinaError, match=r"pin of body 'torus': vertex 999 does not exist"):
         scene.pin("torus", [999])
+    # Beyond int64: named, not an OverflowError.
+    with pytest.raises(gel.GelatinaError, match=r"pin of body 'torus': vertex 9223372036854775808 does not exist"):
+        scene.pin("torus", 2**63)
     with pytest.raises(gel.GelatinaError, match="no body named 'cube'"):
         scene.pin("cube", [0])
 

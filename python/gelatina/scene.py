@@ -480,7 +480,10 @@ class Scene:
             sel = vertices
         else:
             try:
-                sel = indices(np.atleast_1d(np.asarray(vertices, dtype=np.int64)))
+                # (`indices` converts to int64 itself, and names an index beyond it.)
+                sel = indices([vertices] if isinstance(vertices, int) else vertices)
+            except GelatinaError as e:
+                raise GelatinaError(f"{what} of body '{b.name}': {e}") from None
             except (TypeError, ValueError):
                 raise GelatinaError(
                     f"{what}: expected vertex indices, a selection or a selection name; got {vertices!r}"

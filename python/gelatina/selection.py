@@ -135,7 +135,15 @@ Vertices: TypeAlias = int | Sequence[int] | NDArray[np.integer] | Selection | st
 
 def indices(vertices: Sequence[int] | NDArray[np.integer]) -> IndexSelection:
     """Vertices by index in the body."""
-    return IndexSelection(tuple(int(v) for v in np.asarray(vertices, dtype=np.int64).ravel()))
+    try:
+        flat = np.asarray(vertices, dtype=np.int64).ravel()
+    except OverflowError:
+        limit = np.iinfo(np.int64).max
+        big = next(int(v) for v in np.asarray(vertices, dtype=object).ravel() if abs(int(v)) > limit)
+        raise GelatinaError(
+            f"vertex {big} does not exist: vertex indices run from 0 to the body's vertex count − 1"
+        ) from None
+    return IndexSelection(tuple(int(v) for v in flat))
 
 
 def box(min: ArrayLike, max: ArrayLike) -> BoxSelection:
