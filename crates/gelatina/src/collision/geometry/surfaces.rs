@@ -291,38 +291,26 @@ impl SurfaceWorkspace {
         margin: f64,
         out: &mut Vec<(SearchKey, Candidate)>,
     ) {
-        let (bounds_s, bounds_t) = (self.faces[s].bvh.bounds(), self.faces[t].bvh.bounds());
-        if s != t && !bounds_s.zip(bounds_t).is_some_and(|(a, b)| a.overlaps(&b)) {
+        if self.apart(s, t) {
             return;
         }
-        let (sa, sb) = (&surfaces.surfaces[s], &surfaces.surfaces[t]);
-        // (from, to) surface indices: vertices of `from` against faces of `to`, as in `search_pair`.
-        let directions: &[(usize, usize)] = if s == t {
-            &[(s, s)]
-        } else if sb.fixed {
-            &[(t, s)]
-        } else {
-            &[(s, t), (t, s)]
-        };
-        for (direction, &(from, to)) in directions.iter().enumerate() {
-            let (vertices, faces) = (&surfaces.surfaces[from].vertices, &surfaces.surfaces[to].faces);
+        for (direction, (from, to)) in directions(surfaces, s, t).enumerate() {
+            let (vertices, to_surface) = (&surfaces.surfaces[from].vertices, &surfaces.surfaces[to]);
             self.points[from].refit_points(vertices, x, margin);
             let (points, face_boxes, rank) = (&self.points[from], &self.faces[to], &self.face_rank[to]);
             points.bvh.for_each_overlapping_pair(&points.boxes, &face_boxes.bvh, &face_boxes.boxes, false, &mut self.stack, |k, f| {
-                let (p, face) = (vertices[k], faces[f]);
-                if !(face.contains(&p) || (s == t && sa.vertex_face_in_one_tet(p, f))) {
-                    let vertices = [p, face[0], face[1], face[2]];
-                    out.push(((0, direction as u8, p, rank[f]), Candidate { kind: PairKind::VertexFace, vertices }));
+                let p = vertices[k];
+                if let Some(c) = vertex_face(to_surface, s == t, p, f) {
+                    out.push(((0, direction as u8, p, rank[f]), c));
                 }
             });
         }
+        let (sa, sb) = (&surfaces.surfaces[s], &surfaces.surfaces[t]);
         let (edges_a, edges_b, rank) = (&self.edges[s], &self.edges[t], &self.edge_rank[t]);
         edges_a.bvh.for_each_overlapping_pair(&edges_a.boxes, &edges_b.bvh, &edges_b.boxes, s == t, &mut self.stack, |ia, ib| {
-            let (a, b) = (sa.edges[ia], sb.edges[ib]);
-            if a.iter().any(|v| b.contains(v)) || (s == t && sa.edges_in_one_tet(ia, ib)) {
-                return;
+            if let Some(c) = edge_edge(sa, sb, s == t, ia, ib) {
+                out.push(((1, 0, ia, rank[ib]), c));
             }
-            out.push(((1, 0, ia, rank[ib]), Candidate { kind: PairKind::EdgeEdge, vertices: [a[0], a[1], b[0], b[1]] }));
         });
     }
 
@@ -339,46 +327,72 @@ impl SurfaceWorkspace {
         margin: f64,
         out: &mut Vec<Candidate>,
     ) {
-        // Surfaces whose swept boxes are apart have no pair to search (every vertex and edge
-        // lies on a face, so the face hierarchy's box holds the surface).
-        let (bounds_s, bounds_t) = (self.faces[s].bvh.bounds(), self.faces[t].bvh.bounds());
-        if s != t && !bounds_s.zip(bounds_t).is_some_and(|(a, b)| a.overlaps(&b)) {
+        if self.apart(s, t) {
             return;
         }
-        let (sa, sb) = (&surfaces.surfaces[s], &surfaces.surfaces[t]);
-        // Vertices of each against the faces of the other (once within one surface).
-        let directions: &[(&CollisionSurface, &CollisionSurface, &Boxed)] = if s == t {
-            &[(sa, sa, &self.faces[s])]
-        } else if sb.fixed {
-            &[(sb, sa, &self.faces[s])]
-        } else {
-            &[(sa, sb, &self.faces[t]), (sb, sa, &self.faces[s])]
-        };
-        for &(from, to, faces) in directions {
-            for &p in &from.vertices {
+        for (from, to) in directions(surfaces, s, t) {
+            let (to_surface, faces) = (&surfaces.surfaces[to], &self.faces[to]);
+            for &p in &surfaces.surfaces[from].vertices {
                 faces.bvh.for_each_overlapping(&swept(&[p], x0, x1, margin), &faces.boxes, |f| {
-                    let face = to.faces[f];
-                    let adjacent = face.contains(&p) || (s == t && from.vertex_face_in_one_tet(p, f));
-                    if !adjacent {
-                        out.push(Candidate { kind: PairKind::VertexFace, vertices: [p, face[0], face[1], face[2]] });
-                    }
+                    out.extend(vertex_face(to_surface, s == t, p, f));
                 });
             }
         }
+        let (sa, sb) = (&surfaces.surfaces[s], &surfaces.surfaces[t]);
         let (edges_a, edges_b) = (&self.edges[s], &self.edges[t]);
-        for (ia, a) in sa.edges.iter().enumerate() {
+        for ia in 0..sa.edges.len() {
             edges_b.bvh.for_each_overlapping(&edges_a.boxes[ia], &edges_b.boxes, |ib| {
-                let b = sb.edges[ib];
-                // Within one surface each unordered pair once. Edges sharing a vertex (most
-                // of the overlapping boxes within one surface) are ruled out first.
-                if a.iter().any(|v| b.contains(v)) || (s == t && (ib <= ia || sa.edges_in_one_tet(ia, ib))) {
-                    return;
+                // Within one surface each unordered pair once.
+                if s != t || ib > ia {
+                    out.extend(edge_edge(sa, sb, s == t, ia, ib));
                 }
-                out.push(Candidate { kind: PairKind::EdgeEdge, vertices: [a[0], a[1], b[0], b[1]] });
             });
         }
     }
+
+    /// Whether two different surfaces' boxes are apart, so that they have no pair to search
+    /// (every vertex and edge lies on a face, so the face hierarchy's box holds the surface).
+    fn apart(&self, s: usize, t: usize) -> bool {
+        let (bounds_s, bounds_t) = (self.faces[s].bvh.bounds(), self.faces[t].bvh.bounds());
+        s != t && !bounds_s.zip(bounds_t).is_some_and(|(a, b)| a.overlaps(&b))
+    }
 }
+
+/// The (from, to) surfaces of a surface pair's vertex–face searches: vertices of `from` against
+/// faces of `to` — each surface against the other, once within one surface, and only the fixed
+/// surface's vertices against a body (the body's vertices meet an obstacle's faces through the
+/// obstacle's own hierarchy).
+fn directions(surfaces: &CollisionSurfaces, s: usize, t: usize) -> impl Iterator<Item = (usize, usize)> {
+    let (first, count) = if s == t {
+        ((s, s), 1)
+    } else if surfaces.surfaces[t].fixed {
+        ((t, s), 1)
+    } else {
+        ((s, t), 2)
+    };
+    [first, (t, s)].into_iter().take(count)
+}
+
+/// The vertex–face candidate of vertex `p` and face `f` of surface `to`, unless they touch by
+/// construction: `p` is a corner of the face, or (within one body) of its tet.
+fn vertex_face(to: &CollisionSurface, same: bool, p: usize, f: usize) -> Option<Candidate> {
+    let face = to.faces[f];
+    let adjacent = face.contains(&p) || (same && to.vertex_face_in_one_tet(p, f));
+    (!adjacent).then_some(Candidate { kind: PairKind::VertexFace, vertices: [p, face[0], face[1], face[2]] })
+}
+
+/// The edge–edge candidate of edge `ia` of `sa` and `ib` of `sb`, unless they share a vertex
+/// (most of the overlapping boxes within one surface, so tested first) or (within one body) are
+/// opposite edges of one tet.
+fn edge_edge(sa: &CollisionSurface, sb: &CollisionSurface, same: bool, ia: usize, ib: usize) -> Option<Candidate> {
+    let (a, b) = (sa.edges[ia], sb.edges[ib]);
+    if a.iter().any(|v| b.contains(v)) || (same && sa.edges_in_one_tet(ia, ib)) {
+        return None;
+    }
+    Some(Candidate { kind: PairKind::EdgeEdge, vertices: [a[0], a[1], b[0], b[1]] })
+}
+
+impl SurfaceWorkspace {}
 
 impl Persist for Candidate {
     fn persist(&mut self, ar: &mut Archive<'_>) -> Result<()> {
