@@ -52,7 +52,16 @@ def test_bench_quick_prints_the_tables_and_writes_a_record(tmp_path: Path) -> No
     record = tmp_path / "bench.json"
     r = gelatina("bench", "--quick", "--json", str(record))
     assert r.returncode == 0, r.stderr
-    for text in ("benchmark torus", "rkf45", "dopri5", "ns/tet", "build+factorize", "machine baseline", "stacking"):
+    for text in (
+        "benchmark torus",
+        "rkf45",
+        "dopri5",
+        "ns/tet",
+        "build+factorize",
+        "force kernels",
+        "machine baseline",
+        "stacking",
+    ):
         assert text in r.stdout
     doc = json.loads(record.read_text())
     assert doc["format"] == "gelatina-bench" and doc["quick"] is True and doc["machine"]["cores"] >= 1
@@ -64,6 +73,8 @@ def test_bench_quick_prints_the_tables_and_writes_a_record(tmp_path: Path) -> No
         "torus[rkf45,rtol=0.0001].wall_s",
         "torus[dopri5,rtol=1e-06].steps",
         "sizes[100k].force_ns_per_tet_2t",
+        "sizes[100k].per_tet_force_ns_per_tet_2t",
+        "sizes[1k].force_lanes",
         "sizes[1k].solve_over_force",
         "stack.wall_per_simulated_s",
     ):
@@ -71,6 +82,15 @@ def test_bench_quick_prints_the_tables_and_writes_a_record(tmp_path: Path) -> No
     # A record compared with itself: every ratio 1, nothing marked, exit 0.
     same = gelatina("bench", "--compare", str(record), str(record))
     assert same.returncode == 0 and "worse" not in same.stdout
+
+
+def test_bench_forces_times_both_kernels() -> None:
+    r = gelatina("bench", "--forces", "--quick")
+    assert r.returncode == 0, r.stderr
+    assert "force kernels" in r.stdout and "per-tet 1 thread" in r.stdout and "100k" in r.stdout
+    # Each lanes cell reads "T (Rx)": the per-tet time over the lanes' time, a positive ratio.
+    ratios = [float(x) for x in re.findall(r"\(([0-9.]+)x\)", r.stdout)]
+    assert len(ratios) == 4 and min(ratios) > 0
 
 
 def _record(path: Path, figures: dict[str, float], *, quick: bool = False) -> Path:

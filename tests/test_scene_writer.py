@@ -200,6 +200,8 @@ def test_gelatina_run_from_a_recording_gives_the_same_file_contents(tmp_path: Pa
 @given(st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=3, max_size=3))
 # Found by hypothesis: a vector whose divisions cycle between two neighbours (norms 1 ± 1 ulp).
 @example(v=[4.740770000080005e16, 5.7070735860900824e16, 5.7070735860900824e16])
+# Found by hypothesis: a small entry drifting by an ulp a round, for longer than any bound.
+@example(v=[562500002.0, 3.558984963080407e16, 3.558984963080407e16])
 @settings(max_examples=2000, deadline=None)
 def test_a_normal_normalized_again_is_the_same(v: list[float]) -> None:
     if not any(v):

@@ -136,6 +136,53 @@ def _stack_row(repeats: int, duration: float | None = None) -> tuple[float, floa
     return wall / duration, statistics.median(shares), duration, int(stats["steps"]), int(stats["rejected"])
 
 
+def _force_kernel_times(m: Model, evaluations: int, repeats: int) -> tuple[list[float], list[float]]:
+    """Seconds per force loop on 1 and 2 threads by the lane kernel (what runs use) and by the
+    per-tet reference, alternated thread count by thread count so that drift in the machine's
+    speed falls on both."""
+    lanes, per_tet = [], []
+    for threads in (1, 2):
+        lanes.append(_median(partial(_core.bench_force_loop, m._core, evaluations, threads, "lanes"), repeats))
+        per_tet.append(_median(partial(_core.bench_force_loop, m._core, evaluations, threads, "per-tet"), repeats))
+    return lanes, per_tet
+
+
+def _force_kernel_table(rows: list[tuple[str, float, float, float, float, int]]) -> Table:
+    """Rows of (size, lanes 1 thread, lanes 2 threads, per-tet 1, per-tet 2 [ns/tet], lanes)."""
+    t = Table(title="force kernels: SIMD lanes (what runs use) against the per-tet reference")
+    for col in ("size", "lanes", "per-tet 1 thread [ns/tet]", "lanes 1 thread", "per-tet 2 threads", "lanes 2 threads"):
+        t.add_column(escape(col), justify="right")
+    for label, ns1, ns2, ref1, ref2, lanes in rows:
+        t.add_row(
+            label,
+            str(lanes),
+            f"{ref1:.1f}",
+            f"{ns1:.1f} ({ref1 / ns1:.2f}x)",
+            f"{ref2:.1f}",
+            f"{ns2:.1f} ({ref2 / ns2:.2f}x)",
+        )
+    return t
+
+
+def force_kernel_benchmarks(*, quick: bool, repeats: int, console: Console) -> None:
+    """`gelatina bench --forces`: the force loop by both kernels on the size sweep's boxes."""
+    before = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
+    rows = []
+    for label, cells in SIZE_CELLS.items():
+        if quick and label == "1M":
+            continue
+        m = _box_model(cells)
+        k = m.tet_count
+        lanes, per_tet = _force_kernel_times(m, max(3, int(2e7 // k)) if not quick else max(2, int(2e6 // k)), repeats)
+        rows.append((label, *(s / k * 1e9 for s in (*lanes, *per_tet)), _core.force_kernel_lanes()))
+    after = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
+    console.print(_force_kernel_table(rows))  # type: ignore[arg-type]
+    console.print(
+        f"machine baseline (triad): {before[0] / 1e9:.1f} / {before[1] / 1e9:.1f} GB/s on 1 / 2 threads before, "
+        f"{after[0] / 1e9:.1f} / {after[1] / 1e9:.1f} after"
+    )
+
+
 def run_benchmarks(
     *, quick: bool = False, repeats: int = 5, console: Console | None = None, only_implicit: bool = False
 ) -> dict[str, Any]:
@@ -177,7 +224,7 @@ def run_benchmarks(
             build_times.append(time.perf_counter() - start)
         k = m.tet_count
         evaluations = max(3, int(2e7 // k)) if not quick else max(2, int(2e6 // k))
-        per_thread = [_median(partial(_core.bench_force_loop, m._core, evaluations, t), repeats) for t in (1, 2)]
+        per_thread, per_tet = _force_kernel_times(m, evaluations, repeats)
         solves = [_core.bench_mass_solve(m._core, max(2, evaluations // 4)) for _ in range(max(1, repeats))]
         solve = statistics.median(s for s, _ in solves)
         iterations = solves[-1][1]
@@ -194,6 +241,9 @@ def run_benchmarks(
                 m._core.mass_solve_method,
                 m._core.mass_factor_nnz,
                 iterations,
+                per_tet[0] / k * 1e9,
+                per_tet[1] / k * 1e9,
+                _core.force_kernel_lanes(),
             )
         )
     results["sizes"] = size_rows
@@ -223,7 +273,7 @@ def run_benchmarks(
         "solve iterations",
     ):
         t.add_column(escape(col), justify="right")
-    for label, k, n, build, ns1, ns2, solve, ratio, method, nnz, iterations in size_rows:
+    for label, k, n, build, ns1, ns2, solve, ratio, method, nnz, iterations, *_ in size_rows:
         t.add_row(
             label,
             str(k),
@@ -238,6 +288,7 @@ def run_benchmarks(
             f"{iterations:.1f}",
         )
     console.print(t)
+    console.print(_force_kernel_table([(row[0], row[4], row[5], row[11], row[12], row[13]) for row in size_rows]))
     if results["ccd"]:
         t = Table(
             title=f"narrow-phase CCD on the Wang et al. 2021 sample ({CCD_DATA}), one thread, median of {repeats}"

@@ -199,6 +199,9 @@ def _parser() -> argparse.ArgumentParser:
         "--contact", action="store_true", help="only the contact benchmarks (cube stack, bunny with self-contact)"
     )
     bench.add_argument(
+        "--forces", action="store_true", help="only the force loop, SIMD lanes against the per-tet kernel, by size"
+    )
+    bench.add_argument(
         "--collision",
         action="store_true",
         help="only what collision detection costs the explicit path (torus self-collision on and off, landings)",
@@ -599,6 +602,13 @@ def _bench(args: argparse.Namespace) -> int:
         from gelatina.bench_mass import mass_benchmarks
 
         mass_benchmarks(quick=args.quick, repeats=2 if args.quick else args.repeats, console=Console(width=200))
+        return 0
+    if args.forces:
+        from rich.console import Console
+
+        from gelatina.bench import force_kernel_benchmarks
+
+        force_kernel_benchmarks(quick=args.quick, repeats=2 if args.quick else args.repeats, console=Console(width=200))
         return 0
     if args.collision:
         from rich.console import Console

@@ -11,21 +11,27 @@ from gelatina.errors import GelatinaError
 
 #: A rotation matrix is accepted when |RᵀR − I| and |det R − 1| are below this.
 ORTHONORMAL_TOLERANCE = 1e-9
-#: Divisions by the norm :func:`unit_vector` tries before it keeps the last quotient.
+#: Divisions by the norm :func:`unit_vector` tries (one is always enough: a quotient's computed
+#: length is within 2 ulps of 1, inside `UNIT_SLACK`).
 UNIT_ROUNDS = 4
+#: How far from 1 the computed length of a unit vector may be: the norm of three entries is
+#: rounded in five operations, each within half an ulp.
+UNIT_SLACK = 4 * float(np.finfo(np.float64).eps)
 #: Below this length a vector is scaled by its largest entry before it is normalized (its
 #: squared length would underflow).
 UNIT_PRESCALE_BELOW = 1e-150
 
 
 def unit_vector(v: ArrayLike) -> tuple[float, float, float]:
-    """`v` divided by its length, divided again until the quotient no longer changes.
+    """`v` divided by its length, unless its length is already 1 to within rounding.
 
     One division is not idempotent in floating point (a unit vector's computed norm can be
-    1 ± 1 ulp), so a normal written to a scene file and normalized again on reading could
-    differ in its last bit. Repeated division ends on a fixed point, or on a cycle of two
-    vectors each mapping to the other (norms 1 − ε and 1 + ε); of a cycle the one of smaller
-    norm is returned. Either way the result maps to itself: normalized again, it is the same."""
+    1 ± 1 ulp, and dividing by it moves the vector), so a normal written to a scene file and
+    normalized again on reading could differ in its last bits; repeating the division does not
+    settle either (hypothesis found vectors whose small entries drift an ulp a round for
+    longer than any bound). So a vector whose computed length is within `UNIT_SLACK` of 1 is a
+    unit vector and is kept as it is: the quotient always is one, so normalized again, it is
+    the same."""
     u = np.asarray(v, dtype=np.float64)
     with np.errstate(over="ignore", under="ignore"):
         norm = np.linalg.norm(u)
@@ -33,18 +39,11 @@ def unit_vector(v: ArrayLike) -> tuple[float, float, float]:
         # A length that overflows (or underflows) is measured after scaling by the largest entry.
         u = u / np.abs(u).max()
         norm = np.linalg.norm(u)
-    seen = [u / norm]
     for _ in range(UNIT_ROUNDS):
-        w = seen[-1] / np.linalg.norm(seen[-1])
-        if np.array_equal(w, seen[-1]):
+        if abs(norm - 1.0) <= UNIT_SLACK:
             break
-        if len(seen) > 1 and np.array_equal(w, seen[-2]):
-            # A cycle of two: the same choice whichever of them the divisions met first.
-            w = min(seen[-1], w, key=lambda x: (float(np.linalg.norm(x)), tuple(x.tolist())))
-            seen.append(w)
-            break
-        seen.append(w)
-    u = seen[-1]
+        u = u / norm
+        norm = np.linalg.norm(u)
     return (float(u[0]), float(u[1]), float(u[2]))
 
 

@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use gelatina::dynamics::DynamicsWorkspace;
-use gelatina::force::tet_forces;
+use gelatina::force::{tet_forces_with, ForceKernel};
 use gelatina::Vec3;
 use pyo3::prelude::*;
 
@@ -15,22 +15,41 @@ fn pool(threads: usize) -> PyResult<rayon::ThreadPool> {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| GelatinaError::new_err(e.to_string()))
 }
 
-/// Seconds per evaluation of the force loop (elastic + viscous forces on every vertex) over
-/// `evaluations` evaluations on `threads` threads, at a slightly deformed state.
+/// The force kernel named `name`: "lanes" (what runs use: SIMD on the widest instruction set
+/// found) or "per-tet" (the scalar reference).
+fn kernel(name: &str) -> PyResult<ForceKernel> {
+    match name {
+        "lanes" => Ok(ForceKernel::native()),
+        "per-tet" => Ok(ForceKernel::PerTet),
+        _ => Err(GelatinaError::new_err(format!("unknown force kernel {name:?}: use \"lanes\" or \"per-tet\""))),
+    }
+}
+
+/// Tets the lane kernel computes at once on this machine (8 with AVX-512, 4 with AVX2, else 1).
 #[pyfunction]
-fn bench_force_loop(py: Python<'_>, model: &Model, evaluations: usize, threads: usize) -> PyResult<f64> {
+fn force_kernel_lanes() -> usize {
+    ForceKernel::native().lanes()
+}
+
+/// Seconds per evaluation of the force loop (elastic + viscous forces on every vertex) by
+/// `kernel` ("lanes" or "per-tet") over `evaluations` evaluations on `threads` threads, at a
+/// slightly deformed state.
+#[pyfunction]
+#[pyo3(signature = (model, evaluations, threads, kernel_name = "lanes"))]
+fn bench_force_loop(py: Python<'_>, model: &Model, evaluations: usize, threads: usize, kernel_name: &str) -> PyResult<f64> {
     let m = model.inner.clone();
     let pool = pool(threads)?;
+    let kernel = kernel(kernel_name)?;
     Ok(py.detach(|| {
         let x: Vec<Vec3> = m.mesh.vertex_rest_x.iter().map(|p| Vec3::new(1.01 * p.x, p.y, 0.99 * p.z)).collect();
         let v = vec![Vec3::zeros(); m.vertex_count()];
         let mut ws = DynamicsWorkspace::new(&m);
         pool.install(|| {
             // Warm up once (the pool's threads start, caches fill).
-            tet_forces(&m.elastic, &x, &v, &mut ws.force);
+            tet_forces_with(&m.elastic, kernel, &x, &v, &mut ws.force);
             let start = Instant::now();
             for _ in 0..evaluations {
-                std::hint::black_box(tet_forces(&m.elastic, &x, &v, &mut ws.force));
+                std::hint::black_box(tet_forces_with(&m.elastic, kernel, &x, &v, &mut ws.force));
             }
             start.elapsed().as_secs_f64() / evaluations.max(1) as f64
         })
@@ -118,6 +137,7 @@ fn bench_stream(py: Python<'_>, megabytes: usize, repeats: usize, threads: usize
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bench_force_loop, m)?)?;
+    m.add_function(wrap_pyfunction!(force_kernel_lanes, m)?)?;
     m.add_function(wrap_pyfunction!(bench_acceleration, m)?)?;
     m.add_function(wrap_pyfunction!(bench_mass_solve, m)?)?;
     m.add_function(wrap_pyfunction!(bench_stream, m)?)?;

@@ -28,6 +28,7 @@ pub mod dynamics;
 pub mod error;
 pub mod force;
 pub mod integrator;
+pub mod lanes;
 pub mod limits;
 pub mod mass;
 pub mod material;

@@ -3,12 +3,16 @@
 
 mod coloring;
 mod external;
+mod lane_kernel;
+mod packets;
 mod stiffness;
 mod tet_loop;
 mod viscosity;
 
 pub use coloring::{coloring_is_valid, ForceTet, TetColoring};
 pub use external::{CallbackFailed, Drag, ForceCallback, Impulse, LoadPower, Loads, PointForce, Spring};
+pub use lane_kernel::ForceKernel;
+pub use packets::{TetPacket, TetPackets, MIXED_MATERIALS, PACKET_TETS};
 pub use stiffness::{corner_blocks, viscous_derivative};
-pub use tet_loop::{elastic_energy, inverted_tet_count, tet_forces, ElasticTets, LoopSummary, PARALLEL_MIN_TETS};
+pub use tet_loop::{elastic_energy, inverted_tet_count, tet_forces, tet_forces_with, ElasticTets, LoopSummary, PARALLEL_MIN_TETS};
 pub use viscosity::{viscous_stress, ViscousStress};

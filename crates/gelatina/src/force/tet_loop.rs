@@ -1,6 +1,9 @@
 //! The per-tet force loop: elastic and viscous forces on the four corners of every tet, added
 //! into the vertex forces.
 //!
+//! The kernel is [`ForceKernel`]'s choice: packets of tets in SIMD lanes (`lane_kernel.rs`, what
+//! runs use) or one tet at a time (`corner_forces` below, the reference).
+//!
 //! Small models run in one sequential pass. Large ones run colour by colour (see
 //! [`super::TetColoring`]): the blocks of a colour share no vertex, so threads add into the
 //! vertex forces directly, with no per-tet buffer and no gather pass. Nothing is allocated.
@@ -8,6 +11,8 @@
 use rayon::prelude::*;
 
 use super::coloring::{material_of, ForceTet};
+use super::lane_kernel::{ForceKernel, PacketForces};
+use super::packets::TetPackets;
 use super::viscosity::{edge_matrix, viscous_stress};
 use crate::material::{cofactor, Hyperelastic, Material};
 use crate::{Mat3, Vec3};
@@ -27,6 +32,18 @@ pub struct ElasticTets {
     pub tet_material: Vec<u32>,
     /// The tets packed and coloured for the force loop.
     pub coloring: super::TetColoring,
+    /// The same tets in packets for the lane kernel, block by block.
+    pub packets: TetPackets,
+    /// The kernel `tet_forces` runs: lanes on the widest instruction set found at build.
+    pub kernel: ForceKernel,
+}
+
+impl ElasticTets {
+    /// The tets of `coloring` with their materials, run by the native lane kernel.
+    pub fn new(materials: Vec<Material>, tet_material: Vec<u32>, coloring: super::TetColoring) -> Self {
+        let packets = TetPackets::new(&coloring);
+        ElasticTets { materials, tet_material, coloring, packets, kernel: ForceKernel::native() }
+    }
 }
 
 /// What the loop found besides the forces.
@@ -40,7 +57,7 @@ pub struct LoopSummary {
 }
 
 impl LoopSummary {
-    fn merge(self, other: LoopSummary) -> LoopSummary {
+    pub(super) fn merge(self, other: LoopSummary) -> LoopSummary {
         LoopSummary {
             dissipated_power: self.dissipated_power + other.dissipated_power,
             inverted_tet: match (self.inverted_tet, other.inverted_tet) {
@@ -86,7 +103,14 @@ struct SharedForces(*mut Vec3);
 unsafe impl Send for SharedForces {}
 unsafe impl Sync for SharedForces {}
 
-fn accumulate(tets: &[ForceTet], materials: &[Material], x: &[Vec3], v: &[Vec3], mut add: impl FnMut(usize, Vec3)) -> LoopSummary {
+/// The per-tet kernel over `tets`, adding corner forces through `add(vertex, force)`.
+pub(super) fn accumulate(
+    tets: &[ForceTet],
+    materials: &[Material],
+    x: &[Vec3],
+    v: &[Vec3],
+    mut add: impl FnMut(usize, Vec3),
+) -> LoopSummary {
     let mut summary = LoopSummary::default();
     for t in tets {
         let (f, power, inverted) = corner_forces(t, material_of(materials, t), x, v);
@@ -101,14 +125,27 @@ fn accumulate(tets: &[ForceTet], materials: &[Material], x: &[Vec3], v: &[Vec3],
     summary
 }
 
+/// The forces of block `b` by `kernel`, added through `add(vertex, force)`.
+fn block_forces(elastic: &ElasticTets, kernel: ForceKernel, b: usize, x: &[Vec3], v: &[Vec3], add: impl FnMut(usize, Vec3)) -> LoopSummary {
+    let (tets, materials) = (elastic.coloring.block(b), &elastic.materials);
+    match kernel {
+        ForceKernel::PerTet => accumulate(tets, materials, x, v, add),
+        ForceKernel::Lanes(arch) => arch.dispatch(PacketForces { packets: elastic.packets.block(b), tets, materials, x, v, add }),
+    }
+}
+
 /// Elastic + viscous forces [N] on every vertex, shape (vertex_count, 3), overwriting `force`;
 /// `x` [m] and `v` [m/s] have shape (vertex_count, 3).
 pub fn tet_forces(elastic: &ElasticTets, x: &[Vec3], v: &[Vec3], force: &mut [Vec3]) -> LoopSummary {
+    tet_forces_with(elastic, elastic.kernel, x, v, force)
+}
+
+/// [`tet_forces`] by the given kernel (to compare kernels and time them).
+pub fn tet_forces_with(elastic: &ElasticTets, kernel: ForceKernel, x: &[Vec3], v: &[Vec3], force: &mut [Vec3]) -> LoopSummary {
     force.iter_mut().for_each(|f| *f = Vec3::zeros());
     let coloring = &elastic.coloring;
-    let materials = &elastic.materials;
     if coloring.block_start.len() == 2 {
-        return accumulate(&coloring.tets, materials, x, v, |i, f| force[i] += f);
+        return block_forces(elastic, kernel, 0, x, v, |i, f| force[i] += f);
     }
     let shared = SharedForces(force.as_mut_ptr());
     let mut summary = LoopSummary::default();
@@ -121,7 +158,7 @@ pub fn tet_forces(elastic: &ElasticTets, x: &[Vec3], v: &[Vec3], force: &mut [Ve
             .with_max_len(1)
             .map(|b| {
                 let out = shared;
-                accumulate(coloring.block(b), materials, x, v, |i, f| {
+                block_forces(elastic, kernel, b, x, v, |i, f| {
                     // SAFETY: see `SharedForces`; i < vertex_count because the mesh was validated.
                     unsafe { *out.0.add(i) += f }
                 })

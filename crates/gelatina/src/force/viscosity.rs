@@ -5,6 +5,9 @@
 //! is `S = ∂R/∂d = 2η dev d + ζ (tr d) I`, the power dissipated per unit current volume is
 //! `2R = S : d ≥ 0`, and the nodal forces are the columns of `−V S C⁻ᵀ Bᵀ`.
 
+use pulp::Simd;
+
+use crate::lanes::{LaneMat3, Lanes};
 use crate::{Mat3, Vec3};
 
 /// Viscous stress of one tet and the power it dissipates per unit current volume.
@@ -26,6 +29,18 @@ pub fn viscous_stress(l: &Mat3, eta: f64, zeta: f64) -> ViscousStress {
     let stress = dev * (2.0 * eta) + Mat3::from_diagonal_element(zeta * tr);
     let power_density = 2.0 * eta * dev.norm_squared() + zeta * tr * tr;
     ViscousStress { stress, power_density }
+}
+
+/// [`viscous_stress`] in lanes: the viscous stress S [Pa] and the power density S : d [W/m³].
+#[inline(always)]
+pub fn viscous_stress_lanes<S: Simd>(l: &LaneMat3<S>, eta: f64, zeta: f64) -> (LaneMat3<S>, Lanes<S>) {
+    let half = Lanes::splat(l.at(0, 0).simd(), 0.5);
+    let d = l.add(&l.transpose()).scale(half);
+    let tr = d.trace();
+    let dev = d.add_diagonal(-(tr / 3.0));
+    let stress = dev.scale(Lanes::splat(tr.simd(), 2.0 * eta)).add_diagonal(tr * zeta);
+    let power_density = dev.dot(&dev) * (2.0 * eta) + tr * tr * zeta;
+    (stress, power_density)
 }
 
 /// `[v1−v0 | v2−v0 | v3−v0]`: the edge matrix of a tet's vertex values.

@@ -7,7 +7,9 @@
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
 use crate::error::{GelatinaError, Result};
+use crate::lanes::{LaneMat3, LaneStress, Lanes};
 use crate::{limits, Mat3};
+use pulp::Simd;
 
 /// The paper's model: volume term with a barrier at zero volume, plus a shape term.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,6 +68,18 @@ impl Hyperelastic for LiesenfeldStolfi {
                 + cofactor_differential(c, dc) * volume
                 + (dc * shape + c * (dg * 6.0 - Mat3::from_diagonal_element(2.0 * d_gamma))) * self.beta
         })
+    }
+}
+
+impl LaneStress for LiesenfeldStolfi {
+    #[inline(always)]
+    fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, det: Lanes<S>) -> LaneMat3<S> {
+        let g = c.gram();
+        let gamma = g.trace();
+        let delta = det * det;
+        let one = Lanes::splat(det.simd(), 1.0);
+        let shape = g.scale(Lanes::splat(det.simd(), 6.0 * self.beta)).add_diagonal(gamma * (-2.0 * self.beta));
+        cof.scale((delta - one / delta) * (2.0 * self.alpha) / det).add(&c.mul(&shape))
     }
 }
 

@@ -8,7 +8,9 @@
 use super::lame::Lame;
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
+use crate::lanes::{LaneMat3, LaneStress, Lanes};
 use crate::Mat3;
+use pulp::Simd;
 
 /// Neo-Hookean with a log barrier on the volume.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,6 +47,16 @@ impl Hyperelastic for NeoHookean {
         let s = (lambda * ln_j - mu) / j;
         let s_rate = (lambda + mu - lambda * ln_j) / (j * j);
         from_differential(|dc| dc * mu + cof * (s_rate * cof.dot(dc)) + cofactor_differential(c, dc) * s)
+    }
+}
+
+impl LaneStress for NeoHookean {
+    #[inline(always)]
+    fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, j: Lanes<S>) -> LaneMat3<S> {
+        let Lame { lambda, mu } = self.lame;
+        // No SIMD logarithm: ln J lane by lane.
+        let ln_j = j.map(f64::ln);
+        c.scale(Lanes::splat(j.simd(), mu)).add(&cof.scale((ln_j * lambda - mu) / j))
     }
 }
 

@@ -9,7 +9,9 @@
 use super::lame::Lame;
 use super::stress_derivative::{from_differential, Mat9};
 use super::Hyperelastic;
+use crate::lanes::{LaneMat3, LaneStress, Lanes};
 use crate::Mat3;
+use pulp::Simd;
 
 /// St. Venant–Kirchhoff.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,6 +49,16 @@ impl Hyperelastic for StVenantKirchhoff {
             let de = (dc.tr_mul(c) + c.tr_mul(dc)) * 0.5;
             dc * s + c * self.second_piola(&de)
         })
+    }
+}
+
+impl LaneStress for StVenantKirchhoff {
+    #[inline(always)]
+    fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, _cof: &LaneMat3<S>, det: Lanes<S>) -> LaneMat3<S> {
+        // S = 2μE + λ tr(E) I with E = ½(CᵀC − I).
+        let e = c.gram().add_diagonal(Lanes::splat(det.simd(), -1.0)).scale(Lanes::splat(det.simd(), 0.5));
+        let s = e.scale(Lanes::splat(det.simd(), 2.0 * self.lame.mu)).add_diagonal(e.trace() * self.lame.lambda);
+        c.mul(&s)
     }
 }
 

@@ -9,7 +9,9 @@
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
 use crate::error::{GelatinaError, Result};
+use crate::lanes::{LaneMat3, LaneStress, Lanes};
 use crate::Mat3;
+use pulp::Simd;
 
 /// Stable neo-Hookean, stored in the paper's reparameterized constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,6 +70,15 @@ impl Hyperelastic for StableNeoHookean {
         from_differential(|dc| {
             dc * shear + c * (shear_rate * c.dot(dc)) + cof * (self.lambda_s * cof.dot(dc)) + cofactor_differential(c, dc) * volume
         })
+    }
+}
+
+impl LaneStress for StableNeoHookean {
+    #[inline(always)]
+    fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, j: Lanes<S>) -> LaneMat3<S> {
+        let ic = c.dot(c);
+        let one = Lanes::splat(j.simd(), 1.0);
+        c.scale((one - one / (ic + 1.0)) * self.mu_s).add(&cof.scale((j - self.a) * self.lambda_s))
     }
 }
 

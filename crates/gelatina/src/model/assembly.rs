@@ -85,7 +85,7 @@ impl ModelBuilder {
         Ok(Model {
             mesh: ModelMesh { vertex_rest_x, tet_vertices, tet_rest, surface_faces },
             bodies,
-            elastic: ElasticTets { materials, tet_material, coloring },
+            elastic: ElasticTets::new(materials, tet_material, coloring),
             mass: Mass { matrix, solver },
             gravity,
             holds,

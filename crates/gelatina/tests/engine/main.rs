@@ -15,6 +15,7 @@ mod fuzz;
 mod implicit;
 mod integrator_order;
 mod inversion_rejection;
+mod lane_kernel;
 mod mass_matrix;
 mod resume;
 mod torus_hanging;

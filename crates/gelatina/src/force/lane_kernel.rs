@@ -1,0 +1,199 @@
+//! The force loop's per-tet kernel on packets of tets in SIMD lanes (docs/physics.md §2–5):
+//! the same formulas as the per-tet kernel of `tet_loop.rs` — elastic stress, viscous stress,
+//! corner forces, dissipated power, the inversion check — one tet per lane.
+//!
+//! [`pulp::Arch`] picks the instruction set at run time (AVX-512: 8 lanes, AVX2: 4, otherwise 1),
+//! and the kernel is compiled once for each. A lane does the same IEEE operations in the same
+//! order on every one, and a packet's corner forces are added into the vertices lane after
+//! lane, in the per-tet loop's order: the forces are the same bits whatever the machine.
+//!
+//! Packets whose tets have different materials, and models without a lane form (fixed
+//! corotated: its polar decomposition is iterative), run through the per-tet kernel.
+
+use pulp::{Simd, WithSimd};
+
+use super::coloring::ForceTet;
+use super::packets::{TetPacket, MIXED_MATERIALS, PACKET_TETS};
+use super::tet_loop::{accumulate, LoopSummary};
+use super::viscosity::viscous_stress_lanes;
+use crate::lanes::{LaneMat3, LaneStress, Lanes, MAX_LANES};
+use crate::material::{ElasticModel, Material};
+use crate::Vec3;
+
+/// Which kernel the force loop runs.
+#[derive(Debug, Clone, Copy)]
+pub enum ForceKernel {
+    /// One tet at a time with nalgebra's 3×3 matrices: the reference the lanes are tested against.
+    PerTet,
+    /// Packets of tets in the lanes of the given instruction set.
+    Lanes(pulp::Arch),
+}
+
+impl ForceKernel {
+    /// Lanes on the widest instruction set this processor has.
+    pub fn native() -> Self {
+        ForceKernel::Lanes(pulp::Arch::new())
+    }
+
+    /// Lanes without SIMD instructions (one lane): what any processor runs.
+    pub fn portable() -> Self {
+        ForceKernel::Lanes(pulp::Arch::Scalar)
+    }
+
+    /// Tets computed at once: 1 for the per-tet kernel and the portable lanes, 4 on AVX2, 8 on
+    /// AVX-512.
+    pub fn lanes(&self) -> usize {
+        struct LaneCount;
+        impl WithSimd for LaneCount {
+            type Output = usize;
+            fn with_simd<S: Simd>(self, _: S) -> usize {
+                S::F64_LANES
+            }
+        }
+        match self {
+            ForceKernel::PerTet => 1,
+            ForceKernel::Lanes(arch) => arch.dispatch(LaneCount),
+        }
+    }
+}
+
+/// The forces of one block's packets, added through `add(vertex, force)`.
+pub(super) struct PacketForces<'a, A: FnMut(usize, Vec3)> {
+    /// The block's packets.
+    pub packets: &'a [TetPacket],
+    /// The same tets one by one (`TetColoring::block`), for packets the lanes do not take.
+    pub tets: &'a [ForceTet],
+    pub materials: &'a [Material],
+    /// Positions [m] and velocities [m/s], shape (vertex_count, 3).
+    pub x: &'a [Vec3],
+    pub v: &'a [Vec3],
+    pub add: A,
+}
+
+impl<A: FnMut(usize, Vec3)> WithSimd for PacketForces<'_, A> {
+    type Output = LoopSummary;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(mut self, simd: S) -> LoopSummary {
+        let mut summary = LoopSummary::default();
+        for (p, packet) in self.packets.iter().enumerate() {
+            if let Some(ahead) = self.packets.get(p + PREFETCH_PACKETS) {
+                prefetch(ahead);
+            }
+            let tets = &self.tets[p * PACKET_TETS..p * PACKET_TETS + packet.len as usize];
+            let material = (packet.material != MIXED_MATERIALS).then(|| &self.materials[packet.material as usize]);
+            let part = match material.map(|m| (m, m.elastic)) {
+                Some((m, ElasticModel::LiesenfeldStolfi(e))) => packet_forces(simd, &e, m, packet, tets, self.x, self.v, &mut self.add),
+                Some((m, ElasticModel::StableNeoHookean(e))) => packet_forces(simd, &e, m, packet, tets, self.x, self.v, &mut self.add),
+                Some((m, ElasticModel::NeoHookean(e))) => packet_forces(simd, &e, m, packet, tets, self.x, self.v, &mut self.add),
+                Some((m, ElasticModel::StVenantKirchhoff(e))) => packet_forces(simd, &e, m, packet, tets, self.x, self.v, &mut self.add),
+                Some((_, ElasticModel::FixedCorotated(_))) | None => accumulate(tets, self.materials, self.x, self.v, &mut self.add),
+            };
+            summary = summary.merge(part);
+        }
+        summary
+    }
+}
+
+/// Packets ahead of the one computed whose memory is requested: the kernel consumes a packet
+/// faster than the hardware prefetcher fetches the stream on its own (measured at 1M tets: a
+/// third of the time waited on the packets' first lines).
+const PREFETCH_PACKETS: usize = 2;
+
+/// Asks for `packet`'s cache lines without waiting for them.
+#[inline(always)]
+fn prefetch(packet: &TetPacket) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        const LINE: usize = 64;
+        let start = (packet as *const TetPacket).cast::<i8>();
+        for offset in (0..size_of::<TetPacket>()).step_by(LINE) {
+            // SAFETY: a prefetch never faults, and the address lies within `packet`.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(start.add(offset)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = packet;
+}
+
+/// The edge matrix of the corners' `values` in lanes `first..`: lane `l` of corner k is
+/// `values[packet.vertices[k][first + l]]`. (Loops, not closures: see `crate::lanes`.)
+#[inline(always)]
+fn gather_edges<S: Simd>(simd: S, values: &[Vec3], packet: &TetPacket, first: usize) -> LaneMat3<S> {
+    let mut corners = [[Lanes::splat(simd, 0.0); 3]; 4];
+    for (k, corner) in corners.iter_mut().enumerate() {
+        let mut buf = [[0.0; MAX_LANES]; 3];
+        for l in 0..S::F64_LANES {
+            let p = values[packet.vertices[k][first + l] as usize];
+            (buf[0][l], buf[1][l], buf[2][l]) = (p.x, p.y, p.z);
+        }
+        for d in 0..3 {
+            corner[d] = Lanes::load(simd, &buf[d]);
+        }
+    }
+    LaneMat3::edges(&corners)
+}
+
+/// Forces of one packet of one material with elastic model `model`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn packet_forces<S: Simd, M: LaneStress>(
+    simd: S,
+    model: &M,
+    material: &Material,
+    packet: &TetPacket,
+    tets: &[ForceTet],
+    x: &[Vec3],
+    v: &[Vec3],
+    add: &mut impl FnMut(usize, Vec3),
+) -> LoopSummary {
+    let mut summary = LoopSummary::default();
+    let forbid_inversion = !material.elastic.allows_inversion();
+    let len = packet.len as usize;
+    for first in (0..len).step_by(S::F64_LANES) {
+        let mut b = LaneMat3::zeros(simd);
+        for (e, entries) in packet.inverse_edges.iter().enumerate() {
+            b.0[e / 3][e % 3] = Lanes::load(simd, &entries[first..]);
+        }
+        let c = gather_edges(simd, x, packet, first).mul(&b);
+        let cof = c.cofactor();
+        let det = c.det_with_cofactor(&cof);
+        let volume = Lanes::load(simd, &packet.volume[first..]);
+        // V0 P: the elastic part of ∂E/∂C.
+        let mut dedc = model.stress_lanes(&c, &cof, det).scale(volume);
+        let mut power = None;
+        if material.is_viscous() {
+            let c_dot = gather_edges(simd, v, packet, first).mul(&b);
+            let c_inv_t = cof.scale(Lanes::splat(simd, 1.0) / det);
+            let (stress, power_density) = viscous_stress_lanes(&c_dot.mul_tr(&c_inv_t), material.shear_viscosity, material.bulk_viscosity);
+            let current_volume = volume * det;
+            power = Some((power_density * current_volume).to_array());
+            dedc = dedc.add(&stress.mul(&c_inv_t).scale(current_volume));
+        }
+        // H = ∂E/∂Ds = (∂E/∂C) Bᵀ; corner k ≥ 1 gets −H column k−1, corner 0 the sum of the columns.
+        let h = dedc.mul_tr(&b);
+        let mut f = [[[0.0; MAX_LANES]; 3]; 4];
+        for (i, axis) in f[0].iter_mut().enumerate() {
+            *axis = (h.0[0][i] + h.0[1][i] + h.0[2][i]).to_array();
+        }
+        for (k, corner) in f.iter_mut().enumerate().skip(1) {
+            for (i, axis) in corner.iter_mut().enumerate() {
+                *axis = (-h.0[k - 1][i]).to_array();
+            }
+        }
+        let det = det.to_array();
+        for l in 0..S::F64_LANES.min(len - first) {
+            for (k, fk) in f.iter().enumerate() {
+                add(packet.vertices[k][first + l] as usize, Vec3::new(fk[0][l], fk[1][l], fk[2][l]));
+            }
+            if let Some(power) = &power {
+                summary.dissipated_power += power[l];
+            }
+            if forbid_inversion && (det[l].is_nan() || det[l] <= 0.0) {
+                summary = summary.merge(LoopSummary { dissipated_power: 0.0, inverted_tet: Some(tets[first + l].tet as usize) });
+            }
+        }
+    }
+    summary
+}

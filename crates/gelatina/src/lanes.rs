@@ -1,0 +1,282 @@
+//! Numbers and 3×3 matrices in SIMD lanes: one lane per tet, so the per-tet formulas of the
+//! force loop run on 1, 4 or 8 tets at once, written once.
+//!
+//! [`Lanes`] wraps a register of `S::f64s` ([`pulp::Simd`]: AVX-512 holds 8 lanes, AVX2 4, the
+//! portable fallback 1) with the arithmetic operators; [`LaneMat3`] is a 3×3 matrix of them.
+//! Every operation is one correctly rounded IEEE operation per lane, the same on every
+//! instruction set, so the kernel's results do not depend on the machine it runs on. (No fused
+//! multiply-add: pulp's portable path would fuse too, in software, but on AVX2 the kernel ran
+//! 20 % slower with it — its longer latency lengthens each tet's chain of dependent results.)
+//!
+//! Everything here is `#[inline(always)]` and takes no closures: it must be compiled inside the
+//! function that [`pulp::Arch::dispatch`] enables the instruction set for, and a closure is a
+//! function of its own, compiled without it (its lane operations then become calls, measured
+//! twelve times slower).
+
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
+
+use pulp::Simd;
+
+/// The most lanes any instruction set gives (AVX-512: 8 doubles per register).
+pub const MAX_LANES: usize = 8;
+
+/// One `f64` per lane.
+#[derive(Debug, Clone, Copy)]
+pub struct Lanes<S: Simd> {
+    simd: S,
+    value: S::f64s,
+}
+
+impl<S: Simd> Lanes<S> {
+    /// Number of lanes.
+    pub const COUNT: usize = S::F64_LANES;
+
+    /// `x` in every lane.
+    #[inline(always)]
+    pub fn splat(simd: S, x: f64) -> Self {
+        Lanes { simd, value: simd.splat_f64s(x) }
+    }
+
+    /// Lane `l` from `values[l]`; `values` holds at least [`Self::COUNT`] numbers.
+    #[inline(always)]
+    pub fn load(simd: S, values: &[f64]) -> Self {
+        let value = bytemuck::pod_read_unaligned(bytemuck::cast_slice(&values[..Self::COUNT]));
+        Lanes { simd, value }
+    }
+
+    /// The lanes, in order, into the first [`Self::COUNT`] entries of an array.
+    #[inline(always)]
+    pub fn to_array(self) -> [f64; MAX_LANES] {
+        let mut out = [0.0; MAX_LANES];
+        let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut out[..Self::COUNT]);
+        bytes.copy_from_slice(bytemuck::bytes_of(&self.value));
+        out
+    }
+
+    /// `f` applied to each lane (for functions with no SIMD form, such as `ln`).
+    #[inline(always)]
+    pub fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        let mut a = self.to_array();
+        a[..Self::COUNT].iter_mut().for_each(|x| *x = f(*x));
+        Self::load(self.simd, &a)
+    }
+
+    /// The instruction set these lanes live in.
+    #[inline(always)]
+    pub fn simd(self) -> S {
+        self.simd
+    }
+}
+
+macro_rules! lane_binop {
+    ($trait:ident, $method:ident, $op:ident) => {
+        impl<S: Simd> $trait for Lanes<S> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, rhs: Self) -> Self {
+                Lanes { simd: self.simd, value: self.simd.$op(self.value, rhs.value) }
+            }
+        }
+        impl<S: Simd> $trait<f64> for Lanes<S> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, rhs: f64) -> Self {
+                Lanes { simd: self.simd, value: self.simd.$op(self.value, self.simd.splat_f64s(rhs)) }
+            }
+        }
+    };
+}
+lane_binop!(Add, add, add_f64s);
+lane_binop!(Sub, sub, sub_f64s);
+lane_binop!(Mul, mul, mul_f64s);
+lane_binop!(Div, div, div_f64s);
+
+impl<S: Simd> AddAssign for Lanes<S> {
+    #[inline(always)]
+    fn add_assign(&mut self, rhs: Self) {
+        *self = *self + rhs;
+    }
+}
+
+impl<S: Simd> Neg for Lanes<S> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Lanes { simd: self.simd, value: self.simd.neg_f64s(self.value) }
+    }
+}
+
+/// A 3-vector of lanes.
+pub type LaneVec3<S> = [Lanes<S>; 3];
+
+/// A 3×3 matrix of lanes, by columns: `self.0[j][i]` is entry (i, j).
+#[derive(Debug, Clone, Copy)]
+pub struct LaneMat3<S: Simd>(pub [LaneVec3<S>; 3]);
+
+#[inline(always)]
+fn sub3<S: Simd>(a: LaneVec3<S>, b: LaneVec3<S>) -> LaneVec3<S> {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline(always)]
+fn cross<S: Simd>(a: LaneVec3<S>, b: LaneVec3<S>) -> LaneVec3<S> {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+#[inline(always)]
+fn dot3<S: Simd>(a: LaneVec3<S>, b: LaneVec3<S>) -> Lanes<S> {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+impl<S: Simd> LaneMat3<S> {
+    /// The matrix of zeros.
+    #[inline(always)]
+    pub fn zeros(simd: S) -> Self {
+        let z = Lanes::splat(simd, 0.0);
+        LaneMat3([[z; 3]; 3])
+    }
+
+    /// `[p1 − p0 | p2 − p0 | p3 − p0]`: the edge matrix of a tet's corner values.
+    #[inline(always)]
+    pub fn edges(p: &[LaneVec3<S>; 4]) -> Self {
+        LaneMat3([sub3(p[1], p[0]), sub3(p[2], p[0]), sub3(p[3], p[0])])
+    }
+
+    /// Entry (i, j).
+    #[inline(always)]
+    pub fn at(&self, i: usize, j: usize) -> Lanes<S> {
+        self.0[j][i]
+    }
+
+    #[inline(always)]
+    fn simd(&self) -> S {
+        self.0[0][0].simd()
+    }
+
+    /// `self · other`.
+    #[inline(always)]
+    pub fn mul(&self, other: &Self) -> Self {
+        let mut m = Self::zeros(self.simd());
+        for j in 0..3 {
+            for i in 0..3 {
+                m.0[j][i] = dot3([self.at(i, 0), self.at(i, 1), self.at(i, 2)], other.0[j]);
+            }
+        }
+        m
+    }
+
+    /// `self · otherᵀ`.
+    #[inline(always)]
+    pub fn mul_tr(&self, other: &Self) -> Self {
+        let mut m = Self::zeros(self.simd());
+        for j in 0..3 {
+            for i in 0..3 {
+                m.0[j][i] = dot3([self.at(i, 0), self.at(i, 1), self.at(i, 2)], [other.at(j, 0), other.at(j, 1), other.at(j, 2)]);
+            }
+        }
+        m
+    }
+
+    /// `selfᵀ · other`.
+    #[inline(always)]
+    pub fn tr_mul(&self, other: &Self) -> Self {
+        let mut m = Self::zeros(self.simd());
+        for j in 0..3 {
+            for i in 0..3 {
+                m.0[j][i] = dot3(self.0[i], other.0[j]);
+            }
+        }
+        m
+    }
+
+    /// `selfᵀ · self`, symmetric: six products of columns instead of nine.
+    #[inline(always)]
+    pub fn gram(&self) -> Self {
+        let mut m = Self::zeros(self.simd());
+        for j in 0..3 {
+            for i in 0..=j {
+                m.0[j][i] = dot3(self.0[i], self.0[j]);
+                m.0[i][j] = m.0[j][i];
+            }
+        }
+        m
+    }
+
+    /// `selfᵀ`.
+    #[inline(always)]
+    pub fn transpose(&self) -> Self {
+        let mut m = *self;
+        for j in 0..3 {
+            for i in 0..3 {
+                m.0[j][i] = self.0[i][j];
+            }
+        }
+        m
+    }
+
+    /// Each entry times `s`.
+    #[inline(always)]
+    pub fn scale(&self, s: Lanes<S>) -> Self {
+        let mut m = *self;
+        for j in 0..3 {
+            for i in 0..3 {
+                m.0[j][i] = self.0[j][i] * s;
+            }
+        }
+        m
+    }
+
+    /// `self + other`.
+    #[inline(always)]
+    pub fn add(&self, other: &Self) -> Self {
+        let mut m = *self;
+        for j in 0..3 {
+            for i in 0..3 {
+                m.0[j][i] = self.0[j][i] + other.0[j][i];
+            }
+        }
+        m
+    }
+
+    /// `self + s I`.
+    #[inline(always)]
+    pub fn add_diagonal(&self, s: Lanes<S>) -> Self {
+        let mut m = *self;
+        for k in 0..3 {
+            m.0[k][k] = self.0[k][k] + s;
+        }
+        m
+    }
+
+    /// The trace.
+    #[inline(always)]
+    pub fn trace(&self) -> Lanes<S> {
+        self.0[0][0] + self.0[1][1] + self.0[2][2]
+    }
+
+    /// `self : other`, the sum of the products of entries.
+    #[inline(always)]
+    pub fn dot(&self, other: &Self) -> Lanes<S> {
+        dot3(self.0[0], other.0[0]) + dot3(self.0[1], other.0[1]) + dot3(self.0[2], other.0[2])
+    }
+
+    /// The cofactor matrix by columns, `det · self⁻ᵀ` (as [`crate::material::cofactor`]).
+    #[inline(always)]
+    pub fn cofactor(&self) -> Self {
+        let [c0, c1, c2] = self.0;
+        LaneMat3([cross(c1, c2), cross(c2, c0), cross(c0, c1)])
+    }
+
+    /// The determinant given the cofactor matrix: column 0 of each, dotted.
+    #[inline(always)]
+    pub fn det_with_cofactor(&self, cof: &Self) -> Lanes<S> {
+        dot3(self.0[0], cof.0[0])
+    }
+}
+
+/// A hyperelastic model whose stress has a lane form: the same formula as
+/// [`crate::material::Hyperelastic::stress_with_cofactor`], on one tet per lane.
+pub trait LaneStress {
+    /// P(C) [Pa] in each lane, given `cof = cofactor(C)` and `det = det C`.
+    fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, det: Lanes<S>) -> LaneMat3<S>;
+}
