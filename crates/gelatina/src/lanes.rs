@@ -274,9 +274,11 @@ impl<S: Simd> LaneMat3<S> {
     }
 }
 
-/// A hyperelastic model whose stress has a lane form: the same formula as
-/// [`crate::material::Hyperelastic::stress_with_cofactor`], on one tet per lane.
-pub trait LaneStress {
+/// A hyperelastic model with a lane form: the same formulas as
+/// [`crate::material::Hyperelastic`]'s, on one tet per lane.
+pub trait LaneHyperelastic {
+    /// ψ(C) [J/m³] in each lane, given `det = det C` (∞ where the scalar form gives ∞).
+    fn energy_lanes<S: Simd>(&self, c: &LaneMat3<S>, det: Lanes<S>) -> Lanes<S>;
     /// P(C) [Pa] in each lane, given `cof = cofactor(C)` and `det = det C`.
     fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, det: Lanes<S>) -> LaneMat3<S>;
 }

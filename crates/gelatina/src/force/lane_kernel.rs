@@ -14,9 +14,9 @@ use pulp::{Simd, WithSimd};
 
 use super::coloring::ForceTet;
 use super::packets::{TetPacket, MIXED_MATERIALS, PACKET_TETS};
-use super::tet_loop::{accumulate, LoopSummary};
+use super::tet_loop::{accumulate, tet_energy, LoopSummary};
 use super::viscosity::viscous_stress_lanes;
-use crate::lanes::{LaneMat3, LaneStress, Lanes, MAX_LANES};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, MAX_LANES};
 use crate::material::{ElasticModel, Material};
 use crate::Vec3;
 
@@ -95,6 +95,70 @@ impl<A: FnMut(usize, Vec3)> WithSimd for PacketForces<'_, A> {
     }
 }
 
+/// The elastic energy Σ V0 ψ [J] of one block's packets, summed tet after tet in the per-tet
+/// order.
+pub(super) struct PacketEnergy<'a> {
+    /// The block's packets.
+    pub packets: &'a [TetPacket],
+    /// The same tets one by one, for packets the lanes do not take.
+    pub tets: &'a [ForceTet],
+    pub materials: &'a [Material],
+    /// Positions [m], shape (vertex_count, 3).
+    pub x: &'a [Vec3],
+}
+
+impl WithSimd for PacketEnergy<'_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> f64 {
+        let mut sum = 0.0;
+        for (p, packet) in self.packets.iter().enumerate() {
+            if let Some(ahead) = self.packets.get(p + PREFETCH_PACKETS) {
+                prefetch(ahead);
+            }
+            let tets = &self.tets[p * PACKET_TETS..p * PACKET_TETS + packet.len as usize];
+            let material = (packet.material != MIXED_MATERIALS).then(|| self.materials[packet.material as usize].elastic);
+            match material {
+                Some(ElasticModel::LiesenfeldStolfi(e)) => packet_energy(simd, &e, packet, self.x, &mut sum),
+                Some(ElasticModel::StableNeoHookean(e)) => packet_energy(simd, &e, packet, self.x, &mut sum),
+                Some(ElasticModel::NeoHookean(e)) => packet_energy(simd, &e, packet, self.x, &mut sum),
+                Some(ElasticModel::StVenantKirchhoff(e)) => packet_energy(simd, &e, packet, self.x, &mut sum),
+                Some(ElasticModel::FixedCorotated(_)) | None => {
+                    for t in tets {
+                        sum += tet_energy(t, self.materials, self.x);
+                    }
+                }
+            }
+        }
+        sum
+    }
+}
+
+/// Adds the energies V0 ψ [J] of one packet's tets to `sum`, lane after lane.
+#[inline(always)]
+fn packet_energy<S: Simd, M: LaneHyperelastic>(simd: S, model: &M, packet: &TetPacket, x: &[Vec3], sum: &mut f64) {
+    let len = packet.len as usize;
+    for first in (0..len).step_by(S::F64_LANES) {
+        let c = gather_edges(simd, x, packet, first).mul(&inverse_edges(simd, packet, first));
+        let det = c.det_with_cofactor(&c.cofactor());
+        let energy = (model.energy_lanes(&c, det) * Lanes::load(simd, &packet.volume[first..])).to_array();
+        for e in &energy[..S::F64_LANES.min(len - first)] {
+            *sum += e;
+        }
+    }
+}
+
+/// B in lanes `first..` of `packet`.
+#[inline(always)]
+fn inverse_edges<S: Simd>(simd: S, packet: &TetPacket, first: usize) -> LaneMat3<S> {
+    let mut b = LaneMat3::zeros(simd);
+    for (e, entries) in packet.inverse_edges.iter().enumerate() {
+        b.0[e / 3][e % 3] = Lanes::load(simd, &entries[first..]);
+    }
+    b
+}
+
 /// Packets ahead of the one computed whose memory is requested: the kernel consumes a packet
 /// faster than the hardware prefetcher fetches the stream on its own (measured at 1M tets: a
 /// third of the time waited on the packets' first lines).
@@ -138,7 +202,7 @@ fn gather_edges<S: Simd>(simd: S, values: &[Vec3], packet: &TetPacket, first: us
 /// Forces of one packet of one material with elastic model `model`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn packet_forces<S: Simd, M: LaneStress>(
+fn packet_forces<S: Simd, M: LaneHyperelastic>(
     simd: S,
     model: &M,
     material: &Material,
@@ -152,10 +216,7 @@ fn packet_forces<S: Simd, M: LaneStress>(
     let forbid_inversion = !material.elastic.allows_inversion();
     let len = packet.len as usize;
     for first in (0..len).step_by(S::F64_LANES) {
-        let mut b = LaneMat3::zeros(simd);
-        for (e, entries) in packet.inverse_edges.iter().enumerate() {
-            b.0[e / 3][e % 3] = Lanes::load(simd, &entries[first..]);
-        }
+        let b = inverse_edges(simd, packet, first);
         let c = gather_edges(simd, x, packet, first).mul(&b);
         let cof = c.cofactor();
         let det = c.det_with_cofactor(&cof);

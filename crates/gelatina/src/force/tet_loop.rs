@@ -11,7 +11,7 @@
 use rayon::prelude::*;
 
 use super::coloring::{material_of, ForceTet};
-use super::lane_kernel::{ForceKernel, PacketForces};
+use super::lane_kernel::{ForceKernel, PacketEnergy, PacketForces};
 use super::packets::TetPackets;
 use super::viscosity::{edge_matrix, viscous_stress};
 use crate::material::{cofactor, Hyperelastic, Material};
@@ -19,8 +19,6 @@ use crate::{Mat3, Vec3};
 
 /// Below this many tets the loop runs on the calling thread: forking costs more than it saves.
 pub const PARALLEL_MIN_TETS: usize = 4096;
-/// Tets per parallel task of the energy sum.
-const TETS_PER_TASK: usize = 1024;
 
 /// The tets as the force loop reads them: their materials, and the tets packed with their rest
 /// data and coloured for parallel accumulation.
@@ -184,18 +182,34 @@ pub fn inverted_tet_count(elastic: &ElasticTets, x: &[Vec3]) -> usize {
         .count()
 }
 
+/// Elastic energy V0 ψ(C) [J] of tet `t` at positions `x`, by the per-tet kernel.
+pub(super) fn tet_energy(t: &ForceTet, materials: &[Material], x: &[Vec3]) -> f64 {
+    let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
+    let c = edge_matrix(x[i0], x[i1], x[i2], x[i3]) * t.rest.inverse_edges;
+    t.rest.volume * material_of(materials, t).elastic.energy_density(&c)
+}
+
 /// Total elastic energy Σ V0 ψ(C) [J] at positions `x` (shape (vertex_count, 3)).
 pub fn elastic_energy(elastic: &ElasticTets, x: &[Vec3]) -> f64 {
-    let energy = |t: &ForceTet| {
-        let [i0, i1, i2, i3] = t.vertices.map(|i| i as usize);
-        let c = edge_matrix(x[i0], x[i1], x[i2], x[i3]) * t.rest.inverse_edges;
-        t.rest.volume * material_of(&elastic.materials, t).elastic.energy_density(&c)
+    elastic_energy_with(elastic, elastic.kernel, x)
+}
+
+/// [`elastic_energy`] by the given kernel. Tets are summed in the force loop's order, block by
+/// block; the blocks' sums add in one fixed tree (one block per leaf), whatever the number of
+/// threads.
+pub fn elastic_energy_with(elastic: &ElasticTets, kernel: ForceKernel, x: &[Vec3]) -> f64 {
+    let coloring = &elastic.coloring;
+    let block = |b: usize| {
+        let (tets, materials) = (coloring.block(b), &elastic.materials);
+        match kernel {
+            ForceKernel::PerTet => tets.iter().map(|t| tet_energy(t, materials, x)).sum::<f64>(),
+            ForceKernel::Lanes(arch) => arch.dispatch(PacketEnergy { packets: elastic.packets.block(b), tets, materials, x }),
+        }
     };
-    let tets = &elastic.coloring.tets;
-    if tets.len() < PARALLEL_MIN_TETS {
-        tets.iter().map(energy).sum()
+    let blocks = coloring.block_start.len() - 1;
+    if blocks == 1 {
+        block(0)
     } else {
-        // Fixed chunks, one per leaf: the same sum tree whatever the number of threads.
-        tets.par_chunks(TETS_PER_TASK).with_max_len(1).map(|chunk| chunk.iter().map(energy).sum::<f64>()).sum()
+        (0..blocks).into_par_iter().with_max_len(1).map(block).sum()
     }
 }

@@ -7,7 +7,7 @@
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
 use crate::error::{GelatinaError, Result};
-use crate::lanes::{LaneMat3, LaneStress, Lanes};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes};
 use crate::{limits, Mat3};
 use pulp::Simd;
 
@@ -71,7 +71,16 @@ impl Hyperelastic for LiesenfeldStolfi {
     }
 }
 
-impl LaneStress for LiesenfeldStolfi {
+impl LaneHyperelastic for LiesenfeldStolfi {
+    #[inline(always)]
+    fn energy_lanes<S: Simd>(&self, c: &LaneMat3<S>, det: Lanes<S>) -> Lanes<S> {
+        let g = c.gram();
+        let gamma = g.trace();
+        let delta = det * det;
+        let one = Lanes::splat(det.simd(), 1.0);
+        (delta + one / delta - 2.0) * self.alpha + (g.dot(&g) * 3.0 - gamma * gamma) * (0.5 * self.beta)
+    }
+
     #[inline(always)]
     fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, det: Lanes<S>) -> LaneMat3<S> {
         let g = c.gram();

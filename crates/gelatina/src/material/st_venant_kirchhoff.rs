@@ -9,7 +9,7 @@
 use super::lame::Lame;
 use super::stress_derivative::{from_differential, Mat9};
 use super::Hyperelastic;
-use crate::lanes::{LaneMat3, LaneStress, Lanes};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes};
 use crate::Mat3;
 use pulp::Simd;
 
@@ -52,7 +52,14 @@ impl Hyperelastic for StVenantKirchhoff {
     }
 }
 
-impl LaneStress for StVenantKirchhoff {
+impl LaneHyperelastic for StVenantKirchhoff {
+    #[inline(always)]
+    fn energy_lanes<S: Simd>(&self, c: &LaneMat3<S>, det: Lanes<S>) -> Lanes<S> {
+        let e = c.gram().add_diagonal(Lanes::splat(det.simd(), -1.0)).scale(Lanes::splat(det.simd(), 0.5));
+        let tr = e.trace();
+        e.dot(&e) * self.lame.mu + tr * tr * (0.5 * self.lame.lambda)
+    }
+
     #[inline(always)]
     fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, _cof: &LaneMat3<S>, det: Lanes<S>) -> LaneMat3<S> {
         // S = 2μE + λ tr(E) I with E = ½(CᵀC − I).

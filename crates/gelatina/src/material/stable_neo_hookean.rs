@@ -9,7 +9,7 @@
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
 use crate::error::{GelatinaError, Result};
-use crate::lanes::{LaneMat3, LaneStress, Lanes};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes};
 use crate::Mat3;
 use pulp::Simd;
 
@@ -73,7 +73,16 @@ impl Hyperelastic for StableNeoHookean {
     }
 }
 
-impl LaneStress for StableNeoHookean {
+impl LaneHyperelastic for StableNeoHookean {
+    #[inline(always)]
+    fn energy_lanes<S: Simd>(&self, c: &LaneMat3<S>, j: Lanes<S>) -> Lanes<S> {
+        let ic = c.dot(c);
+        // No SIMD logarithm: lane by lane.
+        let log_term = ((ic + 1.0) / 4.0).map(f64::ln);
+        let ja = j - self.a;
+        (ic - 3.0) * (0.5 * self.mu_s) + (ja * ja - (1.0 - self.a).powi(2)) * (0.5 * self.lambda_s) - log_term * (0.5 * self.mu_s)
+    }
+
     #[inline(always)]
     fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, j: Lanes<S>) -> LaneMat3<S> {
         let ic = c.dot(c);

@@ -1,8 +1,9 @@
-//! The force loop's SIMD lane kernel against the per-tet reference kernel: every material,
+//! The force loop's SIMD lane kernel (forces, dissipated power, inversion check, energy) against
+//! the per-tet reference kernel: every material,
 //! with and without viscosity, sequential and coloured models, packets cut short and packets
 //! of mixed materials.
 
-use gelatina::force::{tet_forces_with, ForceKernel, LoopSummary, MIXED_MATERIALS, PACKET_TETS, PARALLEL_MIN_TETS};
+use gelatina::force::{elastic_energy_with, tet_forces_with, ForceKernel, LoopSummary, MIXED_MATERIALS, PACKET_TETS, PARALLEL_MIN_TETS};
 use gelatina::material::Hyperelastic;
 use gelatina::mesh::{box_grid, BoxParams};
 use gelatina::{Material, Model, ModelBuilder, Vec3};
@@ -69,7 +70,29 @@ fn term_sizes(model: &Model, x: &[Vec3], v: &[Vec3]) -> Vec<f64> {
     size
 }
 
+/// The size of the terms the total energy sums: per tet V0 (K + μ)(1 + |C|²)²(1 + det C⁻²), a
+/// bound on each term of every model's ψ (quartic in C for the paper's model and St.
+/// Venant–Kirchhoff, the volume barrier's 1/det², logarithms smaller than these).
+fn energy_term_size(model: &Model, x: &[Vec3]) -> f64 {
+    let mut size = 0.0;
+    for t in &model.elastic.coloring.tets {
+        let moduli = model.elastic.materials[t.material as usize].elastic.moduli();
+        let [a, b, c, d] = t.vertices.map(|i| i as usize);
+        let cm = gelatina::Mat3::from_columns(&[x[b] - x[a], x[c] - x[a], x[d] - x[a]]) * t.rest.inverse_edges;
+        size += t.rest.volume * (moduli.bulk + moduli.shear) * (1.0 + cm.norm_squared()).powi(2) * (1.0 + cm.determinant().powi(-2));
+    }
+    size
+}
+
 fn assert_kernels_agree(model: &Model, x: &[Vec3], v: &[Vec3]) {
+    let energy = [ForceKernel::PerTet, ForceKernel::portable(), ForceKernel::native()].map(|k| elastic_energy_with(&model.elastic, k, x));
+    assert_eq!(energy[1].to_bits(), energy[2].to_bits(), "portable and native energies differ");
+    assert!(
+        (energy[0] - energy[1]).abs() <= KERNEL_ROUNDING * energy_term_size(model, x),
+        "energy per tet {}, lanes {}",
+        energy[0],
+        energy[1]
+    );
     let (reference, ref_summary) = forces(model, ForceKernel::PerTet, x, v);
     let (portable, portable_summary) = forces(model, ForceKernel::portable(), x, v);
     let (native, native_summary) = forces(model, ForceKernel::native(), x, v);
