@@ -88,6 +88,7 @@ def test_bench_forces_times_both_kernels() -> None:
     r = gelatina("bench", "--forces", "--quick")
     assert r.returncode == 0, r.stderr
     assert "force kernels" in r.stdout and "per-tet 1 thread" in r.stdout and "100k" in r.stdout
+    assert "solve / force loop" in r.stdout
     # Each lanes cell reads "T (Rx)": the per-tet time over the lanes' time, a positive ratio.
     ratios = [float(x) for x in re.findall(r"\(([0-9.]+)x\)", r.stdout)]
     assert len(ratios) == 4 and min(ratios) > 0

@@ -165,18 +165,33 @@ def _force_kernel_table(rows: list[tuple[str, float, float, float, float, int]])
 
 
 def force_kernel_benchmarks(*, quick: bool, repeats: int, console: Console) -> None:
-    """`gelatina bench --forces`: the force loop by both kernels on the size sweep's boxes."""
+    """`gelatina bench --forces`: the force loop by both kernels on the size sweep's boxes, and
+    the mass solve against it."""
     before = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
-    rows = []
+    rows, solves = [], Table(title="mass solve against the force loop (lanes, 2 threads)")
+    for col in ("size", "mass solver", "solve [ms]", "iterations", "force loop [ms]", "solve / force loop"):
+        solves.add_column(escape(col), justify="right")
     for label, cells in SIZE_CELLS.items():
         if quick and label == "1M":
             continue
         m = _box_model(cells)
         k = m.tet_count
-        lanes, per_tet = _force_kernel_times(m, max(3, int(2e7 // k)) if not quick else max(2, int(2e6 // k)), repeats)
+        evaluations = max(3, int(2e7 // k)) if not quick else max(2, int(2e6 // k))
+        lanes, per_tet = _force_kernel_times(m, evaluations, repeats)
         rows.append((label, *(s / k * 1e9 for s in (*lanes, *per_tet)), _core.force_kernel_lanes()))
+        timed = [_core.bench_mass_solve(m._core, max(2, evaluations // 4)) for _ in range(repeats)]
+        solve = statistics.median(s for s, _ in timed)
+        solves.add_row(
+            label,
+            m._core.mass_solve_method,
+            f"{solve * 1e3:.3f}",
+            f"{timed[-1][1]:.1f}",
+            f"{lanes[1] * 1e3:.3f}",
+            f"{solve / lanes[1]:.2f}",
+        )
     after = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
     console.print(_force_kernel_table(rows))  # type: ignore[arg-type]
+    console.print(solves)
     console.print(
         f"machine baseline (triad): {before[0] / 1e9:.1f} / {before[1] / 1e9:.1f} GB/s on 1 / 2 threads before, "
         f"{after[0] / 1e9:.1f} / {after[1] / 1e9:.1f} after"

@@ -199,7 +199,9 @@ def _parser() -> argparse.ArgumentParser:
         "--contact", action="store_true", help="only the contact benchmarks (cube stack, bunny with self-contact)"
     )
     bench.add_argument(
-        "--forces", action="store_true", help="only the force loop, SIMD lanes against the per-tet kernel, by size"
+        "--forces",
+        action="store_true",
+        help="only the force loop (SIMD lanes against the per-tet kernel) and the mass solve, by size",
     )
     bench.add_argument(
         "--collision",
