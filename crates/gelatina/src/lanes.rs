@@ -177,25 +177,13 @@ impl<S: Simd> LaneMat3<S> {
         m
     }
 
-    /// `selfᵀ · other`.
+    /// `self · otherᵀ` where it is known to be symmetric: six entries computed, three mirrored.
     #[inline(always)]
-    pub fn tr_mul(&self, other: &Self) -> Self {
-        let mut m = Self::zeros(self.simd());
-        for j in 0..3 {
-            for i in 0..3 {
-                m.0[j][i] = dot3(self.0[i], other.0[j]);
-            }
-        }
-        m
-    }
-
-    /// `selfᵀ · self`, symmetric: six products of columns instead of nine.
-    #[inline(always)]
-    pub fn gram(&self) -> Self {
+    pub fn mul_tr_symmetric(&self, other: &Self) -> Self {
         let mut m = Self::zeros(self.simd());
         for j in 0..3 {
             for i in 0..=j {
-                m.0[j][i] = dot3(self.0[i], self.0[j]);
+                m.0[j][i] = dot3([self.at(i, 0), self.at(i, 1), self.at(i, 2)], [other.at(j, 0), other.at(j, 1), other.at(j, 2)]);
                 m.0[i][j] = m.0[j][i];
             }
         }
@@ -274,11 +262,26 @@ impl<S: Simd> LaneMat3<S> {
     }
 }
 
-/// A hyperelastic model with a lane form: the same formulas as
-/// [`crate::material::Hyperelastic`]'s, on one tet per lane.
+/// A first Piola–Kirchhoff stress in the spatial form `P = (K + k I) C + σ cof C`, which every
+/// isotropic model has (K a function of b = C Cᵀ). The force loop needs `P Bᵀ V0`, and in this
+/// form that is `V0 (K + k I) Ds W + σ cof(Ds) / 6` (with `W = B Bᵀ`, `cof C Bᵀ = det B cof Ds`,
+/// `V0 det B = 1/6`): C itself is never formed.
+#[derive(Debug, Clone, Copy)]
+pub struct SpatialStress<S: Simd> {
+    /// K [Pa], where the model has one beyond a multiple of the identity.
+    pub k: Option<LaneMat3<S>>,
+    /// k [Pa].
+    pub k_iso: Lanes<S>,
+    /// σ [Pa].
+    pub sigma: Lanes<S>,
+}
+
+/// A hyperelastic model with a lane form: the same functions as
+/// [`crate::material::Hyperelastic`]'s, on one tet per lane, of the left Cauchy–Green tensor
+/// `b = C Cᵀ` (which has G = CᵀC's invariants) and `det = det C`.
 pub trait LaneHyperelastic {
-    /// ψ(C) [J/m³] in each lane, given `det = det C` (∞ where the scalar form gives ∞).
-    fn energy_lanes<S: Simd>(&self, c: &LaneMat3<S>, det: Lanes<S>) -> Lanes<S>;
-    /// P(C) [Pa] in each lane, given `cof = cofactor(C)` and `det = det C`.
-    fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, det: Lanes<S>) -> LaneMat3<S>;
+    /// ψ [J/m³] in each lane (∞ where the scalar form gives ∞).
+    fn energy_lanes<S: Simd>(&self, b: &LaneMat3<S>, det: Lanes<S>) -> Lanes<S>;
+    /// P [Pa] in each lane, in the spatial form.
+    fn stress_lanes<S: Simd>(&self, b: &LaneMat3<S>, det: Lanes<S>) -> SpatialStress<S>;
 }

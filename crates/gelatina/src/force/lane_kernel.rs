@@ -1,6 +1,8 @@
 //! The force loop's per-tet kernel on packets of tets in SIMD lanes (docs/physics.md §2–5):
-//! the same formulas as the per-tet kernel of `tet_loop.rs` — elastic stress, viscous stress,
-//! corner forces, dissipated power, the inversion check — one tet per lane.
+//! what the per-tet kernel of `tet_loop.rs` computes — elastic stress, viscous stress, corner
+//! forces, dissipated power, the inversion check, the energy — one tet per lane, in the form of
+//! physics §2 that works on the current edges Ds and the rest metric W = B Bᵀ without forming
+//! C (fewer operations and 80 rest bytes a tet instead of 104).
 //!
 //! [`pulp::Arch`] picks the instruction set at run time (AVX-512: 8 lanes, AVX2: 4, otherwise 1),
 //! and the kernel is compiled once for each. A lane does the same IEEE operations in the same
@@ -13,7 +15,7 @@
 use pulp::{Simd, WithSimd};
 
 use super::coloring::ForceTet;
-use super::packets::{TetPacket, MIXED_MATERIALS, PACKET_TETS};
+use super::packets::{TetPacket, METRIC_ENTRIES, MIXED_MATERIALS, PACKET_TETS};
 use super::tet_loop::{accumulate, tet_energy, LoopSummary};
 use super::viscosity::viscous_stress_lanes;
 use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, MAX_LANES};
@@ -140,23 +142,25 @@ impl WithSimd for PacketEnergy<'_> {
 fn packet_energy<S: Simd, M: LaneHyperelastic>(simd: S, model: &M, packet: &TetPacket, x: &[Vec3], sum: &mut f64) {
     let len = packet.len as usize;
     for first in (0..len).step_by(S::F64_LANES) {
-        let c = gather_edges(simd, x, packet, first).mul(&inverse_edges(simd, packet, first));
-        let det = c.det_with_cofactor(&c.cofactor());
-        let energy = (model.energy_lanes(&c, det) * Lanes::load(simd, &packet.volume[first..])).to_array();
+        let ds = gather_edges(simd, x, packet, first);
+        let det = ds.det_with_cofactor(&ds.cofactor()) * Lanes::load(simd, &packet.det_inverse_edges[first..]);
+        let b = ds.mul(&rest_metric(simd, packet, first)).mul_tr_symmetric(&ds);
+        let energy = (model.energy_lanes(&b, det) * Lanes::load(simd, &packet.volume[first..])).to_array();
         for e in &energy[..S::F64_LANES.min(len - first)] {
             *sum += e;
         }
     }
 }
 
-/// B in lanes `first..` of `packet`.
+/// `W = B Bᵀ` in lanes `first..` of `packet`.
 #[inline(always)]
-fn inverse_edges<S: Simd>(simd: S, packet: &TetPacket, first: usize) -> LaneMat3<S> {
-    let mut b = LaneMat3::zeros(simd);
-    for (e, entries) in packet.inverse_edges.iter().enumerate() {
-        b.0[e / 3][e % 3] = Lanes::load(simd, &entries[first..]);
+fn rest_metric<S: Simd>(simd: S, packet: &TetPacket, first: usize) -> LaneMat3<S> {
+    let mut w = LaneMat3::zeros(simd);
+    for (&(i, j), entries) in METRIC_ENTRIES.iter().zip(&packet.rest_metric) {
+        w.0[j][i] = Lanes::load(simd, &entries[first..]);
+        w.0[i][j] = w.0[j][i];
     }
-    b
+    w
 }
 
 /// Packets ahead of the one computed whose memory is requested: the kernel consumes a packet
@@ -216,24 +220,30 @@ fn packet_forces<S: Simd, M: LaneHyperelastic>(
     let forbid_inversion = !material.elastic.allows_inversion();
     let len = packet.len as usize;
     for first in (0..len).step_by(S::F64_LANES) {
-        let b = inverse_edges(simd, packet, first);
-        let c = gather_edges(simd, x, packet, first).mul(&b);
-        let cof = c.cofactor();
-        let det = c.det_with_cofactor(&cof);
+        // In terms of Ds (docs/physics.md §2, `SpatialStress`): T = Ds W = C Bᵀ, b = T Dsᵀ = C Cᵀ,
+        // det C = det Ds det B, and H = V0 (K + k I) T + σ cof(Ds) / 6.
+        let ds = gather_edges(simd, x, packet, first);
+        let cof = ds.cofactor();
+        let det_ds = ds.det_with_cofactor(&cof);
+        let det = det_ds * Lanes::load(simd, &packet.det_inverse_edges[first..]);
+        let t = ds.mul(&rest_metric(simd, packet, first));
         let volume = Lanes::load(simd, &packet.volume[first..]);
-        // V0 P: the elastic part of ∂E/∂C.
-        let mut dedc = model.stress_lanes(&c, &cof, det).scale(volume);
+        let stress = model.stress_lanes(&t.mul_tr_symmetric(&ds), det);
+        let sixth = Lanes::splat(simd, 1.0 / 6.0);
+        let mut h = match stress.k {
+            Some(k) => k.add_diagonal(stress.k_iso).mul(&t).scale(volume),
+            None => t.scale(stress.k_iso * volume),
+        };
+        h = h.add(&cof.scale(stress.sigma * sixth));
         let mut power = None;
         if material.is_viscous() {
-            let c_dot = gather_edges(simd, v, packet, first).mul(&b);
-            let c_inv_t = cof.scale(Lanes::splat(simd, 1.0) / det);
-            let (stress, power_density) = viscous_stress_lanes(&c_dot.mul_tr(&c_inv_t), material.shear_viscosity, material.bulk_viscosity);
-            let current_volume = volume * det;
-            power = Some((power_density * current_volume).to_array());
-            dedc = dedc.add(&stress.mul(&c_inv_t).scale(current_volume));
+            // L = Ċ C⁻¹ = Ḋs Ds⁻¹; the viscous H = V0 det C S C⁻ᵀ Bᵀ = S cof(Ds) / 6.
+            let l = gather_edges(simd, v, packet, first).mul_tr(&cof).scale(Lanes::splat(simd, 1.0) / det_ds);
+            let (stress, power_density) = viscous_stress_lanes(&l, material.shear_viscosity, material.bulk_viscosity);
+            power = Some((power_density * volume * det).to_array());
+            h = h.add(&stress.mul(&cof).scale(sixth));
         }
-        // H = ∂E/∂Ds = (∂E/∂C) Bᵀ; corner k ≥ 1 gets −H column k−1, corner 0 the sum of the columns.
-        let h = dedc.mul_tr(&b);
+        // Corner k ≥ 1 gets −H column k−1, corner 0 the sum of the columns.
         let mut f = [[[0.0; MAX_LANES]; 3]; 4];
         for (i, axis) in f[0].iter_mut().enumerate() {
             *axis = (h.0[0][i] + h.0[1][i] + h.0[2][i]).to_array();

@@ -1,5 +1,6 @@
 //! The tets of the force loop in packets of [`PACKET_TETS`], structure of arrays: each rest
-//! quantity of a packet's tets is contiguous, so the SIMD kernel loads it into lanes directly.
+//! quantity of a packet's tets is contiguous, so the SIMD kernel loads it into lanes directly
+//! (80 bytes a tet: the six entries of `W = B Bᵀ`, det B, V0 and the four corners).
 //!
 //! Packets follow the blocks of [`TetColoring`] (a packet never spans two blocks), in the same
 //! order as `TetColoring::tets`, so a packet's forces add into the vertices in the order the
@@ -15,13 +16,21 @@ pub const PACKET_TETS: usize = crate::lanes::MAX_LANES;
 /// the per-tet kernel.
 pub const MIXED_MATERIALS: u32 = u32::MAX;
 
-/// Up to [`PACKET_TETS`] tets, by quantity. Lanes past `len` repeat the first tet with zero
-/// volume: they are computed (their corners are valid vertices) and their results dropped.
+/// The entries (i, j) of the symmetric `W = B Bᵀ` a packet stores, in `TetPacket::rest_metric`'s
+/// order; the other three mirror them.
+pub const METRIC_ENTRIES: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
+
+/// Up to [`PACKET_TETS`] tets, by quantity: what the lane kernel reads of them (docs/physics.md
+/// §2: with `W = B Bᵀ` and det B, the kernel never needs B itself). Lanes past `len` repeat the
+/// first tet with zero volume: they are computed (their corners are valid vertices) and their
+/// results dropped.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C, align(64))]
 pub struct TetPacket {
-    /// `B = Dm⁻¹` [1/m] by columns: `inverse_edges[3 j + i][lane]` is entry (i, j).
-    pub inverse_edges: [[f64; PACKET_TETS]; 9],
+    /// `W = B Bᵀ` [1/m²] (`B = Dm⁻¹`): `rest_metric[e][lane]` is entry `METRIC_ENTRIES[e]`.
+    pub rest_metric: [[f64; PACKET_TETS]; 6],
+    /// det B [1/m³] (= 1 / (6 V0)).
+    pub det_inverse_edges: [f64; PACKET_TETS],
     /// Rest volume V0 [m³].
     pub volume: [f64; PACKET_TETS],
     /// Global vertex index of corner k: `vertices[k][lane]`.
@@ -52,7 +61,14 @@ impl TetPackets {
                 let lane = |l: usize| if l < tets.len() { &tets[l] } else { &tets[0] };
                 let material = if tets.iter().all(|t| t.material == tets[0].material) { tets[0].material } else { MIXED_MATERIALS };
                 packets.push(TetPacket {
-                    inverse_edges: std::array::from_fn(|e| std::array::from_fn(|l| lane(l).rest.inverse_edges[(e % 3, e / 3)])),
+                    rest_metric: std::array::from_fn(|e| {
+                        let (i, j) = METRIC_ENTRIES[e];
+                        std::array::from_fn(|l| {
+                            let b = &lane(l).rest.inverse_edges;
+                            b.row(i).dot(&b.row(j))
+                        })
+                    }),
+                    det_inverse_edges: std::array::from_fn(|l| lane(l).rest.inverse_edges.determinant()),
                     volume: std::array::from_fn(|l| if l < tets.len() { tets[l].rest.volume } else { 0.0 }),
                     vertices: std::array::from_fn(|k| std::array::from_fn(|l| lane(l).vertices[k])),
                     material,

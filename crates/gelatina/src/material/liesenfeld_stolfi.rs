@@ -7,7 +7,7 @@
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
 use crate::error::{GelatinaError, Result};
-use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress};
 use crate::{limits, Mat3};
 use pulp::Simd;
 
@@ -73,22 +73,24 @@ impl Hyperelastic for LiesenfeldStolfi {
 
 impl LaneHyperelastic for LiesenfeldStolfi {
     #[inline(always)]
-    fn energy_lanes<S: Simd>(&self, c: &LaneMat3<S>, det: Lanes<S>) -> Lanes<S> {
-        let g = c.gram();
-        let gamma = g.trace();
+    fn energy_lanes<S: Simd>(&self, b: &LaneMat3<S>, det: Lanes<S>) -> Lanes<S> {
+        // Γ = tr G = tr b, tr G² = b : b.
+        let gamma = b.trace();
         let delta = det * det;
         let one = Lanes::splat(det.simd(), 1.0);
-        (delta + one / delta - 2.0) * self.alpha + (g.dot(&g) * 3.0 - gamma * gamma) * (0.5 * self.beta)
+        (delta + one / delta - 2.0) * self.alpha + (b.dot(b) * 3.0 - gamma * gamma) * (0.5 * self.beta)
     }
 
     #[inline(always)]
-    fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, det: Lanes<S>) -> LaneMat3<S> {
-        let g = c.gram();
-        let gamma = g.trace();
+    fn stress_lanes<S: Simd>(&self, b: &LaneMat3<S>, det: Lanes<S>) -> SpatialStress<S> {
+        // P = 2α(Δ − 1/Δ)/det · cof C + β C(6G − 2Γ I), and C G = b C; σ = 2α(Δ² − 1)/(Δ det)
+        // divides once.
         let delta = det * det;
-        let one = Lanes::splat(det.simd(), 1.0);
-        let shape = g.scale(Lanes::splat(det.simd(), 6.0 * self.beta)).add_diagonal(gamma * (-2.0 * self.beta));
-        cof.scale((delta - one / delta) * (2.0 * self.alpha) / det).add(&c.mul(&shape))
+        SpatialStress {
+            k: Some(b.scale(Lanes::splat(det.simd(), 6.0 * self.beta))),
+            k_iso: b.trace() * (-2.0 * self.beta),
+            sigma: (delta * delta - 1.0) * (2.0 * self.alpha) / (delta * det),
+        }
     }
 }
 

@@ -8,7 +8,7 @@
 use super::lame::Lame;
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
-use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress};
 use crate::Mat3;
 use pulp::Simd;
 
@@ -52,11 +52,11 @@ impl Hyperelastic for NeoHookean {
 
 impl LaneHyperelastic for NeoHookean {
     #[inline(always)]
-    fn energy_lanes<S: Simd>(&self, c: &LaneMat3<S>, j: Lanes<S>) -> Lanes<S> {
+    fn energy_lanes<S: Simd>(&self, b: &LaneMat3<S>, j: Lanes<S>) -> Lanes<S> {
         let Lame { lambda, mu } = self.lame;
         // No SIMD logarithm: ln J lane by lane; then the barrier's ∞ where J ≤ 0 (or NaN).
         let ln_j = j.map(f64::ln);
-        let psi = (c.dot(c) - 3.0) * (0.5 * mu) - ln_j * mu + ln_j * ln_j * (0.5 * lambda);
+        let psi = (b.trace() - 3.0) * (0.5 * mu) - ln_j * mu + ln_j * ln_j * (0.5 * lambda);
         let (mut psi, j_values) = (psi.to_array(), j.to_array());
         for (e, jl) in psi.iter_mut().zip(&j_values).take(Lanes::<S>::COUNT) {
             if jl.is_nan() || *jl <= 0.0 {
@@ -67,11 +67,11 @@ impl LaneHyperelastic for NeoHookean {
     }
 
     #[inline(always)]
-    fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, j: Lanes<S>) -> LaneMat3<S> {
+    fn stress_lanes<S: Simd>(&self, _b: &LaneMat3<S>, j: Lanes<S>) -> SpatialStress<S> {
         let Lame { lambda, mu } = self.lame;
         // No SIMD logarithm: ln J lane by lane.
         let ln_j = j.map(f64::ln);
-        c.scale(Lanes::splat(j.simd(), mu)).add(&cof.scale((ln_j * lambda - mu) / j))
+        SpatialStress { k: None, k_iso: Lanes::splat(j.simd(), mu), sigma: (ln_j * lambda - mu) / j }
     }
 }
 

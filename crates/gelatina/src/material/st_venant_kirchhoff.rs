@@ -9,7 +9,7 @@
 use super::lame::Lame;
 use super::stress_derivative::{from_differential, Mat9};
 use super::Hyperelastic;
-use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress};
 use crate::Mat3;
 use pulp::Simd;
 
@@ -54,18 +54,23 @@ impl Hyperelastic for StVenantKirchhoff {
 
 impl LaneHyperelastic for StVenantKirchhoff {
     #[inline(always)]
-    fn energy_lanes<S: Simd>(&self, c: &LaneMat3<S>, det: Lanes<S>) -> Lanes<S> {
-        let e = c.gram().add_diagonal(Lanes::splat(det.simd(), -1.0)).scale(Lanes::splat(det.simd(), 0.5));
-        let tr = e.trace();
-        e.dot(&e) * self.lame.mu + tr * tr * (0.5 * self.lame.lambda)
+    fn energy_lanes<S: Simd>(&self, b: &LaneMat3<S>, _det: Lanes<S>) -> Lanes<S> {
+        // E : E = ¼(b : b − 2 tr b + 3), tr E = ½(tr b − 3).
+        let tr_b = b.trace();
+        let e_e = (b.dot(b) - tr_b * 2.0 + 3.0) * 0.25;
+        let tr_e = (tr_b - 3.0) * 0.5;
+        e_e * self.lame.mu + tr_e * tr_e * (0.5 * self.lame.lambda)
     }
 
     #[inline(always)]
-    fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, _cof: &LaneMat3<S>, det: Lanes<S>) -> LaneMat3<S> {
-        // S = 2μE + λ tr(E) I with E = ½(CᵀC − I).
-        let e = c.gram().add_diagonal(Lanes::splat(det.simd(), -1.0)).scale(Lanes::splat(det.simd(), 0.5));
-        let s = e.scale(Lanes::splat(det.simd(), 2.0 * self.lame.mu)).add_diagonal(e.trace() * self.lame.lambda);
-        c.mul(&s)
+    fn stress_lanes<S: Simd>(&self, b: &LaneMat3<S>, det: Lanes<S>) -> SpatialStress<S> {
+        // P = C S, S = μ(G − I) + λ tr(E) I, and C G = b C.
+        let Lame { lambda, mu } = self.lame;
+        SpatialStress {
+            k: Some(b.scale(Lanes::splat(det.simd(), mu))),
+            k_iso: (b.trace() - 3.0) * (0.5 * lambda) - mu,
+            sigma: Lanes::splat(det.simd(), 0.0),
+        }
     }
 }
 

@@ -9,7 +9,7 @@
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
 use crate::error::{GelatinaError, Result};
-use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress};
 use crate::Mat3;
 use pulp::Simd;
 
@@ -75,8 +75,8 @@ impl Hyperelastic for StableNeoHookean {
 
 impl LaneHyperelastic for StableNeoHookean {
     #[inline(always)]
-    fn energy_lanes<S: Simd>(&self, c: &LaneMat3<S>, j: Lanes<S>) -> Lanes<S> {
-        let ic = c.dot(c);
+    fn energy_lanes<S: Simd>(&self, b: &LaneMat3<S>, j: Lanes<S>) -> Lanes<S> {
+        let ic = b.trace();
         // No SIMD logarithm: lane by lane.
         let log_term = ((ic + 1.0) / 4.0).map(f64::ln);
         let ja = j - self.a;
@@ -84,10 +84,9 @@ impl LaneHyperelastic for StableNeoHookean {
     }
 
     #[inline(always)]
-    fn stress_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, j: Lanes<S>) -> LaneMat3<S> {
-        let ic = c.dot(c);
+    fn stress_lanes<S: Simd>(&self, b: &LaneMat3<S>, j: Lanes<S>) -> SpatialStress<S> {
         let one = Lanes::splat(j.simd(), 1.0);
-        c.scale((one - one / (ic + 1.0)) * self.mu_s).add(&cof.scale((j - self.a) * self.lambda_s))
+        SpatialStress { k: None, k_iso: (one - one / (b.trace() + 1.0)) * self.mu_s, sigma: (j - self.a) * self.lambda_s }
     }
 }
 
