@@ -13,7 +13,7 @@
 //! function of its own, compiled without it (its lane operations then become calls, measured
 //! twelve times slower).
 
-use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
+use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use pulp::Simd;
 
@@ -90,13 +90,6 @@ lane_binop!(Add, add, add_f64s);
 lane_binop!(Sub, sub, sub_f64s);
 lane_binop!(Mul, mul, mul_f64s);
 lane_binop!(Div, div, div_f64s);
-
-impl<S: Simd> AddAssign for Lanes<S> {
-    #[inline(always)]
-    fn add_assign(&mut self, rhs: Self) {
-        *self = *self + rhs;
-    }
-}
 
 impl<S: Simd> Neg for Lanes<S> {
     type Output = Self;

@@ -19,7 +19,7 @@ use super::packets::{TetPacket, METRIC_ENTRIES, MIXED_MATERIALS, PACKET_TETS};
 use super::tet_loop::{accumulate, tet_energy, LoopSummary};
 use super::viscosity::viscous_stress_lanes;
 use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, MAX_LANES};
-use crate::material::{ElasticModel, Material};
+use crate::material::{ElasticModel, LiesenfeldStolfi, Material, NeoHookean, StVenantKirchhoff, StableNeoHookean};
 use crate::Vec3;
 
 /// Which kernel the force loop runs.
@@ -76,24 +76,31 @@ impl<A: FnMut(usize, Vec3)> WithSimd for PacketForces<'_, A> {
     type Output = LoopSummary;
 
     #[inline(always)]
-    fn with_simd<S: Simd>(mut self, simd: S) -> LoopSummary {
-        let mut summary = LoopSummary::default();
-        for (p, packet) in self.packets.iter().enumerate() {
-            if let Some(ahead) = self.packets.get(p + PREFETCH_PACKETS) {
-                prefetch(ahead);
-            }
-            let tets = &self.tets[p * PACKET_TETS..p * PACKET_TETS + packet.len as usize];
-            let material = (packet.material != MIXED_MATERIALS).then(|| &self.materials[packet.material as usize]);
-            let part = match material.map(|m| (m, m.elastic)) {
-                Some((m, ElasticModel::LiesenfeldStolfi(e))) => packet_forces(simd, &e, m, packet, tets, self.x, self.v, &mut self.add),
-                Some((m, ElasticModel::StableNeoHookean(e))) => packet_forces(simd, &e, m, packet, tets, self.x, self.v, &mut self.add),
-                Some((m, ElasticModel::NeoHookean(e))) => packet_forces(simd, &e, m, packet, tets, self.x, self.v, &mut self.add),
-                Some((m, ElasticModel::StVenantKirchhoff(e))) => packet_forces(simd, &e, m, packet, tets, self.x, self.v, &mut self.add),
-                Some((_, ElasticModel::FixedCorotated(_))) | None => accumulate(tets, self.materials, self.x, self.v, &mut self.add),
-            };
-            summary = summary.merge(part);
-        }
-        summary
+    fn with_simd<S: Simd>(self, simd: S) -> LoopSummary {
+        let (packets, tets, materials) = (self.packets, self.tets, self.materials);
+        let mut visit = ForcesVisit { forces: self, summary: LoopSummary::default() };
+        for_each_packet(simd, packets, tets, materials, &mut visit);
+        visit.summary
+    }
+}
+
+/// What [`PacketForces`] does with each packet.
+struct ForcesVisit<'a, A: FnMut(usize, Vec3)> {
+    forces: PacketForces<'a, A>,
+    summary: LoopSummary,
+}
+
+impl<A: FnMut(usize, Vec3)> PacketVisit for ForcesVisit<'_, A> {
+    #[inline(always)]
+    fn lanes<S: Simd>(&mut self, simd: S, model: LaneModel, material: &Material, packet: &TetPacket, tets: &[ForceTet]) {
+        let f = &mut self.forces;
+        self.summary = self.summary.merge(model.forces(simd, material, packet, tets, f.x, f.v, &mut f.add));
+    }
+
+    #[inline(always)]
+    fn per_tet(&mut self, tets: &[ForceTet]) {
+        let f = &mut self.forces;
+        self.summary = self.summary.merge(accumulate(tets, f.materials, f.x, f.v, &mut f.add));
     }
 }
 
@@ -114,26 +121,111 @@ impl WithSimd for PacketEnergy<'_> {
 
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) -> f64 {
-        let mut sum = 0.0;
-        for (p, packet) in self.packets.iter().enumerate() {
-            if let Some(ahead) = self.packets.get(p + PREFETCH_PACKETS) {
-                prefetch(ahead);
-            }
-            let tets = &self.tets[p * PACKET_TETS..p * PACKET_TETS + packet.len as usize];
-            let material = (packet.material != MIXED_MATERIALS).then(|| self.materials[packet.material as usize].elastic);
-            match material {
-                Some(ElasticModel::LiesenfeldStolfi(e)) => packet_energy(simd, &e, packet, self.x, &mut sum),
-                Some(ElasticModel::StableNeoHookean(e)) => packet_energy(simd, &e, packet, self.x, &mut sum),
-                Some(ElasticModel::NeoHookean(e)) => packet_energy(simd, &e, packet, self.x, &mut sum),
-                Some(ElasticModel::StVenantKirchhoff(e)) => packet_energy(simd, &e, packet, self.x, &mut sum),
-                Some(ElasticModel::FixedCorotated(_)) | None => {
-                    for t in tets {
-                        sum += tet_energy(t, self.materials, self.x);
-                    }
-                }
-            }
+        let mut visit = EnergyVisit { materials: self.materials, x: self.x, sum: 0.0 };
+        for_each_packet(simd, self.packets, self.tets, self.materials, &mut visit);
+        visit.sum
+    }
+}
+
+/// What [`PacketEnergy`] does with each packet.
+struct EnergyVisit<'a> {
+    materials: &'a [Material],
+    x: &'a [Vec3],
+    sum: f64,
+}
+
+impl PacketVisit for EnergyVisit<'_> {
+    #[inline(always)]
+    fn lanes<S: Simd>(&mut self, simd: S, model: LaneModel, _: &Material, packet: &TetPacket, _: &[ForceTet]) {
+        model.energy(simd, packet, self.x, &mut self.sum);
+    }
+
+    #[inline(always)]
+    fn per_tet(&mut self, tets: &[ForceTet]) {
+        for t in tets {
+            self.sum += tet_energy(t, self.materials, self.x);
         }
-        sum
+    }
+}
+
+/// What runs on each packet of a block: the lanes for a packet of one material with a lane
+/// form, the per-tet kernel otherwise. A trait, not a closure, so that the lane arithmetic is
+/// compiled inside the dispatched function (see `crate::lanes`).
+trait PacketVisit {
+    fn lanes<S: Simd>(&mut self, simd: S, model: LaneModel, material: &Material, packet: &TetPacket, tets: &[ForceTet]);
+    fn per_tet(&mut self, tets: &[ForceTet]);
+}
+
+/// Visits a block's packets in order, the packets two ahead prefetched; `tets` are the same
+/// tets one by one.
+#[inline(always)]
+fn for_each_packet<S: Simd>(simd: S, packets: &[TetPacket], tets: &[ForceTet], materials: &[Material], visit: &mut impl PacketVisit) {
+    for (p, packet) in packets.iter().enumerate() {
+        if let Some(ahead) = packets.get(p + PREFETCH_PACKETS) {
+            prefetch(ahead);
+        }
+        let tets = &tets[p * PACKET_TETS..p * PACKET_TETS + packet.len as usize];
+        let material = (packet.material != MIXED_MATERIALS).then(|| &materials[packet.material as usize]);
+        match material.and_then(|m| LaneModel::of(&m.elastic).map(|model| (model, m))) {
+            Some((model, m)) => visit.lanes(simd, model, m, packet, tets),
+            None => visit.per_tet(tets),
+        }
+    }
+}
+
+/// A packet's elastic model, where it has a lane form.
+#[derive(Clone, Copy)]
+enum LaneModel {
+    LiesenfeldStolfi(LiesenfeldStolfi),
+    StableNeoHookean(StableNeoHookean),
+    NeoHookean(NeoHookean),
+    StVenantKirchhoff(StVenantKirchhoff),
+}
+
+/// `$body` with `$m` bound to the model inside whichever variant `$self` is: one copy of the
+/// kernel per model, each with its formulas inlined.
+macro_rules! each_lane_model {
+    ($self:expr, $m:ident => $body:expr) => {
+        match $self {
+            LaneModel::LiesenfeldStolfi($m) => $body,
+            LaneModel::StableNeoHookean($m) => $body,
+            LaneModel::NeoHookean($m) => $body,
+            LaneModel::StVenantKirchhoff($m) => $body,
+        }
+    };
+}
+
+impl LaneModel {
+    /// The lane form of `elastic`, if it has one (fixed corotated does not: its polar
+    /// decomposition is iterative).
+    fn of(elastic: &ElasticModel) -> Option<LaneModel> {
+        match *elastic {
+            ElasticModel::LiesenfeldStolfi(e) => Some(LaneModel::LiesenfeldStolfi(e)),
+            ElasticModel::StableNeoHookean(e) => Some(LaneModel::StableNeoHookean(e)),
+            ElasticModel::NeoHookean(e) => Some(LaneModel::NeoHookean(e)),
+            ElasticModel::StVenantKirchhoff(e) => Some(LaneModel::StVenantKirchhoff(e)),
+            ElasticModel::FixedCorotated(_) => None,
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn forces<S: Simd>(
+        self,
+        simd: S,
+        material: &Material,
+        packet: &TetPacket,
+        tets: &[ForceTet],
+        x: &[Vec3],
+        v: &[Vec3],
+        add: &mut impl FnMut(usize, Vec3),
+    ) -> LoopSummary {
+        each_lane_model!(self, m => packet_forces(simd, &m, material, packet, tets, x, v, add))
+    }
+
+    #[inline(always)]
+    fn energy<S: Simd>(self, simd: S, packet: &TetPacket, x: &[Vec3], sum: &mut f64) {
+        each_lane_model!(self, m => packet_energy(simd, &m, packet, x, sum))
     }
 }
 
