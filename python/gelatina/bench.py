@@ -136,15 +136,18 @@ def _stack_row(repeats: int, duration: float | None = None) -> tuple[float, floa
     return wall / duration, statistics.median(shares), duration, int(stats["steps"]), int(stats["rejected"])
 
 
-def _force_kernel_times(m: Model, evaluations: int, repeats: int) -> tuple[list[float], list[float]]:
+def _loop_and_solve_times(m: Model, quick: bool, repeats: int) -> tuple[list[float], list[float], float, float]:
     """Seconds per force loop on 1 and 2 threads by the lane kernel (what runs use) and by the
-    per-tet reference, alternated thread count by thread count so that drift in the machine's
-    speed falls on both."""
+    per-tet reference — alternated thread count by thread count, so that drift in the machine's
+    speed falls on both — then seconds and iterations per mass solve (medians of `repeats`)."""
+    k = m.tet_count
+    evaluations = max(3, int(2e7 // k)) if not quick else max(2, int(2e6 // k))
     lanes, per_tet = [], []
     for threads in (1, 2):
         lanes.append(_median(partial(_core.bench_force_loop, m._core, evaluations, threads, "lanes"), repeats))
         per_tet.append(_median(partial(_core.bench_force_loop, m._core, evaluations, threads, "per-tet"), repeats))
-    return lanes, per_tet
+    solves = [_core.bench_mass_solve(m._core, max(2, evaluations // 4)) for _ in range(max(1, repeats))]
+    return lanes, per_tet, statistics.median(s for s, _ in solves), solves[-1][1]
 
 
 def _force_kernel_table(rows: list[tuple[str, float, float, float, float, int]]) -> Table:
@@ -175,22 +178,19 @@ def force_kernel_benchmarks(*, quick: bool, repeats: int, console: Console) -> N
         if quick and label == "1M":
             continue
         m = _box_model(cells)
-        k = m.tet_count
-        evaluations = max(3, int(2e7 // k)) if not quick else max(2, int(2e6 // k))
-        lanes, per_tet = _force_kernel_times(m, evaluations, repeats)
-        rows.append((label, *(s / k * 1e9 for s in (*lanes, *per_tet)), _core.force_kernel_lanes()))
-        timed = [_core.bench_mass_solve(m._core, max(2, evaluations // 4)) for _ in range(repeats)]
-        solve = statistics.median(s for s, _ in timed)
+        lanes, per_tet, solve, iterations = _loop_and_solve_times(m, quick, repeats)
+        ns = [s / m.tet_count * 1e9 for s in (*lanes, *per_tet)]
+        rows.append((label, ns[0], ns[1], ns[2], ns[3], _core.force_kernel_lanes()))
         solves.add_row(
             label,
             m._core.mass_solve_method,
             f"{solve * 1e3:.3f}",
-            f"{timed[-1][1]:.1f}",
+            f"{iterations:.1f}",
             f"{lanes[1] * 1e3:.3f}",
             f"{solve / lanes[1]:.2f}",
         )
     after = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
-    console.print(_force_kernel_table(rows))  # type: ignore[arg-type]
+    console.print(_force_kernel_table(rows))
     console.print(solves)
     console.print(
         f"machine baseline (triad): {before[0] / 1e9:.1f} / {before[1] / 1e9:.1f} GB/s on 1 / 2 threads before, "
@@ -238,11 +238,7 @@ def run_benchmarks(
             m = _box_model(cells)
             build_times.append(time.perf_counter() - start)
         k = m.tet_count
-        evaluations = max(3, int(2e7 // k)) if not quick else max(2, int(2e6 // k))
-        per_thread, per_tet = _force_kernel_times(m, evaluations, repeats)
-        solves = [_core.bench_mass_solve(m._core, max(2, evaluations // 4)) for _ in range(max(1, repeats))]
-        solve = statistics.median(s for s, _ in solves)
-        iterations = solves[-1][1]
+        per_thread, per_tet, solve, iterations = _loop_and_solve_times(m, quick, repeats)
         size_rows.append(
             (
                 label,
