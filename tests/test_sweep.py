@@ -11,6 +11,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,7 @@ import pytest
 
 import gelatina as gel
 from gelatina.errors import GelatinaError
-from gelatina.recording import written_frames
+from gelatina.recording import resume_frame, written_frames
 from gelatina.sweeps.plan import Range, apply, parse_set, points
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -26,6 +27,17 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 KILL_WAIT_SECONDS = 120.0
 #: Frames a run has written before its worker is killed (past its first checkpoints).
 KILL_AFTER_FRAMES = 8
+
+
+@dataclass
+class Kill:
+    """What the killer saw: the pid it killed, the recording it was writing, and that recording's
+    newest whole checkpoint then (the frame a resumed run goes on after; the file only gets newer
+    ones until the kill lands)."""
+
+    pid: int
+    recording: Path
+    checkpoint: int
 
 
 def test_set_values_and_ranges_parse() -> None:
@@ -134,9 +146,11 @@ def test_a_bad_point_is_refused_before_anything_runs(tmp_path: Path) -> None:
     assert not list((tmp_path / "s" / "runs").glob("*.h5"))
 
 
-def _kill_one_worker(folder: Path, killed: list[int]) -> threading.Thread:
-    """Kills (SIGKILL) the process writing the first run that has written KILL_AFTER_FRAMES frames:
-    the pid its recording's lock file holds."""
+def _kill_one_worker(folder: Path, killed: list[Kill]) -> threading.Thread:
+    """Kills (SIGKILL) the process writing the first run that has written KILL_AFTER_FRAMES frames
+    and checkpointed one past its first: the pid its recording's lock file holds. How often a run
+    checkpoints depends on the machine's speed (simulate.CHECKPOINT_MAX_OVERHEAD), so the
+    checkpoint seen before the kill, not a count of frames, is what a resumed run must reach."""
 
     def kill() -> None:
         deadline = time.monotonic() + KILL_WAIT_SECONDS
@@ -146,10 +160,12 @@ def _kill_one_worker(folder: Path, killed: list[int]) -> threading.Thread:
                     pid = int(lock.read_text().strip() or 0)
                 except (OSError, ValueError):
                     continue
-                frames, _ = written_frames(lock.with_suffix(""))
-                if pid and frames >= KILL_AFTER_FRAMES:
+                recording = lock.with_suffix("")
+                frames, _ = written_frames(recording)
+                checkpoint = resume_frame(recording)
+                if pid and frames >= KILL_AFTER_FRAMES and checkpoint is not None and checkpoint > 0:
                     os.kill(pid, signal.SIGKILL)
-                    killed.append(pid)
+                    killed.append(Kill(pid, recording, checkpoint))
                     return
             time.sleep(0.02)
 
@@ -163,7 +179,7 @@ def _uninterrupted(scene_file: Path, tmp_path: Path) -> gel.Recording:
 
 
 def _check_killed_runs_resumed(
-    result: gel.SweepResult, killed: list[int], tmp_path: Path, *, stopped: tuple[int, ...]
+    result: gel.SweepResult, killed: list[Kill], tmp_path: Path, *, stopped: tuple[int, ...]
 ) -> None:
     """Every run complete; as many resumed as `stopped` allows (the killed worker's, and in a local
     pool those of the workers the broken pool stopped with it), each equal to an uninterrupted run."""
@@ -171,7 +187,9 @@ def _check_killed_runs_resumed(
     assert not result.failed, result.failed
     resumed = [r for r in result.rows if r["resumed_after_frame"] >= 0]
     assert len(resumed) in stopped, [r["resumed_after_frame"] for r in result.rows]
-    assert max(r["resumed_after_frame"] for r in resumed) >= KILL_AFTER_FRAMES - 2
+    # The killed run went on from the checkpoint seen before the kill, or a newer one.
+    (victim,) = [r for r in resumed if result.folder / r["recording"] == killed[0].recording]
+    assert victim["resumed_after_frame"] >= killed[0].checkpoint
     for row in resumed:
         whole = _uninterrupted(result.folder / "runs" / f"run-{row['run']:04d}.toml", tmp_path)
         again = gel.load(result.folder / row["recording"])
@@ -181,7 +199,7 @@ def _check_killed_runs_resumed(
 
 def test_a_killed_pool_worker_is_replaced_and_its_run_resumed(tmp_path: Path) -> None:
     folder = tmp_path / "sweep"
-    killed: list[int] = []
+    killed: list[Kill] = []
     killer = _kill_one_worker(folder, killed)
     result = gel.sweep(
         EXAMPLES / "torus.toml",
@@ -198,7 +216,7 @@ def test_a_killed_pool_worker_is_replaced_and_its_run_resumed(tmp_path: Path) ->
 def test_a_twelve_point_sweep_on_a_local_ray_instance_survives_a_killed_worker(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray", reason="the sweep extra (pip install 'gelatina[sweep]') installs Ray")
     folder = tmp_path / "sweep"
-    killed: list[int] = []
+    killed: list[Kill] = []
     finished: list[int] = []
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
@@ -219,7 +237,7 @@ def test_a_twelve_point_sweep_on_a_local_ray_instance_survives_a_killed_worker(t
     finally:
         ray.shutdown()
     assert len(result.rows) == 12 and finished == list(range(1, 13))  # streamed back one by one
-    assert killed[0] != os.getpid()
+    assert killed[0].pid != os.getpid()
     _check_killed_runs_resumed(result, killed, tmp_path, stopped=(1,))
 
 
