@@ -1,6 +1,7 @@
 //! Mass: the consistent mass matrix of linear tets (docs/physics.md §4), its lumped variant, and the
 //! factorized solve used at every integrator stage.
 
+mod cholesky_factor;
 mod matrix;
 mod solver;
 

@@ -1,8 +1,8 @@
 //! Solving `M_ff a_f = F_f` for the free (unpinned) vertices.
 //!
 //! Small and medium meshes: the free block of the scalar matrix is factorized once with faer's
-//! sparse Cholesky (AMD ordering, simplicial or supernodal as faer decides); each solve handles
-//! the three coordinates as one 3-column right-hand side.
+//! sparse Cholesky (AMD ordering, simplicial); each solve substitutes the three coordinates
+//! together ([`CholeskyFactor`]).
 //!
 //! Large meshes: Chebyshev iteration preconditioned by the lumped mass D. Per tet,
 //! `D_T⁻¹ M_T = (I + 11ᵀ)/5` has eigenvalues 1/5 and 1, so `D/5 ≤ M ≤ D` for the assembled
@@ -20,11 +20,13 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, CholeskySymbolicParams, SymbolicCholeskyRaw, SymmetricOrdering};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, MatMut, Par, Side};
+use faer::{Par, Side};
 use rayon::prelude::*;
 
+use super::cholesky_factor::CholeskyFactor;
 use super::{MassKind, MassMatrix};
 use crate::error::{GelatinaError, Result};
 use crate::Vec3;
@@ -38,8 +40,9 @@ pub struct MassSolver {
 }
 
 /// Above this many free vertices the consistent mass is solved by Chebyshev iteration instead of
-/// a Cholesky factorization (measured crossover on the reference machine, see docs/benchmarks.md).
-pub const CHOLESKY_MAX_FREE_VERTICES: usize = 16_000;
+/// a Cholesky factorization (measured crossover on the reference machine, 7,500 free vertices on
+/// two threads and 8,500 on one: docs/benchmarks.md, "The mass solve of small meshes").
+pub const CHOLESKY_MAX_FREE_VERTICES: usize = 8_000;
 /// Relative accuracy of the Chebyshev solve: the error bound 2ρᵏ of k iterations falls below it.
 pub const CHEBYSHEV_TOLERANCE: f64 = 1e-12;
 /// Spectrum of the lumped-preconditioned consistent mass of linear tets.
@@ -64,7 +67,7 @@ pub enum MassSolveMethod {
 
 #[derive(Debug)]
 enum Method {
-    Cholesky { symbolic: Box<SymbolicCholesky<usize>>, l_values: Vec<f64> },
+    Cholesky(CholeskyFactor),
     Chebyshev { block: FreeBlock, iterations: usize },
     Lumped { inverse_mass: Vec<f64> },
 }
@@ -93,8 +96,8 @@ impl FreeBlock {
 
 /// Scratch for [`MassSolver::solve`]: one per integrator.
 pub struct MassSolveWorkspace {
-    rhs: Vec<f64>,
-    stack: MemBuffer,
+    /// Cholesky: the right-hand side in the factor's order, (free_count, 3).
+    rhs: Vec<Vec3>,
     /// Chebyshev: solution (kept between solves as the next starting guess), residual, update
     /// and product, each (free_count, 3).
     chebyshev: [Vec<Vec3>; 4],
@@ -156,7 +159,7 @@ impl MassSolver {
     /// Which method solves the mass: "cholesky", "chebyshev" or "lumped".
     pub fn method_name(&self) -> &'static str {
         match self.method {
-            Method::Cholesky { .. } => "cholesky",
+            Method::Cholesky(_) => "cholesky",
             Method::Chebyshev { .. } => "chebyshev",
             Method::Lumped { .. } => "lumped",
         }
@@ -186,7 +189,10 @@ impl MassSolver {
             col_ptr.push(row_idx.len());
         }
         let symbolic_a = SymbolicSparseColMatRef::new_checked(nf, nf, &col_ptr, None, &row_idx);
-        let symbolic = factorize_symbolic_cholesky(symbolic_a, Side::Lower, SymmetricOrdering::Amd, Default::default())
+        // Simplicial: the solve walks the factor's columns itself (`CholeskyFactor`).
+        let params =
+            CholeskySymbolicParams { supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL, ..Default::default() };
+        let symbolic = factorize_symbolic_cholesky(symbolic_a, Side::Lower, SymmetricOrdering::Amd, params)
             .map_err(|e| GelatinaError::Factorization(format!("{e:?}")))?;
         let mut l_values = vec![0.0; symbolic.len_val()];
         let par = Par::Seq;
@@ -203,13 +209,17 @@ impl MassSolver {
                 Default::default(),
             )
             .map_err(|e| GelatinaError::Factorization(format!("{e:?} (is every tet's mass positive?)")))?;
-        Ok(Method::Cholesky { symbolic: Box::new(symbolic), l_values })
+        let SymbolicCholeskyRaw::Simplicial(simplicial) = symbolic.raw() else {
+            unreachable!("the factorization was asked to be simplicial");
+        };
+        let perm_fwd = symbolic.perm().map(|p| p.arrays().0);
+        Ok(Method::Cholesky(CholeskyFactor::new(simplicial, &l_values, perm_fwd, free_vertices)))
     }
 
     /// Number of stored entries of the Cholesky factor (0 for lumped mass).
     pub fn factor_nnz(&self) -> usize {
         match &self.method {
-            Method::Cholesky { l_values, .. } => l_values.len(),
+            Method::Cholesky(factor) => factor.nnz(),
             Method::Lumped { .. } | Method::Chebyshev { .. } => 0,
         }
     }
@@ -217,14 +227,10 @@ impl MassSolver {
     /// Scratch sized for this solver.
     pub fn workspace(&self) -> MassSolveWorkspace {
         let nf = self.free_vertices.len();
-        let stack = match &self.method {
-            Method::Cholesky { symbolic, .. } => MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(3, Par::Seq)),
-            _ => MemBuffer::new(faer::dyn_stack::StackReq::EMPTY),
-        };
         let vectors = if matches!(self.method, Method::Chebyshev { .. }) { nf } else { 0 };
+        let rhs = if matches!(self.method, Method::Cholesky(_)) { nf } else { 0 };
         MassSolveWorkspace {
-            rhs: vec![0.0; 3 * nf],
-            stack,
+            rhs: vec![Vec3::zeros(); rhs],
             chebyshev: std::array::from_fn(|_| vec![Vec3::zeros(); vectors]),
             partial: vec![0.0; vectors.div_ceil(ROWS_PER_TASK)],
             last_iterations: 0,
@@ -250,17 +256,7 @@ impl MassSolver {
                     accel[i] = x[k];
                 }
             }
-            Method::Cholesky { symbolic, l_values } => {
-                for (k, &i) in self.free_vertices.iter().enumerate() {
-                    ws.rhs[3 * k..3 * k + 3].copy_from_slice(force[i].as_slice());
-                }
-                let nf = self.free_vertices.len();
-                let rhs = MatMut::from_row_major_slice_mut(&mut ws.rhs, nf, 3);
-                LltRef::new(symbolic, l_values).solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut ws.stack));
-                for (k, &i) in self.free_vertices.iter().enumerate() {
-                    accel[i] = Vec3::new(ws.rhs[3 * k], ws.rhs[3 * k + 1], ws.rhs[3 * k + 2]);
-                }
-            }
+            Method::Cholesky(factor) => factor.solve(force, accel, &mut ws.rhs),
         }
     }
 }
