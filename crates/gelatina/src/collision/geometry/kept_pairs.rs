@@ -22,6 +22,12 @@
 //! them at the step's two ends covers the whole step. A list holds every pair the hierarchies
 //! would find within d, in the hierarchies' order (a search filters the same traversal), so the
 //! contacts and impacts found from it are the ones a search every step would find.
+//!
+//! The same bound, vertex by vertex, thins what a query hands on: a kept pair at distance D at
+//! the search is still further than d when D less the largest displacement of a corner of each
+//! primitive exceeds d, and then it gives no contact and no impact. So each kept pair keeps its
+//! distance at the search, each query measures every vertex's displacement, and only the pairs
+//! that can come within d go on to the narrow phase (continuous detection, contact geometry).
 
 use nalgebra::{Matrix3, Rotation3};
 
@@ -57,6 +63,9 @@ struct Reference {
     /// whole motion [m].
     at_start: f64,
     drift: f64,
+    /// Each vertex's distance from `x` over the current query's motion (the larger of its
+    /// ends) [m].
+    drifts: Vec<f64>,
 }
 
 /// A surface pair's kept candidates and what they hold for.
@@ -76,8 +85,13 @@ struct PairList {
     /// rotation fitted at the last query (the next fit's guess).
     frame: Vec<Vec3>,
     rotation: Rotation3<f64>,
-    /// The pairs within `needed + slack` at the search, in the hierarchies' order.
+    /// The pairs within `needed + slack` at the search, in the hierarchies' order, and their
+    /// distances then [m].
     candidates: Vec<Candidate>,
+    distances: Vec<f64>,
+    /// Within one surface: each vertex's distance from where the fitted rigid motion puts it,
+    /// at the query's start or end, the larger [m] (in the order of `CollisionSurface::vertices`).
+    residuals: Vec<f64>,
 }
 
 /// The kept candidate pairs of a model's colliding surfaces.
@@ -91,8 +105,13 @@ pub struct KeptPairs {
     paired: Vec<bool>,
     references: Vec<Reference>,
     lists: Vec<PairList>,
-    /// Scratch of a search: the pairs found, with their places in the per-primitive order.
-    found: Vec<(SearchKey, Candidate)>,
+    /// Scratch of a search: the pairs the hierarchies give, and those within reach with their
+    /// places in the per-primitive order and their distances [m].
+    pairs_found: Vec<(SearchKey, Candidate)>,
+    found: Vec<(SearchKey, Candidate, f64)>,
+    /// Scratch of a query: how far each point (the model's vertices, then the fixed points) may
+    /// be from where the search of the list being read saw it [m].
+    moved: Vec<f64>,
     /// The candidates of the last query.
     pub candidates: Vec<Candidate>,
     /// Searches run (one per surface pair searched), for the statistics.
@@ -128,7 +147,9 @@ impl KeptPairs {
             paired,
             references: vec![Reference::default(); surfaces.surfaces.len()],
             lists: vec![PairList { rotation: Rotation3::identity(), ..Default::default() }; surfaces.pairs.len()],
+            pairs_found: Vec::new(),
             found: Vec::new(),
+            moved: vec![0.0; x.len()],
             candidates: Vec::new(),
             searches: 0,
             kept: 0,
@@ -143,7 +164,7 @@ impl KeptPairs {
     }
 
     /// Puts in `candidates` every primitive pair of the tested surface pairs that can come
-    /// within `needed` of each other on the linear motion from `x0` to `x1` (and others
+    /// within `needed` of each other on the linear motion from `x0` to `x1` (and some others
     /// further), each once: surface pairs in the model's order, each in the order of
     /// [`SurfaceWorkspace::search_pair`].
     pub fn find(&mut self, surfaces: &CollisionSurfaces, x0: &[Vec3], x1: &[Vec3], needed: f64) {
@@ -158,7 +179,44 @@ impl KeptPairs {
             if let Err(slack) = holds {
                 self.search(surfaces, p, x0, needed, slack);
             }
-            self.candidates.extend_from_slice(&self.lists[p].candidates);
+            self.hand_on(surfaces, p, needed);
+        }
+    }
+
+    /// Appends to `candidates` the kept pairs of pair `p` that can come within `needed` on this
+    /// query's motion: distance at the search less the largest displacement since of a corner
+    /// of each primitive (every point of a primitive is an average of its corners).
+    fn hand_on(&mut self, surfaces: &CollisionSurfaces, p: usize, needed: f64) {
+        let (s, t) = surfaces.pairs[p];
+        let list = &self.lists[p];
+        let moved = &mut self.moved;
+        if s == t {
+            for (&i, &r) in surfaces.surfaces[s].vertices.iter().zip(&list.residuals) {
+                moved[i] = r;
+            }
+        } else {
+            // A vertex is within its drift of the reference, which was within `base` of where
+            // the search saw it.
+            for (k, base) in [(s, list.base[0]), (t, list.base[1])] {
+                let surface = &surfaces.surfaces[k];
+                if surface.fixed {
+                    surface.vertices.iter().for_each(|&i| moved[i] = 0.0);
+                } else {
+                    for (&i, &d) in surface.vertices.iter().zip(&self.references[k].drifts) {
+                        moved[i] = base + d;
+                    }
+                }
+            }
+        }
+        let largest = |v: &[usize]| v.iter().map(|&i| moved[i]).fold(0.0, f64::max);
+        for (c, &distance) in list.candidates.iter().zip(&list.distances) {
+            let (a, b) = match c.kind {
+                PairKind::VertexFace => (largest(&c.vertices[..1]), largest(&c.vertices[1..])),
+                PairKind::EdgeEdge => (largest(&c.vertices[..2]), largest(&c.vertices[2..])),
+            };
+            if distance - a - b <= needed {
+                self.candidates.push(*c);
+            }
         }
     }
 
@@ -219,22 +277,25 @@ impl KeptPairs {
         if t != s {
             self.workspace.refit(surfaces, t, x0, x0, margin);
         }
+        self.pairs_found.clear();
+        self.workspace.search_pair_keyed(surfaces, (s, t), x0, margin, &mut self.pairs_found);
         self.found.clear();
-        self.workspace.search_pair_keyed(surfaces, (s, t), x0, margin, &mut self.found);
-        self.found.retain(|(_, c)| {
+        self.found.extend(self.pairs_found.iter().filter_map(|&(key, c)| {
             let v = c.vertices.map(|i| x0[i]);
             let d2 = match c.kind {
                 PairKind::VertexFace => point_triangle_sq(v[0], v[1], v[2], v[3]),
                 PairKind::EdgeEdge => segment_segment_sq(v[0], v[1], v[2], v[3]),
             };
-            d2 <= keep * keep
-        });
+            (d2 <= keep * keep).then(|| (key, c, d2.sqrt()))
+        }));
         // In the order of a query per primitive (`SurfaceWorkspace::search_pair`): contacts and
         // the earliest impact among equals come out as a search every step would give them.
-        self.found.sort_unstable_by_key(|(key, _)| *key);
+        self.found.sort_unstable_by_key(|(key, _, _)| *key);
         let list = &mut self.lists[p];
         list.candidates.clear();
-        list.candidates.extend(self.found.iter().map(|(_, c)| *c));
+        list.candidates.extend(self.found.iter().map(|(_, c, _)| *c));
+        list.distances.clear();
+        list.distances.extend(self.found.iter().map(|(_, _, d)| *d));
         list.searched = true;
         list.needed = needed;
         list.slack = slack;
@@ -260,17 +321,20 @@ impl PairList {
     }
 
     /// Fits the rigid motion from the frame's reference to the `vertices` at `x1` (a rotation
-    /// about the centroids) and returns the largest distance of a vertex, at `x0` or `x1`, from
-    /// its reference position so moved [m].
+    /// about the centroids), puts each vertex's distance, at `x0` or `x1`, from its reference
+    /// position so moved in `residuals`, and returns the largest [m].
     fn fit_frame(&mut self, vertices: &[usize], x0: &[Vec3], x1: &[Vec3]) -> f64 {
         let centroid = vertices.iter().map(|&i| x1[i]).sum::<Vec3>() / vertices.len() as f64;
         let covariance: Matrix3<f64> = vertices.iter().zip(&self.frame).map(|(&i, y)| (x1[i] - centroid) * y.transpose()).sum();
         self.rotation = Rotation3::from_matrix_eps(&covariance, ROTATION_FIT_TOLERANCE, ROTATION_FIT_ITERATIONS, self.rotation);
         // x ≈ R·y + centroid.
+        self.residuals.clear();
         let mut residual = 0.0_f64;
         for (&i, y) in vertices.iter().zip(&self.frame) {
             let placed = self.rotation * y + centroid;
-            residual = residual.max((x0[i] - placed).norm()).max((x1[i] - placed).norm());
+            let r = (x0[i] - placed).norm().max((x1[i] - placed).norm());
+            self.residuals.push(r);
+            residual = residual.max(r);
         }
         residual
     }
@@ -299,10 +363,13 @@ impl Reference {
 
     fn measure(&mut self, vertices: &[usize], x0: &[Vec3], x1: &[Vec3]) {
         let (mut at_start, mut drift) = (0.0_f64, 0.0_f64);
+        self.drifts.clear();
         for (&i, r) in vertices.iter().zip(&self.x) {
             let d0 = (x0[i] - r).norm();
+            let d = d0.max((x1[i] - r).norm());
+            self.drifts.push(d);
             at_start = at_start.max(d0);
-            drift = drift.max(d0).max((x1[i] - r).norm());
+            drift = drift.max(d);
         }
         (self.at_start, self.drift) = (at_start, drift);
     }
@@ -361,7 +428,8 @@ mod tests {
     /// (each step moving vertices by up to a tenth of an edge, so lists are kept and searched
     /// again), every pair that comes within the distance asked for — at either end of a step or
     /// at three times inside it — is among the kept candidates, in the order of a search of
-    /// every pair; and lists are kept across most steps.
+    /// every pair; lists are kept across most steps; and queries hand on fewer pairs than the
+    /// lists keep (the pairs further than the distance asked plus what their corners moved).
     #[test]
     fn kept_candidates_hold_every_near_pair_in_search_order() {
         let (surfaces, rest) = three_slabs();
@@ -389,6 +457,7 @@ mod tests {
         };
         let needed = 0.02;
         let mut near_pairs_seen = 0;
+        let (mut listed, mut handed_on) = (0, 0);
         for step in 0..300 {
             let (x0, x1) = (place(step), place(step + 1));
             kept.find(&surfaces, &x0, &x1, needed);
@@ -404,10 +473,15 @@ mod tests {
             let kept_near: Vec<Candidate> = kept.candidates.iter().filter(|c| near(c)).copied().collect();
             assert_eq!(kept_near, expected, "step {step}");
             near_pairs_seen += expected.len();
+            listed += kept.lists.iter().map(|l| l.candidates.len()).sum::<usize>();
+            handed_on += kept.candidates.len();
         }
         assert!(near_pairs_seen > 100, "the motion brings pairs near ({near_pairs_seen})");
         let pairs = surfaces.pairs.len() as u64;
         assert!(kept.searches < 300 * pairs / 3, "{} searches of {} pairs over 300 steps", kept.searches, pairs);
         assert!(kept.searches > pairs, "the motion makes lists expire ({} searches)", kept.searches);
+        // Lists keep pairs up to a quarter of an edge beyond the distance asked, and a step moves
+        // vertices by at most a tenth of one: most kept pairs stay out of reach.
+        assert!(2 * handed_on < listed, "{handed_on} pairs handed on of {listed} kept");
     }
 }
