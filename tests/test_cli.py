@@ -89,6 +89,9 @@ def test_bench_forces_times_both_kernels() -> None:
     assert r.returncode == 0, r.stderr
     assert "force kernels" in r.stdout and "per-tet 1 thread" in r.stdout and "100k" in r.stdout
     assert "solve / force loop" in r.stdout
+    # The solvers' crossover table: each row names the faster solver and what "auto" picks.
+    assert "mass solvers around their crossover" in r.stdout and "chebyshev [ms]" in r.stdout
+    assert re.search(r"1,089 .* (cholesky|chebyshev) .* cholesky", r.stdout), r.stdout
     # Each lanes cell reads "T (Rx)": the per-tet time over the lanes' time, a positive ratio.
     ratios = [float(x) for x in re.findall(r"\(([0-9.]+)x\)", r.stdout)]
     assert len(ratios) == 4 and min(ratios) > 0

@@ -33,6 +33,9 @@ __all__ = ["benchmark_torus_scene", "run_benchmarks"]
 
 #: Cells per axis of the box meshes (6 tets per cell) for the size sweep: ≈ 1k, 100k and 1M tets.
 SIZE_CELLS = {"1k": (6, 6, 5), "100k": (26, 26, 25), "1M": (55, 55, 55)}
+#: Boxes around the mass solvers' crossover (CHOLESKY_MAX_FREE_VERTICES = 8,000): 1,089, 4,335,
+#: 7,497 and 14,196 vertices (the quick run: the first two).
+CROSSOVER_CELLS = ((10, 10, 8), (16, 16, 14), (20, 20, 16), (25, 25, 20))
 #: Megabytes per array of the bandwidth baseline (well beyond the caches).
 STREAM_MEGABYTES = 64
 
@@ -77,8 +80,8 @@ def timed_run(scene: Scene, model: Model, duration: float, integrator: str, rtol
     return time.perf_counter() - start, rec
 
 
-def _box_model(cells: tuple[int, int, int]) -> Model:
-    scene = Scene(gravity=(0.0, 0.0, -9.81))
+def _box_model(cells: tuple[int, int, int], mass_solver: str = "auto") -> Model:
+    scene = Scene(gravity=(0.0, 0.0, -9.81), mass_solver=mass_solver)
     mesh = box(size=tuple(float(c) * 0.1 for c in cells), cells=cells)  # type: ignore[arg-type]
     body = scene.add_body(mesh, Material("liesenfeld-stolfi", young=1e5, poisson=0.3), name="box")
     # Clamp the x = min face, as a cantilever.
@@ -167,9 +170,37 @@ def _force_kernel_table(rows: list[tuple[str, float, float, float, float, int]])
     return t
 
 
+def _solver_crossover_table(quick: bool, repeats: int) -> Table:
+    """Both mass solvers on the boxes around their crossover (medians of `repeats`, solves of
+    drifting forces as `_loop_and_solve_times` times them): where `mass_solver = "auto"` should
+    switch."""
+    t = Table(title="mass solvers around their crossover (solves of drifting forces, 2 threads)")
+    for col in ("vertices", "tets", "cholesky [ms]", "chebyshev [ms]", "iterations", "faster", "auto picks"):
+        t.add_column(escape(col), justify="right")
+    for cells in CROSSOVER_CELLS[: 2 if quick else None]:
+        times, iterations = {}, 0.0
+        for solver in ("cholesky", "chebyshev"):
+            m = _box_model(cells, solver)
+            evaluations = max(2, int(2e7 // m.tet_count) // 4) if not quick else 2
+            solves = [_core.bench_mass_solve(m._core, evaluations) for _ in range(max(1, repeats))]
+            times[solver] = statistics.median(s for s, _ in solves)
+            iterations = solves[-1][1] if solver == "chebyshev" else iterations
+        auto = _box_model(cells)._core.mass_solve_method
+        t.add_row(
+            f"{m.vertex_count:,}",
+            f"{m.tet_count:,}",
+            f"{times['cholesky'] * 1e3:.3f}",
+            f"{times['chebyshev'] * 1e3:.3f}",
+            f"{iterations:.1f}",
+            min(times, key=times.__getitem__),
+            auto,
+        )
+    return t
+
+
 def force_kernel_benchmarks(*, quick: bool, repeats: int, console: Console) -> None:
-    """`gelatina bench --forces`: the force loop by both kernels on the size sweep's boxes, and
-    the mass solve against it."""
+    """`gelatina bench --forces`: the force loop by both kernels on the size sweep's boxes, the
+    mass solve against it, and both mass solvers around their crossover."""
     before = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
     rows, solves = [], Table(title="mass solve against the force loop (lanes, 2 threads)")
     for col in ("size", "mass solver", "solve [ms]", "iterations", "force loop [ms]", "solve / force loop"):
@@ -189,9 +220,11 @@ def force_kernel_benchmarks(*, quick: bool, repeats: int, console: Console) -> N
             f"{lanes[1] * 1e3:.3f}",
             f"{solve / lanes[1]:.2f}",
         )
+    crossover = _solver_crossover_table(quick, repeats)
     after = [_core.bench_stream(STREAM_MEGABYTES, 5, threads) for threads in (1, 2)]
     console.print(_force_kernel_table(rows))
     console.print(solves)
+    console.print(crossover)
     console.print(
         f"machine baseline (triad): {before[0] / 1e9:.1f} / {before[1] / 1e9:.1f} GB/s on 1 / 2 threads before, "
         f"{after[0] / 1e9:.1f} / {after[1] / 1e9:.1f} after"
