@@ -40,8 +40,8 @@ pub struct MassSolver {
 }
 
 /// Above this many free vertices the consistent mass is solved by Chebyshev iteration instead of
-/// a Cholesky factorization (measured crossover on the reference machine, 7,500 free vertices on
-/// two threads and 8,500 on one: docs/benchmarks.md, "The mass solve of small meshes").
+/// a Cholesky factorization (measured crossover on the reference machine, about 7,000 free vertices
+/// on two threads and 8,500 on one: docs/benchmarks.md, "The mass solve of small meshes").
 pub const CHOLESKY_MAX_FREE_VERTICES: usize = 8_000;
 /// Relative accuracy of the Chebyshev solve: the error bound 2ρᵏ of k iterations falls below it.
 pub const CHEBYSHEV_TOLERANCE: f64 = 1e-12;
