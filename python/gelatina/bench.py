@@ -178,20 +178,20 @@ def _solver_crossover_table(quick: bool, repeats: int) -> Table:
     for col in ("vertices", "tets", "cholesky [ms]", "chebyshev [ms]", "iterations", "faster", "auto picks"):
         t.add_column(escape(col), justify="right")
     for cells in CROSSOVER_CELLS[: 2 if quick else None]:
-        times, iterations = {}, 0.0
+        times, iterations = {}, {}
         for solver in ("cholesky", "chebyshev"):
             m = _box_model(cells, solver)
             evaluations = max(2, int(2e7 // m.tet_count) // 4) if not quick else 2
             solves = [_core.bench_mass_solve(m._core, evaluations) for _ in range(max(1, repeats))]
             times[solver] = statistics.median(s for s, _ in solves)
-            iterations = solves[-1][1] if solver == "chebyshev" else iterations
+            iterations[solver] = solves[-1][1]
         auto = _box_model(cells)._core.mass_solve_method
         t.add_row(
             f"{m.vertex_count:,}",
             f"{m.tet_count:,}",
             f"{times['cholesky'] * 1e3:.3f}",
             f"{times['chebyshev'] * 1e3:.3f}",
-            f"{iterations:.1f}",
+            f"{iterations['chebyshev']:.1f}",
             min(times, key=times.__getitem__),
             auto,
         )

@@ -196,13 +196,11 @@ impl KeptPairs {
             }
         } else {
             // A vertex is within its drift of the reference, which was within `base` of where
-            // the search saw it.
+            // the search saw it. A fixed surface's entries stay at the zero they start with (it is
+            // in no self pair, and only moving surfaces are written here).
             for (k, base) in [(s, list.base[0]), (t, list.base[1])] {
-                let surface = &surfaces.surfaces[k];
-                if surface.fixed {
-                    surface.vertices.iter().for_each(|&i| moved[i] = 0.0);
-                } else {
-                    for (&i, &d) in surface.vertices.iter().zip(&self.references[k].drifts) {
+                if !surfaces.surfaces[k].fixed {
+                    for (&i, &d) in surfaces.surfaces[k].vertices.iter().zip(&self.references[k].drifts) {
                         moved[i] = base + d;
                     }
                 }
