@@ -73,6 +73,12 @@ def test_file_mesh_relative_to_the_scene(tmp_path: Path, shared_meshes: Path) ->
             "poisson = 0.7",
             r"scene.toml:12: materials.jelly.poisson: 0.7 is invalid \(Poisson.s ratio\): use a ratio",
         ),
+        (  # A modulus so small that the coefficient derived from it underflows to zero (found by
+            # the material-values property test): named by the key the user gave.
+            "young = 1e5",
+            "young = 5e-324",
+            r"scene.toml:11: materials.jelly.young: invalid material parameter `alpha` = 0.*use a larger Young",
+        ),
         (
             'material = "jelly"\nmesh = { primitive = "torus" }',
             'material = "gum"\nmesh = { primitive = "torus" }',

@@ -302,6 +302,19 @@ def _surface_value(v: Any, what: str) -> Any:
     return _string(v, what)
 
 
+def _material_error(name: str, opts: dict[str, Any], message: str) -> tuple[str, str]:
+    """The key of [materials.NAME] an engine error is about, and its message: the parameter it
+    names when that was given, else, for a coefficient the engine derives from Young's modulus
+    and Poisson's ratio (alpha, beta: one that underflows to zero), the modulus — what the user
+    can change."""
+    named = [k for k in opts if f"`{k}`" in message]
+    if named:
+        return f"materials.{name}.{named[0]}", message
+    if "young" in opts and ("`alpha`" in message or "`beta`" in message):
+        return f"materials.{name}.young", f"{message} (derived from young and poisson: use a larger Young's modulus)"
+    return f"materials.{name}", message
+
+
 def _material_names(v: Any, what: str) -> str | dict[str, str]:
     if isinstance(v, dict):
         if not v:
@@ -575,7 +588,7 @@ def parse_scene(text: str, path: Path) -> Scene:
             materials[name] = Material(model, **opts)
             materials[name].name = name
         except GelatinaError as e:
-            raise ctx.error(f"materials.{name}", str(e)) from None
+            raise ctx.error(*_material_error(name, opts, str(e))) from None
 
     bodies = data.get("bodies")
     if not isinstance(bodies, list) or not bodies:
