@@ -159,35 +159,37 @@ impl ContactWorkspace {
     /// update).
     fn pgs(&mut self, contacts: &[Contact], tangential: impl Fn(usize, Vec3, f64, f64) -> Vec3) {
         let m = contacts.len();
-        self.values.clear();
-        self.values.extend_from_slice(&self.base[..m]);
-        for l in 0..m {
-            let f = self.set.force[l];
+        // Plain slices, borrowed apart: the sweep below is the collision code's hottest loop on a
+        // resting stack, and through `self` every update reloaded each vector's address.
+        let values = &mut self.values;
+        values.clear();
+        values.extend_from_slice(&self.base[..m]);
+        let (force, coupling, start) = (&mut self.set.force[..m], &self.coupling[..], &self.coupling_start[..=m]);
+        let (diag, target, share) = (&self.diag[..m], &self.target[..m], &self.share[..m]);
+        // Row k of D (contact k's couplings): `coupling[start[k]..start[k + 1]]`.
+        let row = |k: usize| &coupling[start[k]..start[k + 1]];
+        for (l, &f) in force.iter().enumerate() {
             if f != Vec3::zeros() {
-                for &(k, d) in &self.coupling[self.coupling_start[l]..self.coupling_start[l + 1]] {
-                    self.values[k] += f * d;
-                }
+                add_row(values, row(l), f);
             }
         }
         for _ in 0..self.params.sweeps {
             let (mut change, mut largest) = (0.0f64, 0.0f64);
             for (k, c) in contacts.iter().enumerate() {
                 let n = c.normal;
-                let w_kk = self.diag[k];
-                let value = self.values[k] - self.set.force[k] * w_kk;
-                let f_n = ((self.target[k] - n.dot(&value)) / w_kk).max(0.0);
+                let w_kk = diag[k];
+                let value = values[k] - force[k] * w_kk;
+                let f_n = ((target[k] - n.dot(&value)) / w_kk).max(0.0);
                 let value_t = value - n * n.dot(&value);
-                let f = (n * f_n + tangential(k, value_t, f_n, w_kk)) * self.share[k];
-                let delta = f - self.set.force[k];
+                let f = (n * f_n + tangential(k, value_t, f_n, w_kk)) * share[k];
+                let delta = f - force[k];
                 if delta != Vec3::zeros() {
-                    for &(l, d) in &self.coupling[self.coupling_start[k]..self.coupling_start[k + 1]] {
-                        self.values[l] += delta * d;
-                    }
+                    add_row(values, row(k), delta);
                 }
                 // Squared norms: the test below compares their largest (no root per contact).
                 change = change.max(delta.norm_squared());
                 largest = largest.max(f.norm_squared());
-                self.set.force[k] = f;
+                force[k] = f;
             }
             if change <= self.params.tolerance * self.params.tolerance * largest {
                 break;
@@ -370,6 +372,14 @@ impl ContactWorkspace {
         for (f, r) in self.set.force.iter_mut().zip(&self.rigid.impulses) {
             *f += r;
         }
+    }
+}
+
+/// `values[l] += f D_kl` over the entries `(l, D_kl)` of one row of the Delassus operator.
+#[inline(always)]
+fn add_row(values: &mut [Vec3], row: &[(usize, f64)], f: Vec3) {
+    for &(l, d) in row {
+        values[l] += f * d;
     }
 }
 

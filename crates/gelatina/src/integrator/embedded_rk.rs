@@ -73,15 +73,8 @@ impl EmbeddedRk {
         let s = tab.stages();
         self.k[0].copy_from_slice(f0);
         for i in 1..s {
-            let row = tab.a[i];
             let (done, rest) = self.k.split_at_mut(i);
-            for (m, ys) in self.y_stage.iter_mut().enumerate() {
-                let mut acc = 0.0;
-                for (j, &a) in row.iter().enumerate() {
-                    acc += a * done[j][m];
-                }
-                *ys = y[m] + h * acc;
-            }
+            combine(&mut self.y_stage, y, h, tab.a[i], done);
             if let Err(failure) = sys.rhs(t + tab.c[i] * h, &self.y_stage, &mut rest[0]) {
                 return StepOutcome::StageFailed(failure);
             }
@@ -90,13 +83,7 @@ impl EmbeddedRk {
             // The last stage was evaluated at y + h Σ b_j k_j: it is the new solution.
             self.y_new.copy_from_slice(&self.y_stage);
         } else {
-            for (m, yn) in self.y_new.iter_mut().enumerate() {
-                let mut acc = 0.0;
-                for (j, &b) in tab.b.iter().enumerate() {
-                    acc += b * self.k[j][m];
-                }
-                *yn = y[m] + h * acc;
-            }
+            combine(&mut self.y_new, y, h, tab.b, &self.k);
         }
         let error_norm = if check_error { self.error_norm(sys.error_dim(), y, h, tol) } else { 0.0 };
         if error_norm > 1.0 {
@@ -110,13 +97,13 @@ impl EmbeddedRk {
         StepOutcome::Accepted { error_norm }
     }
 
-    fn error_norm(&self, dim: usize, y: &[f64], h: f64, tol: &Tolerances) -> f64 {
+    /// The step's scaled error norm (the stages' storage for y is free by now: it holds the
+    /// error estimate's sum).
+    fn error_norm(&mut self, dim: usize, y: &[f64], h: f64, tol: &Tolerances) -> f64 {
+        let e = &mut self.y_stage[..dim];
+        weighted_sum(e, self.tableau.e, &self.k);
         let mut sum = 0.0;
-        for (m, (y0, y1)) in y[..dim].iter().zip(&self.y_new[..dim]).enumerate() {
-            let mut e = 0.0;
-            for (j, &w) in self.tableau.e.iter().enumerate() {
-                e += w * self.k[j][m];
-            }
+        for ((e, y0), y1) in e.iter().zip(&y[..dim]).zip(&self.y_new[..dim]) {
             let scale = tol.atol + tol.rtol * y0.abs().max(y1.abs());
             sum += (h * e / scale).powi(2);
         }
@@ -127,6 +114,26 @@ impl EmbeddedRk {
     pub(crate) fn scratch(&mut self) -> (&mut [f64], &mut [f64]) {
         let (first, rest) = self.k.split_at_mut(1);
         (&mut first[0], &mut rest[0])
+    }
+}
+
+/// `out = Σ_j w_j k_j`, each component summed from zero in the order of j, as a loop per
+/// component would, but a whole vector at a time, so that it vectorizes (the stages' sums were
+/// a sixth of a small mesh's step in the loop per component).
+fn weighted_sum(out: &mut [f64], weights: &[f64], k: &[Vec<f64>]) {
+    out.iter_mut().for_each(|o| *o = 0.0);
+    for (&w, kj) in weights.iter().zip(k) {
+        for (o, &x) in out.iter_mut().zip(kj) {
+            *o += w * x;
+        }
+    }
+}
+
+/// `out = y + h Σ_j w_j k_j` (see [`weighted_sum`]).
+fn combine(out: &mut [f64], y: &[f64], h: f64, weights: &[f64], k: &[Vec<f64>]) {
+    weighted_sum(out, weights, k);
+    for (o, &y) in out.iter_mut().zip(y) {
+        *o = y + h * *o;
     }
 }
 
