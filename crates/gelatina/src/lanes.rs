@@ -61,6 +61,32 @@ impl<S: Simd> Lanes<S> {
         Self::load(self.simd, &a)
     }
 
+    /// The square root in each lane (NaN where negative).
+    #[inline(always)]
+    pub fn sqrt(self) -> Self {
+        Lanes { simd: self.simd, value: self.simd.sqrt_f64s(self.value) }
+    }
+
+    /// `|self|` in each lane.
+    #[inline(always)]
+    pub fn abs(self) -> Self {
+        Lanes { simd: self.simd, value: self.simd.abs_f64s(self.value) }
+    }
+
+    /// The larger of `self` and `other` in each lane.
+    #[inline(always)]
+    pub fn max(self, other: Self) -> Self {
+        Lanes { simd: self.simd, value: self.simd.max_f64s(self.value, other.value) }
+    }
+
+    /// `then` in the lanes where `self < bound`, `otherwise` in the others (a NaN compares
+    /// false).
+    #[inline(always)]
+    pub fn if_less(self, bound: Self, then: Self, otherwise: Self) -> Self {
+        let mask = self.simd.less_than_f64s(self.value, bound.value);
+        Lanes { simd: self.simd, value: self.simd.select_f64s(mask, then.value, otherwise.value) }
+    }
+
     /// The instruction set these lanes live in.
     #[inline(always)]
     pub fn simd(self) -> S {
@@ -101,6 +127,10 @@ impl<S: Simd> Neg for Lanes<S> {
 
 /// A 3-vector of lanes.
 pub type LaneVec3<S> = [Lanes<S>; 3];
+
+/// A 9×9 matrix of lanes over flattened 3×3 matrices (`material::Mat9`'s layout): `a[r][c]` is
+/// entry (r, c).
+pub type LaneMat9<S> = [[Lanes<S>; 9]; 9];
 
 /// A 3×3 matrix of lanes, by columns: `self.0[j][i]` is entry (i, j).
 #[derive(Debug, Clone, Copy)]
@@ -219,6 +249,12 @@ impl<S: Simd> LaneMat3<S> {
         m
     }
 
+    /// `s I`.
+    #[inline(always)]
+    pub fn identity_times(s: Lanes<S>) -> Self {
+        Self::zeros(s.simd()).add_diagonal(s)
+    }
+
     /// `self + s I`.
     #[inline(always)]
     pub fn add_diagonal(&self, s: Lanes<S>) -> Self {
@@ -269,6 +305,26 @@ pub struct SpatialStress<S: Simd> {
     pub sigma: Lanes<S>,
 }
 
+/// The differential of a stress in the form every isotropic model here has:
+///
+/// `dP = dC Q + p (C : dC) C + q (cof C : dC) cof C + r d cof(dC) + m (C dCᵀ C + b dC)`,
+///
+/// with Q symmetric and b = C Cᵀ. Each coefficient the model does not have is `None`, so its
+/// terms are not computed. `crate::force::stiffness_lanes` builds ∂P/∂C from it.
+#[derive(Debug, Clone, Copy)]
+pub struct StressDifferential<S: Simd> {
+    /// Q [Pa], symmetric: the term `dC Q`.
+    pub right: LaneMat3<S>,
+    /// p [Pa]: the term along C.
+    pub along_c: Option<Lanes<S>>,
+    /// q [Pa]: the term along the cofactor (the volume's second derivative).
+    pub along_cofactor: Option<Lanes<S>>,
+    /// r [Pa]: the cofactor's own differential, times the volume term's first derivative.
+    pub cofactor_rate: Option<Lanes<S>>,
+    /// m [Pa]: the terms of `C dG` with `dG = dCᵀ C + Cᵀ dC`.
+    pub mixed: Option<Lanes<S>>,
+}
+
 /// A hyperelastic model with a lane form: the same functions as
 /// [`crate::material::Hyperelastic`]'s, on one tet per lane, of the left Cauchy–Green tensor
 /// `b = C Cᵀ` (which has G = CᵀC's invariants) and `det = det C`.
@@ -277,4 +333,7 @@ pub trait LaneHyperelastic {
     fn energy_lanes<S: Simd>(&self, b: &LaneMat3<S>, det: Lanes<S>) -> Lanes<S>;
     /// P [Pa] in each lane, in the spatial form.
     fn stress_lanes<S: Simd>(&self, b: &LaneMat3<S>, det: Lanes<S>) -> SpatialStress<S>;
+    /// dP at C (with its cofactor `cof` and `det = det C`): the differential
+    /// [`crate::material::Hyperelastic::stress_derivative`] applies to the nine unit directions.
+    fn stress_differential_lanes<S: Simd>(&self, c: &LaneMat3<S>, cof: &LaneMat3<S>, det: Lanes<S>) -> StressDifferential<S>;
 }

@@ -7,7 +7,7 @@
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
 use crate::error::{GelatinaError, Result};
-use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress, StressDifferential};
 use crate::{limits, Mat3};
 use pulp::Simd;
 
@@ -90,6 +90,25 @@ impl LaneHyperelastic for LiesenfeldStolfi {
             k: Some(b.scale(Lanes::splat(det.simd(), 6.0 * self.beta))),
             k_iso: b.trace() * (-2.0 * self.beta),
             sigma: (delta * delta - 1.0) * (2.0 * self.alpha) / (delta * det),
+        }
+    }
+
+    #[inline(always)]
+    fn stress_differential_lanes<S: Simd>(&self, c: &LaneMat3<S>, _cof: &LaneMat3<S>, j: Lanes<S>) -> StressDifferential<S> {
+        // As `stress_derivative`, with C(6 dG − 2 dΓ I) = 6(C dCᵀ C + b dC) − 4(C : dC) C:
+        // Q = β(6G − 2Γ I), p = −4β, q = 2α(1 + 3J⁻⁴), r = 2α(J − J⁻³), m = 6β.
+        let simd = j.simd();
+        let g = c.transpose().mul(c);
+        let shape = g.scale(Lanes::splat(simd, 6.0)).add_diagonal(g.trace() * -2.0);
+        let one = Lanes::splat(simd, 1.0);
+        let j2 = j * j;
+        let j_inv4 = one / (j2 * j2);
+        StressDifferential {
+            right: shape.scale(Lanes::splat(simd, self.beta)),
+            along_c: Some(Lanes::splat(simd, -4.0 * self.beta)),
+            along_cofactor: Some((j_inv4 * 3.0 + 1.0) * (2.0 * self.alpha)),
+            cofactor_rate: Some((j - j_inv4 * j) * (2.0 * self.alpha)),
+            mixed: Some(Lanes::splat(simd, 6.0 * self.beta)),
         }
     }
 }

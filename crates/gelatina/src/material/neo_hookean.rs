@@ -8,7 +8,7 @@
 use super::lame::Lame;
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
-use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress, StressDifferential};
 use crate::Mat3;
 use pulp::Simd;
 
@@ -72,6 +72,20 @@ impl LaneHyperelastic for NeoHookean {
         // No SIMD logarithm: ln J lane by lane.
         let ln_j = j.map(f64::ln);
         SpatialStress { k: None, k_iso: Lanes::splat(j.simd(), mu), sigma: (ln_j * lambda - mu) / j }
+    }
+
+    #[inline(always)]
+    fn stress_differential_lanes<S: Simd>(&self, _c: &LaneMat3<S>, _cof: &LaneMat3<S>, j: Lanes<S>) -> StressDifferential<S> {
+        // As `stress_derivative`: dP = μ dC + s'(J)(cof : dC) cof + s(J) d cof.
+        let Lame { lambda, mu } = self.lame;
+        let ln_j = j.map(f64::ln);
+        StressDifferential {
+            right: LaneMat3::identity_times(Lanes::splat(j.simd(), mu)),
+            along_c: None,
+            along_cofactor: Some((ln_j * (-lambda) + (lambda + mu)) / (j * j)),
+            cofactor_rate: Some((ln_j * lambda - mu) / j),
+            mixed: None,
+        }
     }
 }
 

@@ -9,7 +9,7 @@
 use super::lame::Lame;
 use super::stress_derivative::{from_differential, Mat9};
 use super::Hyperelastic;
-use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress, StressDifferential};
 use crate::Mat3;
 use pulp::Simd;
 
@@ -70,6 +70,23 @@ impl LaneHyperelastic for StVenantKirchhoff {
             k: Some(b.scale(Lanes::splat(det.simd(), mu))),
             k_iso: (b.trace() - 3.0) * (0.5 * lambda) - mu,
             sigma: Lanes::splat(det.simd(), 0.0),
+        }
+    }
+
+    #[inline(always)]
+    fn stress_differential_lanes<S: Simd>(&self, c: &LaneMat3<S>, _cof: &LaneMat3<S>, det: Lanes<S>) -> StressDifferential<S> {
+        // As `stress_derivative`: dP = dC S + C dS with dS = μ dG + λ (C : dC) I, so
+        // Q = S = μ(G − I) + λ tr(E) I, p = λ, m = μ.
+        let Lame { lambda, mu } = self.lame;
+        let simd = det.simd();
+        let g = c.transpose().mul(c);
+        let tr_e = (g.trace() - 3.0) * 0.5;
+        StressDifferential {
+            right: g.scale(Lanes::splat(simd, mu)).add_diagonal(tr_e * lambda - mu),
+            along_c: Some(Lanes::splat(simd, lambda)),
+            along_cofactor: None,
+            cofactor_rate: None,
+            mixed: Some(Lanes::splat(simd, mu)),
         }
     }
 }

@@ -9,7 +9,7 @@
 use super::stress_derivative::{cofactor_differential, from_differential, Mat9};
 use super::{cofactor, Hyperelastic};
 use crate::error::{GelatinaError, Result};
-use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress};
+use crate::lanes::{LaneHyperelastic, LaneMat3, Lanes, SpatialStress, StressDifferential};
 use crate::Mat3;
 use pulp::Simd;
 
@@ -87,6 +87,21 @@ impl LaneHyperelastic for StableNeoHookean {
     fn stress_lanes<S: Simd>(&self, b: &LaneMat3<S>, j: Lanes<S>) -> SpatialStress<S> {
         let one = Lanes::splat(j.simd(), 1.0);
         SpatialStress { k: None, k_iso: (one - one / (b.trace() + 1.0)) * self.mu_s, sigma: (j - self.a) * self.lambda_s }
+    }
+
+    #[inline(always)]
+    fn stress_differential_lanes<S: Simd>(&self, c: &LaneMat3<S>, _cof: &LaneMat3<S>, j: Lanes<S>) -> StressDifferential<S> {
+        // As `stress_derivative`: dP = μ'(1 − 1/(I_C + 1)) dC + 2μ'(C : dC)/(I_C + 1)² C
+        // + λ'(cof : dC) cof + λ'(J − a) d cof.
+        let one = Lanes::splat(j.simd(), 1.0);
+        let ic_1 = c.dot(c) + 1.0;
+        StressDifferential {
+            right: LaneMat3::identity_times((one - one / ic_1) * self.mu_s),
+            along_c: Some(one * (2.0 * self.mu_s) / (ic_1 * ic_1)),
+            along_cofactor: Some(Lanes::splat(j.simd(), self.lambda_s)),
+            cofactor_rate: Some((j - self.a) * self.lambda_s),
+            mixed: None,
+        }
     }
 }
 

@@ -146,3 +146,52 @@ fn packets_of_mixed_materials_and_inverted_tets_agree() {
     assert!(reference.inverted_tet.is_some());
     assert_eq!(reference.inverted_tet, lanes.inverted_tet);
 }
+
+/// Newton's matrix assembled in lanes (`force::tet_blocks_lanes`) against the per-tet assembly,
+/// through whole implicit runs: the model's kernel decides which assembly Newton's matrix gets
+/// (energies and forces stay per tet on this path), so the two runs see the same potential and
+/// differ only in the matrix's rounding, which changes Newton's iterates but not what they
+/// converge to. Each Newton solve stops within `NEWTON_TOLERANCE` of the step's error tolerance
+/// (in the error test's RMS norm), so after N steps the runs lie within 2 N of those of each
+/// other: the bound below, for every material, viscous, on a coloured (threaded) box.
+#[test]
+fn implicit_runs_assembled_in_lanes_follow_the_per_tet_assembly() {
+    use gelatina::integrator::NEWTON_TOLERANCE;
+    use gelatina::{IntegratorKind, Simulator, Tolerances};
+    use std::sync::Arc;
+    let params = BoxParams { size: [1.0, 0.4, 0.5], cells: [16, 6, 8], ..Default::default() };
+    let (t_end, dt, rtol, atol) = (0.025, 1.0 / 400.0, 1e-6, 1e-9);
+    for material in materials() {
+        let build = || {
+            let mut b = ModelBuilder::new([0.0, 0.0, -9.81]);
+            let body = b.add_body("box", box_grid(&params).unwrap(), material.with_viscosity(20.0, 10.0).unwrap()).unwrap();
+            b.pin(body, &[0, 1, 2, 3]).unwrap();
+            b.finalize().unwrap()
+        };
+        let (lanes, mut per_tet) = (build(), build());
+        assert!(lanes.tet_count() >= PARALLEL_MIN_TETS, "the box should take the coloured loop");
+        per_tet.elastic.kernel = ForceKernel::PerTet;
+        let run = |model: Model| {
+            let tol = Tolerances { rtol, atol, fixed_step: Some(dt), ..Default::default() };
+            let mut sim = Simulator::new(Arc::new(model), IntegratorKind::TrBdf2, tol).unwrap();
+            sim.set_stop_time(t_end);
+            sim.advance_to(t_end).unwrap();
+            sim.frame_positions().to_vec()
+        };
+        let rest = lanes.mesh.vertex_rest_x.clone();
+        let (a, b) = (run(lanes), run(per_tet));
+        let n = a.len() as f64 * 3.0;
+        let rms = |d: &dyn Fn(usize) -> f64| ((0..a.len()).map(d).sum::<f64>() / n).sqrt();
+        // The error test's weights: atol + rtol |x| per component.
+        let scaled = rms(&|i| (0..3).map(|k| ((a[i][k] - b[i][k]) / (atol + rtol * a[i][k].abs())).powi(2)).sum());
+        let motion = rms(&|i| (a[i] - rest[i]).norm_squared()).sqrt();
+        let steps = (t_end / dt).round();
+        println!("{}: difference {scaled:e} error tolerances (motion {motion:e} m)", material.elastic.name());
+        assert!(motion > 1e-4, "the box should move");
+        assert!(scaled <= 2.0 * steps * NEWTON_TOLERANCE, "{}: {scaled:e} error tolerances apart", material.elastic.name());
+        if matches!(material.elastic, gelatina::material::ElasticModel::FixedCorotated(_)) {
+            // No lane form: both runs assemble per tet, to the same bits.
+            assert_eq!(scaled, 0.0);
+        }
+    }
+}

@@ -23,13 +23,15 @@ use crate::checkpoint::{Archive, Persist};
 use crate::collision::{ccd, point_triangle, Aabb, CcdOptions, ContactMaterial, Obstacle, PairKind};
 use crate::constraint::Row;
 use crate::dynamics::Powers;
-use crate::force::{corner_blocks, viscous_derivative, ForceTet};
+use crate::force::{corner_blocks, tet_blocks_lanes, viscous_derivative, ForceKernel, ForceTet, LaggedViscosity, LaneBlocks};
 use rayon::prelude::*;
 
 use crate::integrator::{minimize, Blocks, IncrementalPotential, NewtonMatrix, NewtonStats, NewtonWorkspace, SharedBlocks, StageFailure};
-use crate::material::{cofactor, Hyperelastic, Mat9, Material};
+use crate::material::{cofactor, ElasticModel, Hyperelastic, Mat9, Material};
 use crate::model::Model;
 use crate::{Mat3, Vec3};
+use pulp::{Simd, WithSimd};
+use std::ops::Range;
 
 /// The barrier acts within this distance of a plane, relative to the model's size: far below
 /// anything visible, far above rounding.
@@ -1143,6 +1145,119 @@ fn tet_terms(
     Ok(sums)
 }
 
+/// What every tet's terms read in one evaluation.
+#[derive(Clone, Copy)]
+struct TetInputs<'a> {
+    model: &'a Model,
+    stage: &'a Stage,
+    ws: &'a PotentialWorkspace,
+    /// Positions [m], shape (vertex_count, 3).
+    x: &'a [Vec3],
+    /// (gradient, hessian, dynamic), as [`tet_terms`] takes them.
+    flags: (bool, bool, bool),
+    free_index: &'a [u32],
+}
+
+/// The terms of the colouring's tets `range`, in order, into `sink`: with the matrix wanted and
+/// the model's kernel in SIMD lanes, the matrix blocks in lanes ([`LaneRange`]).
+fn tet_range(inputs: TetInputs<'_>, range: Range<usize>, sink: &mut impl TetSink) -> Result<TetSums, StageFailure> {
+    match inputs.model.elastic.kernel {
+        ForceKernel::Lanes(arch) if inputs.flags.1 => arch.dispatch(LaneRange { inputs, range, sink }),
+        _ => per_tet_range(inputs, range, sink),
+    }
+}
+
+/// [`tet_range`] one tet at a time; stops at the first failure.
+#[inline(always)]
+fn per_tet_range(inputs: TetInputs<'_>, range: Range<usize>, sink: &mut impl TetSink) -> Result<TetSums, StageFailure> {
+    let TetInputs { model, stage, ws, x, flags, free_index } = inputs;
+    let mut sums = Ok(TetSums::default());
+    for k in range {
+        sums = TetSums::merge(
+            sums,
+            tet_terms(&model.elastic.coloring.tets[k], &ws.tet_offsets[k], model, stage, ws, x, flags, free_index, sink),
+        );
+        if sums.is_err() {
+            break;
+        }
+    }
+    sums
+}
+
+/// [`tet_range`] with the matrix blocks in lanes: runs of up to a register's width of tets with
+/// one material (in the colouring's order) have their energies, forces and checks computed per
+/// tet, then their blocks at once (`force::tet_blocks_lanes`), added lane after lane — so each
+/// matrix entry receives its tets' terms in the per-tet order. Fixed corotated (no lane form)
+/// stays per tet.
+struct LaneRange<'a, 'b, K: TetSink> {
+    inputs: TetInputs<'a>,
+    range: Range<usize>,
+    sink: &'b mut K,
+}
+
+impl<K: TetSink> WithSimd for LaneRange<'_, '_, K> {
+    type Output = Result<TetSums, StageFailure>;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
+        let LaneRange { inputs, range, sink } = self;
+        let TetInputs { model, stage, ws, x, flags: (gradient, _, dynamic), free_index } = inputs;
+        let tets = &model.elastic.coloring.tets;
+        let mut blocks = LaneBlocks::default();
+        let mut sums = Ok(TetSums::default());
+        let mut start = range.start;
+        while start < range.end {
+            let material_index = tets[start].material;
+            let mut end = start + 1;
+            while end < range.end && end - start < S::F64_LANES && tets[end].material == material_index {
+                end += 1;
+            }
+            let run = start..end;
+            start = end;
+            let material = &model.elastic.materials[material_index as usize];
+            let in_lanes = !matches!(material.elastic, ElasticModel::FixedCorotated(_));
+            // The tets' sums merge one by one, as in `per_tet_range`: Φ has the same bits on
+            // both paths (line searches compare values from either).
+            let flags = (gradient, !in_lanes, dynamic);
+            for k in run.clone() {
+                sums = TetSums::merge(sums, tet_terms(&tets[k], &ws.tet_offsets[k], model, stage, ws, x, flags, free_index, sink));
+                if sums.is_err() {
+                    return sums;
+                }
+            }
+            if !in_lanes {
+                continue;
+            }
+            let viscosity = (material.is_viscous() && dynamic).then_some(LaggedViscosity {
+                x_lag: &stage.x_start,
+                eta: material.shear_viscosity,
+                zeta: material.bulk_viscosity,
+                inv_tau: 1.0 / stage.tau,
+            });
+            let group = &tets[run.clone()];
+            match &material.elastic {
+                ElasticModel::LiesenfeldStolfi(m) => tet_blocks_lanes(simd, m, group, x, viscosity, &mut blocks),
+                ElasticModel::StableNeoHookean(m) => tet_blocks_lanes(simd, m, group, x, viscosity, &mut blocks),
+                ElasticModel::NeoHookean(m) => tet_blocks_lanes(simd, m, group, x, viscosity, &mut blocks),
+                ElasticModel::StVenantKirchhoff(m) => tet_blocks_lanes(simd, m, group, x, viscosity, &mut blocks),
+                ElasticModel::FixedCorotated(_) => unreachable!("fixed corotated has no lane form"),
+            }
+            for (lane, k) in run.enumerate() {
+                let (t, offsets) = (&tets[k], &ws.tet_offsets[k]);
+                for ka in 0..4 {
+                    for kb in 0..4 {
+                        let offset = offsets[4 * ka + kb];
+                        if offset != u32::MAX {
+                            sink.block(free_index[t.vertices[kb] as usize], offset, &blocks.block(lane, ka, kb));
+                        }
+                    }
+                }
+            }
+        }
+        sums
+    }
+}
+
 /// Every tet's terms: in one pass on the calling thread for small models, colour by colour on
 /// rayon's threads for large ones (the force loop's colouring).
 fn tet_loop(
@@ -1164,20 +1279,10 @@ fn tet_loop(
         None => (&[][..], None),
     };
     let mut force = std::mem::take(&mut ws.force);
-    let read: &PotentialWorkspace = ws;
-    let run = |range: std::ops::Range<usize>, sink: &mut dyn FnMut(&ForceTet, usize) -> Result<TetSums, StageFailure>| {
-        let mut sums = Ok(TetSums::default());
-        for k in range {
-            sums = TetSums::merge(sums, sink(&coloring.tets[k], k));
-            if sums.is_err() {
-                break;
-            }
-        }
-        sums
-    };
+    let inputs = TetInputs { model, stage, ws, x, flags, free_index };
     let result = if coloring.block_start.len() == 2 {
         let mut sink = Direct { force: &mut force, blocks: blocks.as_mut() };
-        run(0..coloring.tets.len(), &mut |t, k| tet_terms(t, &read.tet_offsets[k], model, stage, read, x, flags, free_index, &mut sink))
+        tet_range(inputs, 0..coloring.tets.len(), &mut sink)
     } else {
         let shared = Shared { force: force.as_mut_ptr(), blocks: blocks.as_mut().map(|b| b.shared()) };
         let mut total = Ok(TetSums::default());
@@ -1188,8 +1293,7 @@ fn tet_loop(
                 .with_max_len(1)
                 .map(|b| {
                     let mut sink = shared;
-                    let range = coloring.block_start[b]..coloring.block_start[b + 1];
-                    run(range, &mut |t, k| tet_terms(t, &read.tet_offsets[k], model, stage, read, x, flags, free_index, &mut sink))
+                    tet_range(inputs, coloring.block_start[b]..coloring.block_start[b + 1], &mut sink)
                 })
                 .reduce(|| Ok(TetSums::default()), TetSums::merge);
             total = TetSums::merge(total, part);
