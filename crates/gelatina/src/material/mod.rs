@@ -246,6 +246,19 @@ pub(crate) mod test_support {
         *nalgebra::UnitQuaternion::from_quaternion(q).to_rotation_matrix().matrix()
     }
 
+    /// One of each model with a lane form (every model but fixed corotated), as the
+    /// projection tests use them.
+    pub fn lane_models() -> [super::ElasticModel; 4] {
+        use super::{ElasticModel, Lame, LiesenfeldStolfi, NeoHookean, StVenantKirchhoff, StableNeoHookean};
+        let lame = Lame::new(4e5, 1e5).unwrap();
+        [
+            ElasticModel::LiesenfeldStolfi(LiesenfeldStolfi::new(3e4, 1e4).unwrap()),
+            ElasticModel::StableNeoHookean(StableNeoHookean::from_lame(4e5, 1e5).unwrap()),
+            ElasticModel::NeoHookean(NeoHookean { lame }),
+            ElasticModel::StVenantKirchhoff(StVenantKirchhoff { lame }),
+        ]
+    }
+
     /// A random deformation with singular values in `[smin, smax]`, positive determinant.
     pub fn random_deformation(r: &mut rand::rngs::StdRng, smin: f64, smax: f64) -> Mat3 {
         let u = random_rotation(r);

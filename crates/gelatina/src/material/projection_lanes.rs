@@ -238,10 +238,8 @@ pub fn project_isotropic_lanes<S: Simd>(a: &mut LaneMat9<S>, c: &LaneMat3<S>, pr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::material::test_support::{random_deformation, random_rotation, rng};
-    use crate::material::{
-        project_psd_isotropic, ElasticModel, Hyperelastic, Lame, LiesenfeldStolfi, Mat9, NeoHookean, StVenantKirchhoff, StableNeoHookean,
-    };
+    use crate::material::test_support::{lane_models, random_deformation, random_rotation, rng};
+    use crate::material::{project_psd_isotropic, Hyperelastic, Mat9};
     use crate::Mat3;
     use pulp::WithSimd;
     use rand::RngExt;
@@ -291,13 +289,7 @@ mod tests {
 
     #[test]
     fn lane_projection_equals_the_per_tet_one_to_rounding() {
-        let lame = Lame::new(4e5, 1e5).unwrap();
-        let models = [
-            ElasticModel::LiesenfeldStolfi(LiesenfeldStolfi::new(3e4, 1e4).unwrap()),
-            ElasticModel::StableNeoHookean(StableNeoHookean::from_lame(4e5, 1e5).unwrap()),
-            ElasticModel::NeoHookean(NeoHookean { lame }),
-            ElasticModel::StVenantKirchhoff(StVenantKirchhoff { lame }),
-        ];
+        let models = lane_models();
         let mut r = rng(81);
         let mut cases = Vec::new();
         for m in &models {

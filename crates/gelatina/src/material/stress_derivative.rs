@@ -172,17 +172,9 @@ mod tests {
 
     #[test]
     fn isotropic_projection_equals_the_eigendecomposition_one() {
-        use crate::material::{
-            ElasticModel, FixedCorotated, Hyperelastic, Lame, LiesenfeldStolfi, NeoHookean, StVenantKirchhoff, StableNeoHookean,
-        };
-        let lame = Lame::new(4e5, 1e5).unwrap();
-        let models = [
-            ElasticModel::LiesenfeldStolfi(LiesenfeldStolfi::new(3e4, 1e4).unwrap()),
-            ElasticModel::StableNeoHookean(StableNeoHookean::from_lame(4e5, 1e5).unwrap()),
-            ElasticModel::NeoHookean(NeoHookean { lame }),
-            ElasticModel::StVenantKirchhoff(StVenantKirchhoff { lame }),
-            ElasticModel::FixedCorotated(FixedCorotated { lame }),
-        ];
+        use crate::material::{ElasticModel, FixedCorotated, Hyperelastic, Lame};
+        let fixed_corotated = ElasticModel::FixedCorotated(FixedCorotated { lame: Lame::new(4e5, 1e5).unwrap() });
+        let models: Vec<ElasticModel> = lane_models().into_iter().chain([fixed_corotated]).collect();
         let mut r = rng(33);
         let mut projected = 0;
         for m in &models {

@@ -1220,10 +1220,7 @@ impl<K: TetSink> WithSimd for LaneRange<'_, '_, K> {
             // both paths (line searches compare values from either).
             let flags = (gradient, !in_lanes, dynamic);
             for k in run.clone() {
-                sums = TetSums::merge(sums, tet_terms(&tets[k], &ws.tet_offsets[k], model, stage, ws, x, flags, free_index, sink));
-                if sums.is_err() {
-                    return sums;
-                }
+                sums = Ok(TetSums::merge(sums, tet_terms(&tets[k], &ws.tet_offsets[k], model, stage, ws, x, flags, free_index, sink))?);
             }
             if !in_lanes {
                 continue;
