@@ -14,9 +14,10 @@
 //!
 //! Every term is symmetric under (i, j) ↔ (m, n), so 45 entries are computed and mirrored. The
 //! positive definite test is nalgebra's (a Cholesky factorization whose pivots are all
-//! positive), in lanes; a lane that fails it is projected by the per-tet code
-//! ([`project_psd_isotropic`]) on that lane's matrix. The results equal the per-tet assembly's to
-//! rounding (tested below), not to the bit: the sums are taken in another order.
+//! positive), in lanes; the lanes that fail it are projected in lanes too
+//! ([`project_isotropic_lanes`]), and by the per-tet code ([`project_psd_isotropic`]) only where
+//! that gives no finite result. The results equal the per-tet assembly's to rounding (tested
+//! below), not to the bit: the sums are taken in another order, the SVD found another way.
 
 // Index loops over matrix entries read as the formulas they implement (an entry and its mirror
 // are written together, rows and columns of different matrices meet).
