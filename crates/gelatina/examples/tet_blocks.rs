@@ -7,7 +7,6 @@
 use std::time::Instant;
 
 use gelatina::force::{corner_blocks, tet_blocks_lanes, ForceTet, LaneBlocks};
-use gelatina::lanes::LaneHyperelastic;
 use gelatina::material::{ElasticModel, Hyperelastic};
 use gelatina::mesh::{box_grid, BoxParams};
 use gelatina::{Mat3, Material, ModelBuilder, Vec3};
@@ -18,13 +17,13 @@ const PASSES: usize = 10;
 const REPEATS: usize = 7;
 
 /// One pass of the lanes over all tets; returns a checksum so that nothing is optimized away.
-struct LanePass<'a, M: LaneHyperelastic> {
-    model: &'a M,
+struct LanePass<'a> {
+    model: &'a ElasticModel,
     tets: &'a [ForceTet],
     x: &'a [Vec3],
 }
 
-impl<M: LaneHyperelastic> WithSimd for LanePass<'_, M> {
+impl WithSimd for LanePass<'_> {
     type Output = f64;
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) -> f64 {
@@ -92,13 +91,7 @@ fn main() {
             per_tet.push(per_tet_ns(start.elapsed().as_secs_f64()));
             let start = Instant::now();
             for _ in 0..PASSES {
-                check += match &material.elastic {
-                    ElasticModel::LiesenfeldStolfi(m) => arch.dispatch(LanePass { model: m, tets, x: &x }),
-                    ElasticModel::StableNeoHookean(m) => arch.dispatch(LanePass { model: m, tets, x: &x }),
-                    ElasticModel::NeoHookean(m) => arch.dispatch(LanePass { model: m, tets, x: &x }),
-                    ElasticModel::StVenantKirchhoff(m) => arch.dispatch(LanePass { model: m, tets, x: &x }),
-                    ElasticModel::FixedCorotated(_) => unreachable!("no lane form"),
-                };
+                check += arch.dispatch(LanePass { model: &material.elastic, tets, x: &x });
             }
             lanes.push(per_tet_ns(start.elapsed().as_secs_f64()));
         }

@@ -15,7 +15,7 @@ pub use external::{CallbackFailed, Drag, ForceCallback, Impulse, LoadPower, Load
 pub use lane_kernel::ForceKernel;
 pub use packets::{TetPacket, TetPackets, MIXED_MATERIALS, PACKET_TETS};
 pub use stiffness::{corner_blocks, viscous_derivative};
-pub use stiffness_lanes::{tet_blocks_lanes, LaggedViscosity, LaneBlocks};
+pub use stiffness_lanes::{has_lane_blocks, tet_blocks_lanes, LaggedViscosity, LaneBlocks};
 pub use tet_loop::{
     elastic_energy, elastic_energy_with, inverted_tet_count, tet_forces, tet_forces_with, ElasticTets, LoopSummary, PARALLEL_MIN_TETS,
 };

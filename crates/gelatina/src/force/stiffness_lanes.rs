@@ -27,7 +27,7 @@ use pulp::Simd;
 
 use super::coloring::ForceTet;
 use crate::lanes::{LaneHyperelastic, LaneMat3, LaneMat9, LaneVec3, Lanes, StressDifferential, MAX_LANES};
-use crate::material::{project_isotropic_lanes, project_psd_isotropic, Mat9};
+use crate::material::{project_isotropic_lanes, project_psd_isotropic, ElasticModel, Mat9};
 use crate::{Mat3, Vec3};
 
 /// Entries of a tet's sixteen 3×3 corner blocks: `4·ka + kb` is the block of corners (ka, kb)
@@ -265,14 +265,35 @@ fn corner_rows<S: Simd>(b: &LaneMat3<S>) -> [LaneVec3<S>; 4] {
     rows
 }
 
-/// The corner blocks of `count ≤ S::F64_LANES` tets (`tets`, one material) into `out`:
-/// `V0 ∂P/∂C` projected, plus the lagged viscosity's term when there is one, contracted with
-/// `∂C/∂x` on both sides (`stiffness::corner_blocks`). `tets` are already known not to invert
-/// where the model forbids it, and their lagged geometry to be invertible.
+/// The model's differential in lanes; `None` for fixed corotated, which has no lane form.
 #[inline(always)]
-pub fn tet_blocks_lanes<S: Simd, M: LaneHyperelastic>(
+fn differential<S: Simd>(model: &ElasticModel, c: &LaneMat3<S>, cof: &LaneMat3<S>, det: Lanes<S>) -> Option<StressDifferential<S>> {
+    match model {
+        ElasticModel::LiesenfeldStolfi(m) => Some(m.stress_differential_lanes(c, cof, det)),
+        ElasticModel::StableNeoHookean(m) => Some(m.stress_differential_lanes(c, cof, det)),
+        ElasticModel::NeoHookean(m) => Some(m.stress_differential_lanes(c, cof, det)),
+        ElasticModel::StVenantKirchhoff(m) => Some(m.stress_differential_lanes(c, cof, det)),
+        ElasticModel::FixedCorotated(_) => None,
+    }
+}
+
+/// Whether `model` has a lane form ([`tet_blocks_lanes`] takes it).
+pub fn has_lane_blocks(model: &ElasticModel) -> bool {
+    !matches!(model, ElasticModel::FixedCorotated(_))
+}
+
+/// The corner blocks of `count ≤ S::F64_LANES` tets (`tets`, one material of elastic model
+/// `model`, which [`has_lane_blocks`]) into `out`: `V0 ∂P/∂C` projected, plus the lagged
+/// viscosity's term when there is one, contracted with `∂C/∂x` on both sides
+/// (`stiffness::corner_blocks`). `tets` are already known not to invert where the model forbids
+/// it, and their lagged geometry to be invertible.
+///
+/// The model is a value, not a type parameter: only its differential differs between models,
+/// and one copy of the rest per instruction set keeps the build's time down.
+#[inline(always)]
+pub fn tet_blocks_lanes<S: Simd>(
     simd: S,
-    model: &M,
+    model: &ElasticModel,
     tets: &[ForceTet],
     x: &[Vec3],
     viscosity: Option<LaggedViscosity<'_>>,
@@ -283,7 +304,10 @@ pub fn tet_blocks_lanes<S: Simd, M: LaneHyperelastic>(
     let c = deformation(simd, tets, x);
     let cof = c.cofactor();
     let det = c.det_with_cofactor(&cof);
-    let mut a = stress_derivative_lanes(&c, &cof, &model.stress_differential_lanes(&c, &cof, det));
+    let Some(d) = differential(model, &c, &cof, det) else {
+        unreachable!("{} has no lane form: the caller checks has_lane_blocks", model.name())
+    };
+    let mut a = stress_derivative_lanes(&c, &cof, &d);
     project_lanes(&mut a, &c, count);
     let volume = gather(simd, tets, |t| t.rest.volume);
     for row in a.iter_mut() {
@@ -331,28 +355,27 @@ pub fn tet_blocks_lanes<S: Simd, M: LaneHyperelastic>(
 mod tests {
     use super::*;
     use crate::force::{corner_blocks, viscous_derivative};
-    use crate::material::test_support::{random_deformation, rng};
-    use crate::material::{ElasticModel, Hyperelastic, Lame, LiesenfeldStolfi, NeoHookean, StVenantKirchhoff, StableNeoHookean};
+    use crate::material::test_support::{lane_models, random_deformation, rng};
+    use crate::material::Hyperelastic;
     use crate::mesh::TetRest;
     use pulp::WithSimd;
     use rand::RngExt;
 
     /// The blocks of `tets` by the lanes of `S`, against the per-tet assembly.
-    struct Compare<'a, M: LaneHyperelastic> {
-        model: &'a M,
+    struct Compare<'a> {
         elastic: &'a ElasticModel,
         tets: &'a [ForceTet],
         x: &'a [Vec3],
         viscosity: Option<LaggedViscosity<'a>>,
     }
 
-    impl<M: LaneHyperelastic> WithSimd for Compare<'_, M> {
+    impl WithSimd for Compare<'_> {
         type Output = (f64, usize);
         fn with_simd<S: Simd>(self, simd: S) -> (f64, usize) {
             let (mut worst, mut projected) = (0.0f64, 0);
             for chunk in self.tets.chunks(Lanes::<S>::COUNT) {
                 let mut out = LaneBlocks::default();
-                tet_blocks_lanes(simd, self.model, chunk, self.x, self.viscosity, &mut out);
+                tet_blocks_lanes(simd, self.elastic, chunk, self.x, self.viscosity, &mut out);
                 for (lane, t) in chunk.iter().enumerate() {
                     let c = Mat3::from_columns(&[1, 2, 3].map(|a| self.x[t.vertices[a] as usize] - self.x[t.vertices[0] as usize]))
                         * t.rest.inverse_edges;
@@ -402,12 +425,12 @@ mod tests {
         (tets, x, x_lag)
     }
 
-    fn check<M: LaneHyperelastic>(model: &M, elastic: ElasticModel, seed: u64) {
+    fn check(elastic: ElasticModel, seed: u64) {
         let (tets, x, x_lag) = scene(seed, elastic.allows_inversion());
         let visc = LaggedViscosity { x_lag: &x_lag, eta: 3e3, zeta: 1e4, inv_tau: 200.0 };
         for viscosity in [None, Some(visc)] {
             for arch in [pulp::Arch::Scalar, pulp::Arch::new()] {
-                let (worst, projected) = arch.dispatch(Compare { model, elastic: &elastic, tets: &tets, x: &x, viscosity });
+                let (worst, projected) = arch.dispatch(Compare { elastic: &elastic, tets: &tets, x: &x, viscosity });
                 // Each entry is a sum of O(10²) products of O(1) factors: a few hundred ulps of
                 // the blocks' size at most.
                 assert!(worst < 1e-13, "{}: relative difference {worst:e}", elastic.name());
@@ -419,14 +442,9 @@ mod tests {
 
     #[test]
     fn lane_blocks_equal_the_per_tet_blocks_to_rounding() {
-        let lame = Lame::new(4e5, 1e5).unwrap();
-        let ls = LiesenfeldStolfi::new(3e4, 1e4).unwrap();
-        check(&ls, ElasticModel::LiesenfeldStolfi(ls), 71);
-        let snh = StableNeoHookean::from_lame(4e5, 1e5).unwrap();
-        check(&snh, ElasticModel::StableNeoHookean(snh), 72);
-        let nh = NeoHookean { lame };
-        check(&nh, ElasticModel::NeoHookean(nh), 73);
-        let stvk = StVenantKirchhoff { lame };
-        check(&stvk, ElasticModel::StVenantKirchhoff(stvk), 74);
+        for (seed, model) in (71..).zip(lane_models()) {
+            assert!(has_lane_blocks(&model));
+            check(model, seed);
+        }
     }
 }

@@ -23,11 +23,13 @@ use crate::checkpoint::{Archive, Persist};
 use crate::collision::{ccd, point_triangle, Aabb, CcdOptions, ContactMaterial, Obstacle, PairKind};
 use crate::constraint::Row;
 use crate::dynamics::Powers;
-use crate::force::{corner_blocks, tet_blocks_lanes, viscous_derivative, ForceKernel, ForceTet, LaggedViscosity, LaneBlocks};
+use crate::force::{
+    corner_blocks, has_lane_blocks, tet_blocks_lanes, viscous_derivative, ForceKernel, ForceTet, LaggedViscosity, LaneBlocks,
+};
 use rayon::prelude::*;
 
 use crate::integrator::{minimize, Blocks, IncrementalPotential, NewtonMatrix, NewtonStats, NewtonWorkspace, SharedBlocks, StageFailure};
-use crate::material::{cofactor, ElasticModel, Hyperelastic, Mat9, Material};
+use crate::material::{cofactor, Hyperelastic, Mat9, Material};
 use crate::model::Model;
 use crate::{Mat3, Vec3};
 use pulp::{Simd, WithSimd};
@@ -1028,6 +1030,18 @@ trait TetSink {
     fn block(&mut self, column: u32, offset: u32, block: &Mat3);
 }
 
+/// A sink behind a trait object (the lane kernel's, see [`LaneRange`]).
+impl TetSink for &mut dyn TetSink {
+    #[inline]
+    fn force(&mut self, vertex: usize, f: Vec3) {
+        (**self).force(vertex, f);
+    }
+    #[inline]
+    fn block(&mut self, column: u32, offset: u32, block: &Mat3) {
+        (**self).block(column, offset, block);
+    }
+}
+
 /// One thread's sink: straight into the arrays.
 struct Direct<'a, 'b> {
     force: &'a mut [Vec3],
@@ -1188,19 +1202,20 @@ fn per_tet_range(inputs: TetInputs<'_>, range: Range<usize>, sink: &mut impl Tet
 /// one material (in the colouring's order) have their energies, forces and checks computed per
 /// tet, then their blocks at once (`force::tet_blocks_lanes`), added lane after lane — so each
 /// matrix entry receives its tets' terms in the per-tet order. Fixed corotated (no lane form)
-/// stays per tet.
-struct LaneRange<'a, 'b, K: TetSink> {
+/// stays per tet. The sink is a trait object: one copy of this kernel per instruction set, not
+/// one per sink too (the blocks' adds are a small part of its time).
+struct LaneRange<'a, 'b> {
     inputs: TetInputs<'a>,
     range: Range<usize>,
-    sink: &'b mut K,
+    sink: &'b mut dyn TetSink,
 }
 
-impl<K: TetSink> WithSimd for LaneRange<'_, '_, K> {
+impl WithSimd for LaneRange<'_, '_> {
     type Output = Result<TetSums, StageFailure>;
 
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) -> Self::Output {
-        let LaneRange { inputs, range, sink } = self;
+        let LaneRange { inputs, range, mut sink } = self;
         let TetInputs { model, stage, ws, x, flags: (gradient, _, dynamic), free_index } = inputs;
         let tets = &model.elastic.coloring.tets;
         let mut blocks = LaneBlocks::default();
@@ -1215,12 +1230,13 @@ impl<K: TetSink> WithSimd for LaneRange<'_, '_, K> {
             let run = start..end;
             start = end;
             let material = &model.elastic.materials[material_index as usize];
-            let in_lanes = !matches!(material.elastic, ElasticModel::FixedCorotated(_));
+            let in_lanes = has_lane_blocks(&material.elastic);
             // The tets' sums merge one by one, as in `per_tet_range`: Φ has the same bits on
             // both paths (line searches compare values from either).
             let flags = (gradient, !in_lanes, dynamic);
             for k in run.clone() {
-                sums = Ok(TetSums::merge(sums, tet_terms(&tets[k], &ws.tet_offsets[k], model, stage, ws, x, flags, free_index, sink))?);
+                sums =
+                    Ok(TetSums::merge(sums, tet_terms(&tets[k], &ws.tet_offsets[k], model, stage, ws, x, flags, free_index, &mut sink))?);
             }
             if !in_lanes {
                 continue;
@@ -1231,14 +1247,7 @@ impl<K: TetSink> WithSimd for LaneRange<'_, '_, K> {
                 zeta: material.bulk_viscosity,
                 inv_tau: 1.0 / stage.tau,
             });
-            let group = &tets[run.clone()];
-            match &material.elastic {
-                ElasticModel::LiesenfeldStolfi(m) => tet_blocks_lanes(simd, m, group, x, viscosity, &mut blocks),
-                ElasticModel::StableNeoHookean(m) => tet_blocks_lanes(simd, m, group, x, viscosity, &mut blocks),
-                ElasticModel::NeoHookean(m) => tet_blocks_lanes(simd, m, group, x, viscosity, &mut blocks),
-                ElasticModel::StVenantKirchhoff(m) => tet_blocks_lanes(simd, m, group, x, viscosity, &mut blocks),
-                ElasticModel::FixedCorotated(_) => unreachable!("fixed corotated has no lane form"),
-            }
+            tet_blocks_lanes(simd, &material.elastic, &tets[run.clone()], x, viscosity, &mut blocks);
             for (lane, k) in run.enumerate() {
                 let (t, offsets) = (&tets[k], &ws.tet_offsets[k]);
                 for ka in 0..4 {
