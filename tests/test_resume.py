@@ -20,7 +20,7 @@ import pytest
 
 import gelatina as gel
 from conftest import swinging_box
-from gelatina.errors import RecordingError
+from gelatina.errors import DamagedRecordingError, RecordingError
 from gelatina.hdf5_check import clear_write_flags
 from gelatina.output_lock import OutputLock
 from gelatina.scene import Scene
@@ -280,6 +280,28 @@ def test_resume_of_another_version_or_a_busy_file_is_refused(killed_box: tuple[P
             Scene.from_toml(scene_path).simulate(resume=busy)
     finally:
         lock.release()
+
+
+def test_a_damaged_file_is_refused_as_damaged_and_a_sweep_runs_its_point_again(killed_box: tuple[Path, Path]) -> None:
+    # A killed writer can leave objects HDF5 cannot read (h5py raises KeyError or OSError on
+    # them); one the file lacks reads the same way.
+    scene_path, out = killed_box
+    copy = writable_copy(out, "damaged.h5")
+    with h5py.File(copy, "r+", libver="latest") as f:
+        del f["resume/slots"]
+    with pytest.raises(DamagedRecordingError, match=r"damaged\.h5: cannot resume from this file, it is damaged"):
+        Scene.from_toml(scene_path).simulate(resume=copy)
+    # A sweep's point sets the damaged file aside and runs again, to the uninterrupted recording.
+    from gelatina.sweeps.task import PointTask, run_point
+
+    row = run_point(PointTask(index=0, scene_file=str(scene_path), recording=str(copy), parameters={}))
+    assert row["status"] == "complete" and row["resumed_after_frame"] == -1, row
+    aside = copy.with_name("damaged.damaged-1.h5")
+    assert aside.exists()
+    with h5py.File(aside, "r") as f:
+        assert "slots" not in f["resume"]
+    whole = Scene.from_toml(scene_path).simulate(output=out.with_name("whole-for-damaged.h5"))
+    np.testing.assert_array_equal(gel.load(copy).positions, whole.positions)
 
 
 def test_a_checkpoint_of_another_layout_is_refused_by_the_engine(killed_box: tuple[Path, Path]) -> None:

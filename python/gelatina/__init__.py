@@ -12,7 +12,7 @@
 from gelatina import collision, mesh, specs
 from gelatina import selection as select
 from gelatina._core import __version__
-from gelatina.errors import GelatinaError, RecordingError, SceneError
+from gelatina.errors import DamagedRecordingError, GelatinaError, RecordingError, SceneError
 from gelatina.material import Material
 from gelatina.model import Model
 from gelatina.recording import Recording, load
@@ -23,6 +23,7 @@ from gelatina.sweeps import Range, SweepResult, sweep
 __all__ = [
     "CollisionParameters",
     "ContactResponse",
+    "DamagedRecordingError",
     "GelatinaError",
     "Material",
     "Model",

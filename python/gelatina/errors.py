@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from gelatina._core import GelatinaError
 
-__all__ = ["GelatinaError", "RecordingError", "SceneError"]
+__all__ = ["DamagedRecordingError", "GelatinaError", "RecordingError", "SceneError"]
 
 
 class SceneError(GelatinaError):
@@ -13,3 +13,8 @@ class SceneError(GelatinaError):
 
 class RecordingError(GelatinaError):
     """A recording file is missing, truncated, or not a gelatina recording."""
+
+
+class DamagedRecordingError(RecordingError):
+    """A recording to resume whose structure cannot be read (a writer killed while HDF5 wrote its
+    metadata): nothing in it can be trusted to go on from."""

@@ -67,7 +67,7 @@ try:
     import resource
 except ImportError:  # pragma: no cover - not on Unix: no file-size limit to heed
     resource = None  # type: ignore[assignment]
-from gelatina.errors import RecordingError
+from gelatina.errors import DamagedRecordingError, RecordingError
 from gelatina.hdf5_check import check_superblock, clear_write_flags
 from gelatina.model import BodyInfo
 from gelatina.output_lock import OutputLock
@@ -792,6 +792,13 @@ class RecordingWriter:
             self.file = f
             self._bind()
             self._bind_checkpoints()
+        except (KeyError, OSError) as e:
+            # h5py's errors for an object whose header or address HDF5 cannot read.
+            f.close()
+            self.lock.release()
+            raise DamagedRecordingError(
+                f"{path}: cannot resume from this file, it is damaged ({e}); start the run again with --overwrite"
+            ) from None
         except BaseException:
             f.close()
             self.lock.release()

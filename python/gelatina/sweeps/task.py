@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gelatina.errors import GelatinaError
+from gelatina.errors import DamagedRecordingError, GelatinaError
 
 __all__ = ["COMPLETE", "FAILED", "PointTask", "run_point"]
 
@@ -36,6 +36,17 @@ class PointTask:
     threads: int | None = None
 
 
+def _set_aside(path: Path) -> Path:
+    """Renames a damaged recording to ``NAME.damaged-K.h5`` (the first K free) and returns the
+    new path."""
+    for k in range(1, 1000):
+        target = path.with_name(f"{path.stem}.damaged-{k}{path.suffix}")
+        if not target.exists():
+            path.rename(target)
+            return target
+    raise GelatinaError(f"{path}: damaged, and 999 damaged copies of it are already beside it")
+
+
 def run_point(task: PointTask) -> dict[str, Any]:
     """Runs (or resumes, or only reads when complete) the point's recording and returns its row.
     A scene or engine error is reported in the row (status ``failed``); anything else — a killed
@@ -50,7 +61,14 @@ def run_point(task: PointTask) -> dict[str, Any]:
     started = time.perf_counter()
     try:
         scene = Scene.from_toml(Path(task.scene_file))
-        rec = scene.simulate(resume=task.recording, progress=False)
+        try:
+            rec = scene.simulate(resume=task.recording, progress=False)
+        except DamagedRecordingError:
+            # A worker killed while HDF5 wrote the file's metadata (a broken pool stops every
+            # worker): nothing in it can be resumed, so the run starts again; the damaged file
+            # stays beside it for whoever wants to look.
+            _set_aside(Path(task.recording))
+            rec = scene.simulate(resume=task.recording, progress=False)
     except GelatinaError as e:
         return row | {"status": FAILED, "error": str(e), "recording": task.recording}
     st = rec.stats
