@@ -55,7 +55,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import h5py
 import numpy as np
@@ -891,12 +891,12 @@ class RecordingWriter:
         except FileNotFoundError:
             stat = None
         if stat is None or (stat.st_dev, stat.st_ino) != self._identity:
-            self.abort()
-            raise RecordingError(
-                f"{self.path} was removed or replaced while the run was writing it (was its folder deleted?); "
-                f"the run stops after {k} frames"
-            )
-        self._check_space(k)
+            self._vanished(k)
+        try:
+            self._check_space(k)
+        except FileNotFoundError:
+            # The folder went between the identity check and the space check.
+            self._vanished(k)
         try:
             self._write(k, values)
         except (OSError, RuntimeError, ValueError) as e:
@@ -907,6 +907,14 @@ class RecordingWriter:
                 "before it (free some space or write elsewhere)"
             ) from None
         self.frame_count += 1
+
+    def _vanished(self, k: int) -> NoReturn:
+        """Stops the run on a file that is no longer where it was written."""
+        self.abort()
+        raise RecordingError(
+            f"{self.path} was removed or replaced while the run was writing it (was its folder deleted?); "
+            f"the run stops after {k} frames"
+        )
 
     def _check_space(self, k: int) -> None:
         """Stops the run while the file can still be closed whole when the space left for it (on
